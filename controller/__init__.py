@@ -1,0 +1,1 @@
+"""Locomotion-PC controllers. Holds the joint-space impedance ("freeze") controller."""

@@ -1,0 +1,1 @@
+"""Mission files, launch descriptions, the launcher/supervisor and the rollerwalk CLI."""

@@ -1,0 +1,139 @@
+"""The mission file: schema, defaults, strict validation.
+
+A mission file is YAML; every key is checked before any process starts. See
+the README for the format. Built-in missions live in ``mission/missions``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from controller.impedance import ImpedanceGains
+from robot_sim.config import PlantConfig
+from rwlink.clock import Mode
+from rwlink.config import from_dict, to_dict
+from rwlink.errors import ConfigError
+
+Actuators = Literal["ideal", "emulated"]
+ACTUATORS_AVAILABLE = ("ideal",)  # "emulated" arrives with the drive emulators (issue 3)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The locomotion-PC controller process (today: the joint impedance "freeze")."""
+
+    type: Literal["impedance"] = "impedance"
+    period_ticks: int = 1
+    latency_ticks: int = 1
+    gains: ImpedanceGains = field(default_factory=ImpedanceGains)
+
+
+@dataclass(frozen=True)
+class SupervisionConfig:
+    """How the launcher watches its processes.
+
+    stale_after_s: a node whose heartbeats stop for this long (wall time) is
+        declared hung; heartbeats come every 0.05 s.
+    policy: what a crashed or hung node triggers: end the run cleanly
+        ("abort") or start its process again ("restart", at most max_restarts;
+        the plant is never restarted).
+    """
+
+    policy: Literal["abort", "restart"] = "abort"
+    stale_after_s: float = 0.3
+    startup_timeout_s: float = 60.0
+    max_restarts: int = 2
+
+    def __post_init__(self) -> None:
+        if not 0.1 <= self.stale_after_s <= 10.0:
+            raise ConfigError(f"stale_after_s={self.stale_after_s} must lie in [0.1, 10] s")
+        if self.startup_timeout_s <= 0 or self.max_restarts < 0:
+            raise ConfigError("startup_timeout_s must be > 0 and max_restarts >= 0")
+
+
+@dataclass(frozen=True)
+class ZenohOptions:
+    """``router``: a Zenoh router endpoint (e.g. ``tcp/10.0.0.2:7447``) that all
+    sessions connect to as clients, instead of the default router-less loopback peers."""
+
+    router: str | None = None
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    name: str
+    description: str = ""
+    mode: Mode = "lockstep"
+    seed: int = 0
+    duration_s: float = 10.0
+    actuators: Actuators = "ideal"
+    rtf_target: float = 1.0
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    supervision: SupervisionConfig = field(default_factory=SupervisionConfig)
+    zenoh: ZenohOptions = field(default_factory=ZenohOptions)
+    idle_participants: int = 0
+
+    def __post_init__(self) -> None:
+        if not self.name or not self.name.replace("_", "").replace("-", "").isalnum():
+            raise ConfigError(f"name={self.name!r}: use letters, digits, '_' and '-'")
+        if not 0.0 < self.duration_s <= 3600.0:
+            raise ConfigError(f"duration_s={self.duration_s} must lie in (0, 3600] s")
+        if self.rtf_target <= 0:
+            raise ConfigError(f"rtf_target={self.rtf_target} must be > 0")
+        if not 0 <= self.idle_participants <= 32:
+            raise ConfigError(f"idle_participants={self.idle_participants} must lie in [0, 32]")
+        if self.actuators not in ACTUATORS_AVAILABLE:
+            raise ConfigError(
+                f"actuators={self.actuators!r} is not available yet; "
+                f"valid choices now: {', '.join(ACTUATORS_AVAILABLE)}"
+            )
+
+    @property
+    def ticks(self) -> int:
+        return int(round(self.duration_s / self.plant.tick_s))
+
+    def to_dict(self) -> dict[str, Any]:
+        return to_dict(self)
+
+
+def builtin_missions() -> dict[str, Path]:
+    """Built-in mission names and their files."""
+    root = resources.files("mission") / "missions"
+    return {Path(str(p)).stem: Path(str(p)) for p in root.iterdir() if str(p).endswith(".yaml")}
+
+
+def load_mission(name_or_path: str, **overrides: Any) -> MissionConfig:
+    """Load, override (CLI options; None means keep) and validate a mission."""
+    missions = builtin_missions()
+    path = Path(name_or_path)
+    if name_or_path in missions:
+        path = missions[name_or_path]
+    elif not path.is_file():
+        raise ConfigError(
+            f"mission {name_or_path!r} is neither a built-in mission nor a file; "
+            f"built-in missions: {', '.join(sorted(missions))}"
+        )
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{path}: not valid YAML: {e}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: a mission file is a mapping of keys to values")
+    for k, v in overrides.items():
+        if v is not None:
+            data[k] = v
+    try:
+        return from_dict(MissionConfig, data, "$")
+    except ConfigError as e:
+        raise ConfigError(f"{path}: {e}") from None
+
+
+def replace(cfg: MissionConfig, **changes: Any) -> MissionConfig:
+    return dataclasses.replace(cfg, **changes)

@@ -1,0 +1,80 @@
+"""Launch descriptions: which node runs in which process on which host.
+
+Like a ROS 2 launch file with component containers: a process hosts one or
+more nodes; each node is a library entry point ``module:function`` taking a
+``NodeContext``. The description is data, written to the run folder
+(``launch.json``) and read back by each process.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+from mission.config import MissionConfig
+from rwlink.clock import Schedule
+from rwlink.config import from_dict, to_dict
+from rwlink.keys import HOSTS
+from rwlink.node_context import Participant
+from rwlink.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    name: str
+    host: str
+    entry: str  # "package.module:function"
+    schedule: Schedule | None = None
+
+    def __post_init__(self) -> None:
+        if self.host not in HOSTS:
+            raise ConfigError(f"node {self.name}: host={self.host!r}; valid: {', '.join(HOSTS)}")
+
+
+@dataclass(frozen=True)
+class ProcessSpec:
+    name: str
+    host: str
+    nodes: tuple[NodeSpec, ...]
+    restartable: bool = True
+
+
+@dataclass(frozen=True)
+class LaunchDescription:
+    processes: tuple[ProcessSpec, ...]
+    participants: tuple[Participant, ...]
+
+    def node_names(self) -> list[str]:
+        return [n.name for p in self.processes for n in p.nodes]
+
+    def process(self, name: str) -> ProcessSpec:
+        for p in self.processes:
+            if p.name == name:
+                return p
+        raise ConfigError(f"no process {name!r}; valid: {', '.join(p.name for p in self.processes)}")
+
+    def to_json(self) -> str:
+        return json.dumps(to_dict(self), indent=2)
+
+    @staticmethod
+    def from_json(text: str) -> LaunchDescription:
+        return from_dict(LaunchDescription, json.loads(text))
+
+
+def describe(m: MissionConfig) -> LaunchDescription:
+    """The launch description of a mission."""
+    ctrl_sched = Schedule(m.controller.period_ticks, m.controller.latency_ticks)
+    processes = [
+        ProcessSpec("world-plant", "world",
+                    (NodeSpec("plant", "world", "robot_sim.node:run"),), restartable=False),
+        ProcessSpec("lpc-locomotion", "lpc",
+                    (NodeSpec("controller", "lpc", "controller.node:run", ctrl_sched),)),
+    ]
+    participants = [Participant("lpc", "controller", "joint_command", "JointCommand",
+                                ctrl_sched, role="command")]
+    for i in range(m.idle_participants):
+        name = f"idle{i}"
+        processes.append(ProcessSpec(f"lpc-{name}", "lpc",
+                                     (NodeSpec(name, "lpc", "rwlink.idle:run", Schedule(1, 1)),)))
+        participants.append(Participant("lpc", name, "ack", "TickAck", Schedule(1, 1)))
+    return LaunchDescription(tuple(processes), tuple(participants))

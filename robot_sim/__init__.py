@@ -1,0 +1,1 @@
+"""The plant: a MuJoCo model of the wheeled ANYmal, terrain, sensors, ground truth."""

@@ -1,0 +1,181 @@
+"""Process shell of the plant: owns simulated time and runs the clock.
+
+Each tick k: take the outputs due at k (lockstep: wait for them, re-sending
+the input they are computed from while waiting; realtime: count a deadline
+miss and keep the last value), step the physics, publish sensors and ground
+truth of tick k+1, and in realtime sleep to the wall clock.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robot_sim.config import PlantConfig
+from robot_sim.metrics import TruthMetrics
+from robot_sim.plant import JointTargets, Plant
+from rwlink.clock import DueGate
+from rwlink.config import from_dict
+from rwlink.errors import SimulationError
+from rwlink.keys import key, truth_key
+from rwlink.messages import SCHEMA_BY_NAME, JointCommand, SensorFrame, TruthState
+from rwlink.node_context import NodeContext, Participant
+from rwlink.session import NodeIO
+
+log = logging.getLogger(__name__)
+RESEND_AFTER_S = 0.1  # lockstep: re-publish an input whose output is this late
+
+
+def _targets(cmd: JointCommand) -> JointTargets:
+    return JointTargets(np.asarray(cmd.q_des_rad), np.asarray(cmd.dq_des_radps),
+                        np.asarray(cmd.tau_ff_nm), np.asarray(cmd.kp_nm_per_rad),
+                        np.asarray(cmd.kd_nms_per_rad))
+
+
+class PlantNode:
+    def __init__(self, ctx: NodeContext, io: NodeIO) -> None:
+        self.ctx, self.io = ctx, io
+        self.cfg = from_dict(PlantConfig, ctx.mission.get("plant"), "$.plant")
+        self.plant = Plant(self.cfg, ctx.rng(0), dump_dir=Path(ctx.run_dir))
+        self.metrics = TruthMetrics(self.plant.desc.total_mass_kg, self.cfg.tick_s)
+        self.targets = JointTargets.zero()
+        self.gates: dict[Participant, DueGate[Any]] = {}
+        self.misses: dict[str, int] = collections.Counter()
+        self.history: collections.OrderedDict[int, SensorFrame] = collections.OrderedDict()
+        self.step_ms: list[float] = []
+        self.loop_wall_s: float | None = None
+        self.state, self.detail = "starting", ""
+        for p in ctx.participants:
+            gate: DueGate[Any] = DueGate()
+            self.gates[p] = gate
+            io.subscribe(key(ctx.run_id, p.host, p.node, p.topic), SCHEMA_BY_NAME[p.schema],
+                         lambda m, g=gate: g.put(m.due_tick, m))
+        self.pub_sensors = io.publisher("sensors")
+        self.pub_truth = io.publisher(truth_key(ctx.run_id, "state"))
+        io.serve_stats(self.stats)
+
+    # -- publishing ------------------------------------------------------------
+    def _publish(self) -> None:
+        p, k = self.plant, self.plant.tick
+        s, t = p.sense(), p.truth()
+        frame = SensorFrame(k, p.sim_time_s, s.imu_accel_mps2.tolist(), s.imu_gyro_radps.tolist(),
+                            s.joint_pos_rad.tolist(), s.joint_vel_radps.tolist(),
+                            s.joint_tau_nm.tolist())
+        self.history[k] = frame
+        while len(self.history) > 256:
+            self.history.popitem(last=False)
+        self.pub_sensors(frame)
+        self.pub_truth(TruthState(
+            k, p.sim_time_s, t.base_pos_m.tolist(), t.base_quat_wxyz.tolist(),
+            t.base_linvel_mps.tolist(), t.base_angvel_radps.tolist(), t.joint_pos_rad.tolist(),
+            t.joint_vel_radps.tolist(), t.joint_tau_nm.tolist(), t.wheel_contact.tolist()))
+        if k > 0:
+            self.metrics.update(k, t.base_pos_m, t.base_quat_wxyz, t.base_linvel_mps,
+                                t.joint_tau_nm, t.joint_vel_radps, p.start_height_m,
+                                p.fallen(t))
+
+    # -- the clock ---------------------------------------------------------------
+    def _wait_participants_alive(self) -> bool:
+        io = self.io
+        want = {f"rw/{self.ctx.run_id}/{p.host}/{p.node}/alive" for p in self.ctx.participants}
+        while not io.stop_requested.is_set():
+            io.heartbeat("starting", -1, 0.0, "waiting for participants")
+            have = set()
+            for reply in io.session.liveliness().get(f"rw/{self.ctx.run_id}/*/*/alive",
+                                                      timeout=0.2):
+                if reply.ok is not None:
+                    have.add(str(reply.ok.key_expr))
+            if want <= have:
+                return True
+            time.sleep(0.05)
+        return False
+
+    def _await_due(self, p: Participant, gate: DueGate[Any], k: int, src: int) -> bool:
+        """Lockstep: block until p's output due at k is there (False: stop requested)."""
+        io = self.io
+        last_send = time.monotonic()
+        while not gate.wait(k, 0.02):
+            if io.stop_requested.is_set():
+                return False
+            io.heartbeat("waiting", k, self.plant.sim_time_s, f"{p.node} due {k}")
+            if time.monotonic() - last_send > RESEND_AFTER_S and src in self.history:
+                self.pub_sensors(self.history[src])
+                last_send = time.monotonic()
+        return True
+
+    def run(self) -> None:
+        ctx, io, plant = self.ctx, self.io, self.plant
+        n_ticks = int(round(ctx.duration_s / self.cfg.tick_s))
+        if not self._wait_participants_alive():
+            return
+        self.state = "running"
+        self._publish()
+        t0 = time.monotonic()
+        period = self.cfg.tick_s / float(ctx.mission.get("rtf_target", 1.0))
+        for k in range(n_ticks):
+            for p, gate in self.gates.items():
+                src = p.schedule.source_of_due(k)
+                if src is None:
+                    continue
+                if ctx.mode == "lockstep":
+                    if not self._await_due(p, gate, k, src):
+                        self.state, self.detail = "stopping", "stop requested"
+                        return
+                elif not gate.has(k):
+                    self.misses[p.node] += 1
+            for p, gate in self.gates.items():
+                out = gate.take_latest(k)
+                if out is not None and p.role == "command":
+                    self.targets = _targets(out)
+            ts = time.perf_counter()
+            try:
+                plant.step(self.targets)
+            except SimulationError as e:
+                self.state, self.detail = "failed", str(e)
+                self.loop_wall_s = time.monotonic() - t0
+                return
+            self.step_ms.append((time.perf_counter() - ts) * 1e3)
+            self._publish()
+            if ctx.mode == "realtime":
+                delay = t0 + (k + 1) * period - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+            io.heartbeat("running", plant.tick, plant.sim_time_s)
+        self.loop_wall_s = time.monotonic() - t0
+        self.state = "done"
+
+    def stats(self) -> dict[str, Any]:
+        ms = np.asarray(self.step_ms) if self.step_ms else None
+        return {
+            "rate_hz": 1.0 / self.cfg.tick_s if self.plant.tick else None,
+            "deadline_misses": 0,
+            "solve_ms_p50": float(np.percentile(ms, 50)) if ms is not None else None,
+            "solve_ms_p99": float(np.percentile(ms, 99)) if ms is not None else None,
+            "decode_errors": self.io.counters.decode_errors,
+            "ticks": self.plant.tick,
+            "sim_time_s": self.plant.sim_time_s,
+            "loop_wall_time_s": self.loop_wall_s,
+            "state": self.state, "detail": self.detail,
+            "nan_dump": str(self.plant.guard.dump_path) if self.plant.guard.dump_path else None,
+            "deadline_misses_by_producer": {p.node: self.misses.get(p.node, 0)
+                                            for p in self.gates},
+            "plant_metrics": {**self.metrics.summary(), "sim_time_s": self.plant.sim_time_s},
+        }
+
+
+def run(ctx: NodeContext) -> None:
+    with NodeIO(ctx.zenoh, ctx.run_id, ctx.host, ctx.node) as io:
+        node = PlantNode(ctx, io)
+        try:
+            node.run()
+        finally:
+            # Stay up, reporting the final state, until the launcher says stop:
+            # it still has to query our statistics.
+            while not io.stop_requested.wait(0.02):
+                io.heartbeat(node.state if node.state in ("done", "failed") else "stopping",
+                             node.plant.tick, node.plant.sim_time_s, node.detail)

@@ -1,0 +1,196 @@
+"""The plant core: MuJoCo model of the wheeled ANYmal on its terrain, with sensors.
+
+Pure computation, no middleware: ``step(targets)`` advances one exchange tick
+(several physics substeps) and ``sense()`` / ``truth()`` read the result. The
+ideal-actuator path evaluates the joint-level command (PD + feed-forward) at
+every physics substep and clips it to the drive limits, as a perfect drive
+would; the emulated drives (issue 3) replace exactly this part.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from robot_sim.config import PlantConfig
+from robot_sim.description import (
+    JOINT_NAMES, LEGS, build_mjspec, load_description, wheel_geom_name,
+)
+from robot_sim.nan_guard import NanGuard
+from robot_sim.sensors import EncoderModel, ImuModel
+from robot_sim.terrain import add_terrain, height_at
+from robot_sim.terrain.build import GEOM_PREFIX
+
+N = len(JOINT_NAMES)
+#: Start the robot this far above its touching height so contacts settle without a jolt.
+DROP_CLEARANCE_M = 0.002
+
+
+@dataclass
+class JointTargets:
+    """Joint-level command, (16,) each: tau = tau_ff + kp (q_des - q) + kd (dq_des - dq)."""
+
+    q_des: np.ndarray
+    dq_des: np.ndarray
+    tau_ff: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+
+    @staticmethod
+    def zero() -> JointTargets:
+        z = np.zeros(N)
+        return JointTargets(z.copy(), z.copy(), z.copy(), z.copy(), z.copy())
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """What the robot senses. imu (3,) each in the base/IMU frame; joints (16,)."""
+
+    imu_accel_mps2: np.ndarray
+    imu_gyro_radps: np.ndarray
+    joint_pos_rad: np.ndarray
+    joint_vel_radps: np.ndarray
+    joint_tau_nm: np.ndarray
+
+
+@dataclass(frozen=True)
+class Truth:
+    """Ground truth. pos (3,) W; quat (4,) wxyz B->W; linvel (3,) W; angvel (3,) B;
+    joints (16,); wheel_contact (4,) bool; body_contact: a non-wheel geom touches terrain."""
+
+    base_pos_m: np.ndarray
+    base_quat_wxyz: np.ndarray
+    base_linvel_mps: np.ndarray
+    base_angvel_radps: np.ndarray
+    joint_pos_rad: np.ndarray
+    joint_vel_radps: np.ndarray
+    joint_tau_nm: np.ndarray
+    wheel_contact: np.ndarray
+    body_contact: bool
+
+
+def tilt_rad(quat_wxyz: np.ndarray) -> float:
+    """Angle between the base z axis and world z, rad."""
+    w, x, y, z = quat_wxyz
+    zz = 1.0 - 2.0 * (x * x + y * y)  # R[2, 2]
+    return math.acos(max(-1.0, min(1.0, zz)))
+
+
+class Plant:
+    """The wheeled ANYmal in MuJoCo.
+
+    Args:
+        cfg: plant configuration.
+        rng: the plant's random generator (sensor noise); two streams are split from it.
+        dump_dir: where the NaN guard writes ``nan_dump.npz`` (None: don't write).
+    """
+
+    def __init__(self, cfg: PlantConfig, rng: np.random.Generator,
+                 dump_dir: Path | None = None) -> None:
+        self.cfg = cfg
+        self.desc = load_description()
+        spec = build_mjspec(timestep_s=cfg.physics_dt_s)
+        add_terrain(spec, cfg.terrain)
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        imu_rng, enc_rng = rng.spawn(2)
+        self.imu = ImuModel(cfg.imu, imu_rng)
+        self.encoders = EncoderModel(cfg.encoders, enc_rng)
+        self.guard = NanGuard(cfg.nan_history_ticks, dump_dir)
+        m = self.model
+        jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in JOINT_NAMES]
+        self._qadr = np.array([m.jnt_qposadr[j] for j in jids])
+        self._vadr = np.array([m.jnt_dofadr[j] for j in jids])
+        self._act = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n)
+                              for n in JOINT_NAMES])
+        if (self._act < 0).any():
+            raise ValueError("every joint needs an actuator named after it")
+        self._limit = self.desc.effort_limits.copy()
+        self._vlimit = self.desc.velocity_limits.copy()
+        self._wheel_geoms = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM,
+                                                        wheel_geom_name(leg)) for leg in LEGS])
+        names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in range(m.ngeom)]
+        self._is_terrain = np.array([n.startswith(GEOM_PREFIX) for n in names])
+        self._acc_adr = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "imu_acc")]
+        self._gyr_adr = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "imu_gyro")]
+        self.tick = 0
+        self._tau = np.zeros(N)
+        self.reset()
+
+    @property
+    def sim_time_s(self) -> float:
+        return self.tick * self.cfg.tick_s
+
+    def reset(self) -> None:
+        """Standing pose at the configured start, wheels just above the terrain, at rest."""
+        d, s = self.data, self.cfg.start
+        mujoco.mj_resetData(self.model, d)
+        qpos = self.desc.qpos_stand_mj()
+        yaw = math.radians(s.yaw_deg)
+        ground = max(height_at(self.cfg.terrain, s.x_m, s.y_m), 0.0)
+        qpos[0:3] = (s.x_m, s.y_m, ground + self.desc.stand_base_height_m + DROP_CLEARANCE_M)
+        qpos[3:7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        d.qpos[:] = qpos
+        mujoco.mj_forward(self.model, d)
+        self.tick = 0
+        self._tau[:] = 0.0
+        self.start_height_m = float(qpos[2]) - DROP_CLEARANCE_M - ground
+
+    def step(self, u: JointTargets) -> None:
+        """Advance one tick: ``substeps`` physics steps with the ideal actuators."""
+        m, d = self.model, self.data
+        bad_before = d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+        for _ in range(self.cfg.substeps):
+            q = d.qpos[self._qadr]
+            dq = d.qvel[self._vadr]
+            tau = u.tau_ff + u.kp * (u.q_des - q) + u.kd * (u.dq_des - dq)
+            tau = np.clip(tau, -self._limit, self._limit)
+            # A drive at its speed limit gives no torque that would speed it up further.
+            tau = np.where((np.abs(dq) >= self._vlimit) & (tau * dq > 0), 0.0, tau)
+            d.ctrl[self._act] = tau
+            mujoco.mj_step(m, d)
+        self._tau = tau
+        self.tick += 1
+        self.guard.check(self.tick, d.qpos, d.qvel, d.ctrl,
+                         d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > bad_before)
+        self.guard.record(self.tick, d.qpos, d.qvel, d.ctrl)
+
+    def sense(self) -> Sensing:
+        d = self.data
+        acc = d.sensordata[self._acc_adr:self._acc_adr + 3]
+        gyr = d.sensordata[self._gyr_adr:self._gyr_adr + 3]
+        acc_m, gyr_m = self.imu.measure(acc, gyr, self.cfg.tick_s)
+        q_m, dq_m = self.encoders.measure(d.qpos[self._qadr], d.qvel[self._vadr])
+        return Sensing(acc_m, gyr_m, q_m, dq_m, self._tau.copy())
+
+    def truth(self) -> Truth:
+        d = self.data
+        wheel = np.zeros(4, dtype=bool)
+        body = False
+        for c in d.contact[: d.ncon]:
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if self._is_terrain[g1] == self._is_terrain[g2]:
+                continue
+            robot_geom = g2 if self._is_terrain[g1] else g1
+            hit = np.nonzero(self._wheel_geoms == robot_geom)[0]
+            if hit.size:
+                wheel[hit[0]] = True
+            else:
+                body = True
+        return Truth(
+            base_pos_m=d.qpos[0:3].copy(), base_quat_wxyz=d.qpos[3:7].copy(),
+            base_linvel_mps=d.qvel[0:3].copy(), base_angvel_radps=d.qvel[3:6].copy(),
+            joint_pos_rad=d.qpos[self._qadr].copy(), joint_vel_radps=d.qvel[self._vadr].copy(),
+            joint_tau_nm=self._tau.copy(), wheel_contact=wheel, body_contact=body,
+        )
+
+    def fallen(self, truth: Truth) -> bool:
+        """A fall per ``cfg.falls``: too much tilt, or the body on the ground after the grace time."""
+        f = self.cfg.falls
+        if tilt_rad(truth.base_quat_wxyz) > math.radians(f.max_tilt_deg):
+            return True
+        return truth.body_contact and self.sim_time_s > f.grace_s

@@ -1,0 +1,147 @@
+"""Typed message schemas, SI units, versioned by tag.
+
+Every message is a frozen msgspec Struct encoded as a msgpack array whose first
+element is the tag ``rw.<Name>/<version>``: a payload of another schema or
+version fails to decode instead of being misread. Validation happens on decode
+(lengths through annotations, finiteness and enums in ``__post_init__``).
+
+Joint arrays have shape (16,) in the order LF, RF, LH, RH and, within a leg,
+HAA, HFE, KFE, WHEEL.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+import msgspec
+
+N_JOINTS = 16
+
+Vec3 = Annotated[list[float], msgspec.Meta(min_length=3, max_length=3)]
+Quat = Annotated[list[float], msgspec.Meta(min_length=4, max_length=4)]
+Joints = Annotated[list[float], msgspec.Meta(min_length=N_JOINTS, max_length=N_JOINTS)]
+Flags4 = Annotated[list[bool], msgspec.Meta(min_length=4, max_length=4)]
+Tick = Annotated[int, msgspec.Meta(ge=0)]
+Name = Annotated[str, msgspec.Meta(min_length=1, max_length=64)]
+
+
+def _finite(msg: msgspec.Struct, *fields: str) -> None:
+    for f in fields:
+        v = getattr(msg, f)
+        vals = v if isinstance(v, list) else (v,)
+        if not all(math.isfinite(x) for x in vals):
+            raise ValueError(f"field `{f}` of {type(msg).__name__} is not finite")
+
+
+class _Msg(msgspec.Struct, array_like=True, frozen=True, tag_field="schema"):
+    pass
+
+
+class SensorFrame(_Msg, tag="rw.SensorFrame/1"):
+    """What the robot senses at one tick (published by the plant).
+
+    tick: plant tick k; sim_time_s = k * tick_s.
+    imu_accel_mps2 (3,): specific force in the IMU frame (= base frame), m/s^2.
+    imu_gyro_radps (3,): angular rate in the IMU frame, rad/s.
+    joint_pos_rad (16,), joint_vel_radps (16,): encoder readings.
+    joint_tau_nm (16,): joint torque measured by the drives, N m.
+    """
+
+    tick: Tick
+    sim_time_s: float
+    imu_accel_mps2: Vec3
+    imu_gyro_radps: Vec3
+    joint_pos_rad: Joints
+    joint_vel_radps: Joints
+    joint_tau_nm: Joints
+
+    def __post_init__(self) -> None:
+        _finite(self, "sim_time_s", "imu_accel_mps2", "imu_gyro_radps", "joint_pos_rad",
+                "joint_vel_radps", "joint_tau_nm")
+
+
+class JointCommand(_Msg, tag="rw.JointCommand/1"):
+    """A joint-level command, as real drives take it, per joint (16,):
+
+    tau = tau_ff_nm + kp_nm_per_rad * (q_des_rad - q) + kd_nms_per_rad * (dq_des_radps - dq),
+    evaluated by the drive (or the ideal actuator) at its own rate, then clipped
+    to the drive's limits.
+
+    due_tick: the tick from which it applies; source_tick: the input it was computed from.
+    """
+
+    due_tick: Tick
+    source_tick: Tick
+    q_des_rad: Joints
+    dq_des_radps: Joints
+    tau_ff_nm: Joints
+    kp_nm_per_rad: Joints
+    kd_nms_per_rad: Joints
+
+    def __post_init__(self) -> None:
+        _finite(self, "q_des_rad", "dq_des_radps", "tau_ff_nm", "kp_nm_per_rad", "kd_nms_per_rad")
+        if any(k < 0 for k in self.kp_nm_per_rad) or any(k < 0 for k in self.kd_nms_per_rad):
+            raise ValueError("JointCommand gains must be >= 0")
+        if self.due_tick < self.source_tick:
+            raise ValueError("JointCommand due_tick precedes source_tick")
+
+
+class TruthState(_Msg, tag="rw.TruthState/1"):
+    """Ground truth of the plant at one tick (world/truth only).
+
+    base_pos_m (3,) in W; base_quat_wxyz (4,) rotation B->W; base_linvel_mps (3,) in W;
+    base_angvel_radps (3,) in B; joints (16,); wheel_contact (4,) LF, RF, LH, RH.
+    """
+
+    tick: Tick
+    sim_time_s: float
+    base_pos_m: Vec3
+    base_quat_wxyz: Quat
+    base_linvel_mps: Vec3
+    base_angvel_radps: Vec3
+    joint_pos_rad: Joints
+    joint_vel_radps: Joints
+    joint_tau_nm: Joints
+    wheel_contact: Flags4
+
+    def __post_init__(self) -> None:
+        _finite(self, "sim_time_s", "base_pos_m", "base_quat_wxyz", "base_linvel_mps",
+                "base_angvel_radps", "joint_pos_rad", "joint_vel_radps", "joint_tau_nm")
+
+
+NodeState = Literal["starting", "ready", "running", "waiting", "done", "failed", "stopping"]
+
+
+class Heartbeat(_Msg, tag="rw.Heartbeat/1"):
+    """Published by every node from its main loop (never a side thread), so a
+    hung loop goes silent. ``seq`` counts heartbeats; ``tick`` is the last tick
+    the node handled (or -1)."""
+
+    node: Name
+    state: NodeState
+    seq: Tick
+    tick: int
+    sim_time_s: float
+    detail: str = ""
+
+
+class Control(_Msg, tag="rw.Control/1"):
+    """Operator -> all nodes of a run."""
+
+    command: Literal["stop"]
+    reason: str = ""
+
+
+SCHEMAS: tuple[type[_Msg], ...] = (SensorFrame, JointCommand, TruthState, Heartbeat, Control)
+
+
+class TickAck(_Msg, tag="rw.TickAck/1"):
+    """Output of a participant that only takes part in the clock (benchmarks, idle nodes)."""
+
+    due_tick: Tick
+    source_tick: Tick
+
+
+SCHEMAS = (*SCHEMAS, TickAck)
+SCHEMA_BY_NAME: dict[str, type[_Msg]] = {s.__name__: s for s in SCHEMAS}

@@ -1,0 +1,122 @@
+"""The loop of a clocked node: sensors in at tick k, output due at k + d.
+
+The same loop serves lockstep and realtime:
+
+- lockstep: every triggering input tick is processed in order; when the plant
+  re-sends an input this node already answered (its output may have been lost
+  while links came up), the last output is re-sent.
+- realtime: only the newest input is processed; older ones are stale.
+"""
+
+from __future__ import annotations
+
+import queue
+import time
+from collections.abc import Callable
+from typing import Any, Generic, Protocol, TypeVar
+
+import msgspec
+import numpy as np
+
+from rwlink.clock import Mode, Schedule
+from rwlink.session import NodeIO
+
+In = TypeVar("In", bound=msgspec.Struct)
+
+
+class Stamped(Protocol):
+    tick: int
+    sim_time_s: float
+
+
+class LoopStats:
+    """Per-node figures of the report's ``nodes.<name>`` entry."""
+
+    def __init__(self) -> None:
+        self.solve_ms: list[float] = []
+        self.outputs = 0
+        self.first_sim_s: float | None = None
+        self.last_sim_s = 0.0
+
+    def add(self, sim_time_s: float, solve_ms: float) -> None:
+        self.outputs += 1
+        self.solve_ms.append(solve_ms)
+        if self.first_sim_s is None:
+            self.first_sim_s = sim_time_s
+        self.last_sim_s = sim_time_s
+
+    def summary(self, tick_s: float) -> dict[str, Any]:
+        span = (self.last_sim_s - (self.first_sim_s or 0.0)) + tick_s
+        ms = np.asarray(self.solve_ms) if self.solve_ms else None
+        return {
+            "rate_hz": (self.outputs / span) if self.outputs else None,
+            "outputs": self.outputs,
+            "solve_ms_p50": float(np.percentile(ms, 50)) if ms is not None else None,
+            "solve_ms_p99": float(np.percentile(ms, 99)) if ms is not None else None,
+        }
+
+
+class ClockedNode(Generic[In]):
+    """Runs ``step(input) -> output`` on the node's schedule until stopped."""
+
+    def __init__(
+        self,
+        io: NodeIO,
+        mode: Mode,
+        schedule: Schedule,
+        tick_s: float,
+        input_key: str,
+        input_schema: type[In],
+        output_topic: str,
+        step: Callable[[In, int], msgspec.Struct],
+    ) -> None:
+        self.io, self.mode, self.schedule, self.tick_s = io, mode, schedule, tick_s
+        self.step = step
+        self.stats = LoopStats()
+        self._inbox: queue.SimpleQueue[In] = queue.SimpleQueue()
+        self._publish = io.publisher(output_topic)
+        self._last_tick = -1
+        self._last_out: msgspec.Struct | None = None
+        io.subscribe(input_key, input_schema, self._inbox.put)
+
+    def summary(self) -> dict[str, Any]:
+        out = self.stats.summary(self.tick_s)
+        out["decode_errors"] = self.io.counters.decode_errors
+        return out
+
+    def _next_batch(self, timeout_s: float) -> list[In]:
+        try:
+            first = self._inbox.get(timeout=timeout_s)
+        except queue.Empty:
+            return []
+        batch = [first]
+        while True:
+            try:
+                batch.append(self._inbox.get_nowait())
+            except queue.Empty:
+                return batch
+
+    def run(self) -> None:
+        io = self.io
+        while not io.stop_requested.is_set():
+            io.heartbeat("running" if self._last_tick >= 0 else "ready", self._last_tick,
+                         self.stats.last_sim_s)
+            batch = self._next_batch(0.02)
+            if self.mode == "realtime" and batch:
+                batch = [max(batch, key=lambda m: m.tick)]  # type: ignore[attr-defined]
+            for msg in sorted(batch, key=lambda m: m.tick):  # type: ignore[attr-defined]
+                self._handle(msg)
+
+    def _handle(self, msg: In) -> None:
+        tick: int = msg.tick  # type: ignore[attr-defined]
+        if tick == self._last_tick and self._last_out is not None:
+            self._publish(self._last_out)  # the plant is still waiting: re-send
+            return
+        if tick <= self._last_tick or not self.schedule.triggers(tick):
+            return
+        t0 = time.perf_counter()
+        out = self.step(msg, self.schedule.due_tick(tick))
+        solve_ms = (time.perf_counter() - t0) * 1e3
+        self._publish(out)
+        self._last_tick, self._last_out = tick, out
+        self.stats.add(msg.sim_time_s, solve_ms)  # type: ignore[attr-defined]
