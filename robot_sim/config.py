@@ -18,11 +18,21 @@ def _parse_terrain(value: object, path: str) -> tuple[Element, ...]:
 
 @dataclass(frozen=True)
 class StartPose:
-    """Where the robot starts, standing, wheels on the terrain."""
+    """Where the robot starts, standing, wheels on the terrain.
+
+    joint_jitter_rad: the leg joints start at the nominal stance plus a uniform
+        random offset of at most this much, drawn from the run's seed (a real
+        robot never starts exactly at nominal; it also makes the seed matter).
+    """
 
     x_m: float = 0.0
     y_m: float = 0.0
     yaw_deg: float = 0.0
+    joint_jitter_rad: float = 0.01
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.joint_jitter_rad <= 0.2:
+            raise ConfigError(f"joint_jitter_rad={self.joint_jitter_rad} must lie in [0, 0.2] rad")
 
 
 @dataclass(frozen=True)

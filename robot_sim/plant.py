@@ -97,7 +97,7 @@ class Plant:
         add_terrain(spec, cfg.terrain)
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
-        imu_rng, enc_rng = rng.spawn(2)
+        imu_rng, enc_rng, self._start_rng = rng.spawn(3)
         self.imu = ImuModel(cfg.imu, imu_rng)
         self.encoders = EncoderModel(cfg.encoders, enc_rng)
         self.guard = NanGuard(cfg.nan_history_ticks, dump_dir)
@@ -134,6 +134,9 @@ class Plant:
         ground = max(height_at(self.cfg.terrain, s.x_m, s.y_m), 0.0)
         qpos[0:3] = (s.x_m, s.y_m, ground + self.desc.stand_base_height_m + DROP_CLEARANCE_M)
         qpos[3:7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        jitter = self._start_rng.uniform(-s.joint_jitter_rad, s.joint_jitter_rad, N)
+        jitter[3::4] = 0.0  # wheels: their angle is arbitrary anyway
+        qpos[self._qadr] += jitter
         d.qpos[:] = qpos
         mujoco.mj_forward(self.model, d)
         self.tick = 0

@@ -26,7 +26,8 @@ def _parse(tp: Any, value: Any, path: str) -> Any:
     origin = get_origin(tp)
     if origin is Literal:
         choices = get_args(tp)
-        if value not in choices:
+        # Same type as well as equal: True == 1 and 1.0 == 1, but neither is the choice 1.
+        if not any(type(value) is type(c) and value == c for c in choices):
             raise ConfigError(
                 f"{path}: {value!r} is not valid; valid choices: {', '.join(map(str, choices))}"
             )
@@ -71,7 +72,10 @@ def _parse(tp: Any, value: Any, path: str) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{path}: expected a number, got {value!r}")
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:  # an int beyond the float range
+            raise ConfigError(f"{path}: {value!r} is out of range for a number") from None
     if tp is str:
         if not isinstance(value, str):
             raise ConfigError(f"{path}: expected a string, got {value!r}")

@@ -125,6 +125,9 @@ class Heartbeat(_Msg, tag="rw.Heartbeat/1"):
     sim_time_s: float
     detail: str = ""
 
+    def __post_init__(self) -> None:
+        _finite(self, "sim_time_s")
+
 
 class Control(_Msg, tag="rw.Control/1"):
     """Operator -> all nodes of a run."""

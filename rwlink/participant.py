@@ -4,7 +4,8 @@ The same loop serves lockstep and realtime:
 
 - lockstep: every triggering input tick is processed in order; when the plant
   re-sends an input this node already answered (its output may have been lost
-  while links came up), the last output is re-sent.
+  while links came up), that output is re-sent; a re-sent input it never saw
+  (it was restarted) is answered late rather than never, or the clock stalls.
 - realtime: only the newest input is processed; older ones are stale.
 """
 
@@ -76,7 +77,7 @@ class ClockedNode(Generic[In]):
         self._inbox: queue.SimpleQueue[In] = queue.SimpleQueue()
         self._publish = io.publisher(output_topic)
         self._last_tick = -1
-        self._last_out: msgspec.Struct | None = None
+        self._answered: dict[int, msgspec.Struct] = {}  # recent outputs by input tick
         io.subscribe(input_key, input_schema, self._inbox.put)
 
     def summary(self) -> dict[str, Any]:
@@ -109,14 +110,19 @@ class ClockedNode(Generic[In]):
 
     def _handle(self, msg: In) -> None:
         tick: int = msg.tick  # type: ignore[attr-defined]
-        if tick == self._last_tick and self._last_out is not None:
-            self._publish(self._last_out)  # the plant is still waiting: re-send
+        if tick in self._answered:
+            self._publish(self._answered[tick])  # the plant is still waiting: re-send
             return
-        if tick <= self._last_tick or not self.schedule.triggers(tick):
+        if not self.schedule.triggers(tick):
             return
+        if tick < self._last_tick and self.mode == "realtime":
+            return  # stale
         t0 = time.perf_counter()
         out = self.step(msg, self.schedule.due_tick(tick))
         solve_ms = (time.perf_counter() - t0) * 1e3
         self._publish(out)
-        self._last_tick, self._last_out = tick, out
+        self._last_tick = max(self._last_tick, tick)
+        self._answered[tick] = out
+        if len(self._answered) > 64:
+            del self._answered[min(self._answered)]
         self.stats.add(msg.sim_time_s, solve_ms)  # type: ignore[attr-defined]

@@ -189,12 +189,17 @@ class NodeIO:
 
         def on_query(query: zenoh.Query) -> None:
             try:
-                body = json.dumps(stats()).encode()
-            except Exception as e:  # never let a stats bug kill the queryable
-                log.exception("stats failed")
-                query.reply_err(str(e).encode())
-                return
-            query.reply(self.key("stats"), body)
+                try:
+                    body = json.dumps(stats()).encode()
+                except Exception as e:  # never let a stats bug kill the queryable
+                    log.exception("stats failed")
+                    query.reply_err(str(e).encode())
+                    return
+                query.reply(self.key("stats"), body)
+            finally:
+                # Finalize the query now: a logged traceback keeps this frame (and the
+                # query) alive, and the querier would wait out its whole timeout.
+                query.drop()
 
         self._decls.append(self.session.declare_queryable(self.key("stats"), on_query))
 

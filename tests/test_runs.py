@@ -1,0 +1,142 @@
+"""End-to-end runs: real processes, real Zenoh on loopback, the report contract."""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from runs_helpers import (
+    finish, launch, node_process, report, run_dir, run_processes, sigint, wait_running,
+)
+
+pytestmark = pytest.mark.timeout(240)
+
+CONTRACT = ("mission", "mode", "seed", "ok", "failure_reason", "sim_time_s", "wall_time_s", "rtf",
+            "ground_truth_digest", "distance_m", "mean_speed_mps", "max_speed_mps", "cot_mech",
+            "falls", "tracking", "estimator", "nodes", "can", "faults", "mission_result")
+
+
+def _mission_file(tmp: Path, duration_s: float, policy: str = "abort") -> Path:
+    path = tmp / f"stand_{policy}.yaml"
+    path.write_text(
+        "name: stand_test\n"
+        f"duration_s: {duration_s}\n"
+        f"supervision: {{policy: {policy}, stale_after_s: 0.3}}\n"
+        "plant:\n  terrain: [{type: flat}]\n"
+    )
+    return path
+
+
+def test_lockstep_same_seed_same_digest_concurrently_other_seed_differs(tmp_path: Path) -> None:
+    # Two runs at once with one seed (they also load each other), then another seed.
+    a, b = tmp_path / "a", tmp_path / "b"
+    pa, pb = launch(a, "stand", "--duration", "1.5", "--seed", "7"), \
+        launch(b, "stand", "--duration", "1.5", "--seed", "7")
+    (ra, oa), (rb, ob) = finish(pa), finish(pb)
+    assert ra == 0, oa
+    assert rb == 0, ob
+    rep_a, rep_b = report(a), report(b)
+    assert rep_a["run_id"] != rep_b["run_id"]
+    assert rep_a["ground_truth_digest"] == rep_b["ground_truth_digest"]
+    # Each run saw only its own plant: exactly one command per published tick.
+    for rep in (rep_a, rep_b):
+        assert rep["nodes"]["controller"]["outputs"] == 601  # ticks 0..600
+        assert rep["nodes"]["controller"]["decode_errors"] == 0
+    c = tmp_path / "c"
+    rc, oc = finish(launch(c, "stand", "--duration", "1.5", "--seed", "8"))
+    assert rc == 0, oc
+    assert report(c)["ground_truth_digest"] != rep_a["ground_truth_digest"]
+
+
+def test_report_contract_and_run_folder(tmp_path: Path) -> None:
+    rc, out = finish(launch(tmp_path, "stand", "--duration", "1.0"))
+    assert rc == 0, out
+    rdir = run_dir(tmp_path)
+    rep = report(tmp_path)
+    for k in CONTRACT:
+        assert k in rep, k
+    assert rep["ok"] is True and rep["falls"] == 0
+    assert rep["sim_time_s"] == pytest.approx(1.0)
+    assert rep["tracking"]["base_height_rmse_m"] < 0.02
+    assert rep["rtf"] > 0
+    for name in ("plant", "controller", "mission", "estimator", "planner", "dashboard"):
+        assert set(rep["nodes"][name]) >= {"rate_hz", "deadline_misses", "solve_ms_p50",
+                                           "solve_ms_p99", "decode_errors"}
+    assert rep["nodes"]["controller"]["rate_hz"] == pytest.approx(400.0, rel=1e-6)
+    assert rep["estimator"]["velocity_rmse_mps"] is None  # not measurable yet: null
+    for f in ("mission.yaml", "launch.json", "zenoh.json5", "logs/world-plant.log",
+              "logs/lpc-locomotion.log"):
+        assert (rdir / f).exists(), f
+    zenoh.Config.from_file(str(rdir / "zenoh.json5"))  # outside tools can attach
+
+
+def test_garbage_on_an_input_key_is_counted_and_run_goes_on(tmp_path: Path) -> None:
+    proc = launch(tmp_path, "stand", "--duration", "15")
+    rdir = wait_running(tmp_path, proc)
+    ctx = json.loads((rdir / "context.json").read_text())
+    sensors_key = f"rw/{ctx['run_id']}/world/plant/sensors"
+    with zenoh.open(zenoh.Config.from_file(str(rdir / "zenoh.json5"))) as s:
+        time.sleep(0.5)
+        for i in range(50):
+            s.put(sensors_key, b"\x93garbage" + bytes([i]))
+        time.sleep(0.3)
+        replies = [r.ok for r in s.get(f"rw/{ctx['run_id']}/lpc/controller/stats", timeout=3.0)
+                   if r.ok is not None]
+    assert replies, "no stats reply from the controller"
+    live = json.loads(replies[0].payload.to_bytes())
+    assert live["decode_errors"] == 50
+    rc, out = finish(proc)
+    assert rc == 0, out
+    rep = report(tmp_path)
+    assert rep["ok"] and rep["nodes"]["controller"]["decode_errors"] == 50
+
+
+def test_sigint_stops_everything(tmp_path: Path) -> None:
+    proc = launch(tmp_path, "stand", "--duration", "60")
+    rdir = wait_running(tmp_path, proc)
+    assert len(run_processes(rdir)) >= 2
+    sigint(proc)
+    rc, out = finish(proc, 30)
+    assert rc == 1, out
+    rep = report(tmp_path)
+    assert rep["ok"] is False and "SIGINT" in rep["failure_reason"]
+    time.sleep(0.2)
+    assert run_processes(rdir) == [], "orphans left behind"
+
+
+@pytest.mark.parametrize("how", ["crash", "hang"])
+def test_crashed_or_hung_node_detected_within_half_a_second(tmp_path: Path, how: str) -> None:
+    proc = launch(tmp_path, str(_mission_file(tmp_path, 60.0)))
+    rdir = wait_running(tmp_path, proc)
+    victim = node_process(rdir, "lpc-locomotion")
+    t_fault = time.time()
+    victim.send_signal(signal.SIGKILL if how == "crash" else signal.SIGSTOP)
+    rc, out = finish(proc, 60)
+    assert rc == 1, out
+    rep = report(tmp_path)
+    assert rep["faults"], rep
+    fault = rep["faults"][0]
+    assert fault["reaction"] == "abort"
+    latency = fault["detected_wall_unix"] - t_fault
+    assert latency <= 0.5, f"detected after {latency:.3f} s: {fault}"
+    assert "lpc-locomotion" in rep["failure_reason"] or "controller" in rep["failure_reason"]
+    time.sleep(0.2)
+    assert run_processes(rdir) == []
+
+
+def test_restart_policy_brings_the_controller_back(tmp_path: Path) -> None:
+    proc = launch(tmp_path, str(_mission_file(tmp_path, 8.0, policy="restart")))
+    rdir = wait_running(tmp_path, proc)
+    node_process(rdir, "lpc-locomotion").kill()
+    rc, out = finish(proc, 90)
+    rep = report(tmp_path)
+    assert rep["faults"] and rep["faults"][0]["reaction"] == "restart", rep["faults"]
+    assert rep["faults"][0]["recovered"] is True
+    assert rep["mission_result"]["restarts"] == 1
+    assert rc == 0, out
+    assert rep["sim_time_s"] == pytest.approx(8.0)
