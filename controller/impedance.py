@@ -21,7 +21,11 @@ import numpy as np
 import pinocchio as pin
 
 from robot_sim.description import (
-    LEGS, RobotDescription, pin_model, wheel_contact_from_pose, wheel_site_name,
+    LEGS,
+    RobotDescription,
+    pin_model,
+    wheel_contact_from_pose,
+    wheel_site_name,
 )
 from rwlink.errors import ConfigError
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from controller.impedance import ImpedanceController, ImpedanceGains
 from robot_sim.description import load_description
 from rwlink.config import from_dict
@@ -10,8 +12,6 @@ from rwlink.messages import JointCommand, SensorFrame
 from rwlink.node_context import NodeContext
 from rwlink.participant import ClockedNode
 from rwlink.session import NodeIO
-
-import numpy as np
 
 
 def run(ctx: NodeContext) -> None:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
-from typing import Optional
 
 import typer
 from rich.console import Console
@@ -20,11 +19,11 @@ console = Console(stderr=True)
 @app.command()
 def run(
     mission: str = typer.Argument("stand", help="A built-in mission's name or a mission YAML."),
-    mode: Optional[str] = typer.Option(None, help="lockstep | realtime (default: the mission's)"),
-    seed: Optional[int] = typer.Option(None, help="Random seed (default: the mission's)."),
-    duration: Optional[float] = typer.Option(None, help="Sim duration in s."),
+    mode: str | None = typer.Option(None, help="lockstep | realtime (default: the mission's)"),
+    seed: int | None = typer.Option(None, help="Random seed (default: the mission's)."),
+    duration: float | None = typer.Option(None, help="Sim duration in s."),
     out: Path = typer.Option(Path("runs"), help="Folder for run folders."),
-    actuators: Optional[str] = typer.Option(None, help="emulated | ideal"),
+    actuators: str | None = typer.Option(None, help="emulated | ideal"),
     quiet: bool = typer.Option(False, help="No progress display."),
 ) -> None:
     """Launch a mission, supervise it, write its run folder; exit 0 if report.ok."""

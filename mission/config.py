@@ -67,6 +67,10 @@ class ZenohOptions:
 
 @dataclass(frozen=True)
 class MissionConfig:
+    """A mission. ``idle_participants`` extra clocked nodes that only acknowledge
+    each tick (after busy work of ``idle_work_ms``) measure what the clock costs
+    per participant and how deadline misses are counted; 0 in real missions."""
+
     name: str
     description: str = ""
     mode: Mode = "lockstep"
@@ -79,6 +83,7 @@ class MissionConfig:
     supervision: SupervisionConfig = field(default_factory=SupervisionConfig)
     zenoh: ZenohOptions = field(default_factory=ZenohOptions)
     idle_participants: int = 0
+    idle_work_ms: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.name or not self.name.replace("_", "").replace("-", "").isalnum():
@@ -89,6 +94,8 @@ class MissionConfig:
             raise ConfigError(f"rtf_target={self.rtf_target} must be > 0")
         if not 0 <= self.idle_participants <= 32:
             raise ConfigError(f"idle_participants={self.idle_participants} must lie in [0, 32]")
+        if not 0.0 <= self.idle_work_ms <= 100.0:
+            raise ConfigError(f"idle_work_ms={self.idle_work_ms} must lie in [0, 100] ms")
         if self.actuators not in ACTUATORS_AVAILABLE:
             raise ConfigError(
                 f"actuators={self.actuators!r} is not available yet; "

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 from mission.config import MissionConfig
 from rwlink.clock import Schedule
 from rwlink.config import from_dict, to_dict
+from rwlink.errors import ConfigError
 from rwlink.keys import HOSTS
 from rwlink.node_context import Participant
-from rwlink.errors import ConfigError
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ import secrets
 import signal
 import time
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -49,7 +49,7 @@ class Fault:
 
 def make_run_dir(out: Path, mission: str) -> tuple[str, Path]:
     """A fresh ``<out>/<stamp>-<mission>`` folder and the run id used in keys."""
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
+    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
     run_id = f"{stamp}-{secrets.token_hex(3)}"
     run_dir = out / f"{run_id}-{mission}"
     (run_dir / "logs").mkdir(parents=True)

@@ -39,7 +39,7 @@ class NanGuard:
         what = "non-finite state" if not finite else "MuJoCo reported a bad (non-finite) qacc"
         if self.dump_dir is not None:
             self.dump_path = Path(self.dump_dir) / "nan_dump.npz"
-            ticks, qp, qv, u = zip(*self._buf)
+            ticks, qp, qv, u = zip(*self._buf, strict=True)
             np.savez(self.dump_path, tick=np.array(ticks), qpos=np.array(qp), qvel=np.array(qv),
                      ctrl=np.array(u))
             log.error("%s at tick %d; last %d states in %s", what, tick, len(ticks),

@@ -46,6 +46,7 @@ class PlantNode:
         self.targets = JointTargets.zero()
         self.gates: dict[Participant, DueGate[Any]] = {}
         self.misses: dict[str, int] = collections.Counter()
+        self.overruns = 0  # realtime: ticks that started more than a tick late
         self.history: collections.OrderedDict[int, SensorFrame] = collections.OrderedDict()
         self.step_ms: list[float] = []
         self.loop_wall_s: float | None = None
@@ -145,6 +146,8 @@ class PlantNode:
                 delay = t0 + (k + 1) * period - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
+                elif delay < -period:
+                    self.overruns += 1
             io.heartbeat("running", plant.tick, plant.sim_time_s)
         self.loop_wall_s = time.monotonic() - t0
         self.state = "done"
@@ -153,7 +156,7 @@ class PlantNode:
         ms = np.asarray(self.step_ms) if self.step_ms else None
         return {
             "rate_hz": 1.0 / self.cfg.tick_s if self.plant.tick else None,
-            "deadline_misses": 0,
+            "deadline_misses": self.overruns,
             "solve_ms_p50": float(np.percentile(ms, 50)) if ms is not None else None,
             "solve_ms_p99": float(np.percentile(ms, 99)) if ms is not None else None,
             "decode_errors": self.io.counters.decode_errors,

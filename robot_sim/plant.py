@@ -18,7 +18,11 @@ import numpy as np
 
 from robot_sim.config import PlantConfig
 from robot_sim.description import (
-    JOINT_NAMES, LEGS, build_mjspec, load_description, wheel_geom_name,
+    JOINT_NAMES,
+    LEGS,
+    build_mjspec,
+    load_description,
+    wheel_geom_name,
 )
 from robot_sim.nan_guard import NanGuard
 from robot_sim.sensors import EncoderModel, ImuModel

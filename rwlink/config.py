@@ -9,6 +9,7 @@ parsing (``fn(value, path)``), e.g. the terrain element list.
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from typing import Any, Literal, TypeVar, get_args, get_origin
@@ -54,7 +55,7 @@ def _parse(tp: Any, value: Any, path: str) -> Any:
             return tuple(_parse(args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
         if len(args) != len(value):
             raise ConfigError(f"{path}: expected {len(args)} items, got {len(value)}")
-        return tuple(_parse(a, v, f"{path}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+        return tuple(_parse(a, v, f"{path}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True)))
     if origin is dict:
         if not isinstance(value, dict):
             raise ConfigError(f"{path}: expected a mapping, got {value!r}")
@@ -73,9 +74,12 @@ def _parse(tp: Any, value: Any, path: str) -> Any:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{path}: expected a number, got {value!r}")
         try:
-            return float(value)
+            f = float(value)
         except OverflowError:  # an int beyond the float range
             raise ConfigError(f"{path}: {value!r} is out of range for a number") from None
+        if not math.isfinite(f):  # YAML .nan / .inf
+            raise ConfigError(f"{path}: {value!r} is not a finite number")
+        return f
     if tp is str:
         if not isinstance(value, str):
             raise ConfigError(f"{path}: expected a string, got {value!r}")

@@ -112,8 +112,8 @@ class NodeIO:
         self._hb_last = 0.0
         self.stop_requested = threading.Event()
         self.stop_reason = ""
-        _LIVE.add(self)
         self.session = open_session(settings)
+        _LIVE.add(self)
         try:
             self._hb_pub = self.publisher("heartbeat")
             self.subscribe(key(run, "operator", "mission", "control"), Control, self._on_control)

@@ -21,7 +21,7 @@ def test_schedule_defaults_and_examples() -> None:
 
     s = Schedule(period_ticks=4, latency_ticks=3)
     assert [k for k in range(-8, 20) if s.triggers(k)] == [0, 4, 8, 12, 16]
-    assert [k for k in range(0, 20) if s.source_of_due(k) is not None] == [3, 7, 11, 15, 19]
+    assert [k for k in range(20) if s.source_of_due(k) is not None] == [3, 7, 11, 15, 19]
     assert s.source_of_due(7) == 4 and s.source_of_due(8) is None and s.source_of_due(2) is None
     assert s.due_tick(4) == 7
 

@@ -221,7 +221,7 @@ def test_float_fields_found() -> None:
 def test_non_finite_float_rejected(schema: type, bad: float) -> None:
     good = EXAMPLES[schema]
     assert CODECS[schema].decode(encode(good)) == good
-    for idx, name, is_list in _float_fields(schema):
+    for idx, _name, is_list in _float_fields(schema):
         raw = _raw(good)
         if is_list:
             raw[idx] = list(raw[idx])

@@ -88,7 +88,7 @@ def test_settings_stay_on_loopback() -> None:
 
 
 def test_typed_pubsub_between_two_nodes() -> None:
-    with hub_session() as (hub, settings), \
+    with hub_session() as (_hub, settings), \
             NodeIO(settings, "r1", "world", "plant") as a, \
             NodeIO(settings, "r1", "lpc", "controller") as b:
         inbox = Inbox()
@@ -325,18 +325,26 @@ def test_clocked_node_lockstep() -> None:
             hub.put(in_key, encode(frame(8)))
             wait_for(lambda: len(got()) > n, what="the re-sent output")
             assert got()[n] == TickAck(11, 8)
-            # An old tick or a non-triggering re-send: nothing.
+            # An older answered tick re-sent (a restarted plant): its own output again, no
+            # step; a non-triggering tick: nothing; the next triggering tick: a step.
             hub.put(in_key, encode(frame(4)))
             hub.put(in_key, encode(frame(9)))
             hub.put(in_key, encode(frame(10)))
             wait_for(lambda: got()[-1].source_tick == 10, what="output of tick 10")
-            assert [o.source_tick for o in got()[n:]] == [8, 10]
+            assert got()[n:] == [TickAck(11, 8), TickAck(7, 4), TickAck(13, 10)]
             assert len(steps) == 6
+            # A triggering tick never seen (skipped) is answered late rather than never.
+            hub.put(in_key, encode(frame(14)))
+            hub.put(in_key, encode(frame(12)))
+            wait_for(lambda: len(steps) == 8, what="steps of ticks 14 and 12")
+            assert sorted(steps[-2:]) == [(12, 15), (14, 17)]  # order depends on batching
+            wait_for(lambda: {12, 14} <= {o.source_tick for o in got()}, what="outputs 12, 14")
+            assert all(o.due_tick == o.source_tick + 3 for o in got())
             # Garbage on the input key is counted, not stepped on.
             hub.put(in_key, b"\x93junk")
             wait_for(lambda: io.counters.decode_errors == 1, what="a decode error")
             s = node.summary()
-            assert s["outputs"] == 6 and s["decode_errors"] == 1
+            assert s["outputs"] == 8 and s["decode_errors"] == 1
             assert s["solve_ms_p50"] is not None and s["solve_ms_p50"] >= 0.0
             # Stop from the operator ends the loop.
             ck = key(run, "operator", "mission", "control")
@@ -366,6 +374,11 @@ def test_clocked_node_realtime_takes_newest() -> None:
             wait_for(lambda: steps, what="a step")
             time.sleep(0.05)
             assert steps == [7]
+            node._inbox.put(frame(5))  # older than the newest handled: stale
+            node._inbox.put(frame(8))
+            wait_for(lambda: len(steps) == 2, what="a second step")
+            time.sleep(0.05)
+            assert steps == [7, 8]
         finally:
             io.request_stop("done")
             th.join(5.0)

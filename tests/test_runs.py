@@ -9,9 +9,15 @@ from pathlib import Path
 
 import pytest
 import zenoh
-
 from runs_helpers import (
-    finish, launch, node_process, report, run_dir, run_processes, sigint, wait_running,
+    finish,
+    launch,
+    node_process,
+    report,
+    run_dir,
+    run_processes,
+    sigint,
+    wait_running,
 )
 
 pytestmark = pytest.mark.timeout(240)
