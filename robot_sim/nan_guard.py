@@ -21,10 +21,11 @@ class NanGuard:
     the NaN), after writing ``nan_dump.npz`` to ``dump_dir`` (if given).
     """
 
-    def __init__(self, history: int, dump_dir: Path | None) -> None:
+    def __init__(self, history: int, dump_dir: Path | None, tick_s: float = 0.0) -> None:
         self._buf: collections.deque[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = (
             collections.deque(maxlen=history))
         self.dump_dir = dump_dir
+        self.tick_s = tick_s
         self.dump_path: Path | None = None
 
     def record(self, tick: int, qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray) -> None:
@@ -32,11 +33,12 @@ class NanGuard:
 
     def check(self, tick: int, qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray,
               bad_qacc: bool) -> None:
-        finite = np.isfinite(qpos).all() and np.isfinite(qvel).all()
+        finite = np.isfinite(qpos).all() and np.isfinite(qvel).all() and np.isfinite(ctrl).all()
         if finite and not bad_qacc:
             return
         self.record(tick, qpos, qvel, ctrl)
-        what = "non-finite state" if not finite else "MuJoCo reported a bad (non-finite) qacc"
+        what = ("non-finite state/command" if not finite
+                else "MuJoCo reported a bad (non-finite) state or command and reset it")
         if self.dump_dir is not None:
             self.dump_path = Path(self.dump_dir) / "nan_dump.npz"
             ticks, qp, qv, u = zip(*self._buf, strict=True)
@@ -44,5 +46,5 @@ class NanGuard:
                      ctrl=np.array(u))
             log.error("%s at tick %d; last %d states in %s", what, tick, len(ticks),
                       self.dump_path)
-        raise SimulationError(f"{what} at tick {tick} (t = {tick}); "
+        raise SimulationError(f"{what} at tick {tick} (t = {tick * self.tick_s:.4f} s); "
                               f"last states in {self.dump_path or '(not written)'}")

@@ -32,6 +32,9 @@ from robot_sim.terrain.build import GEOM_PREFIX
 N = len(JOINT_NAMES)
 #: Start the robot this far above its touching height so contacts settle without a jolt.
 DROP_CLEARANCE_M = 0.002
+#: MuJoCo warnings after which it has zeroed a bad ctrl or reset the state itself.
+_BAD_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                 mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)
 
 
 @dataclass
@@ -104,7 +107,7 @@ class Plant:
         imu_rng, enc_rng, self._start_rng = rng.spawn(3)
         self.imu = ImuModel(cfg.imu, imu_rng)
         self.encoders = EncoderModel(cfg.encoders, enc_rng)
-        self.guard = NanGuard(cfg.nan_history_ticks, dump_dir)
+        self.guard = NanGuard(cfg.nan_history_ticks, dump_dir, cfg.tick_s)
         m = self.model
         jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in JOINT_NAMES]
         self._qadr = np.array([m.jnt_qposadr[j] for j in jids])
@@ -150,7 +153,7 @@ class Plant:
     def step(self, u: JointTargets) -> None:
         """Advance one tick: ``substeps`` physics steps with the ideal actuators."""
         m, d = self.model, self.data
-        bad_before = d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+        bad_before = [d.warning[w].number for w in _BAD_WARNINGS]
         for _ in range(self.cfg.substeps):
             q = d.qpos[self._qadr]
             dq = d.qvel[self._vadr]
@@ -159,11 +162,17 @@ class Plant:
             # A drive at its speed limit gives no torque that would speed it up further.
             tau = np.where((np.abs(dq) >= self._vlimit) & (tau * dq > 0), 0.0, tau)
             d.ctrl[self._act] = tau
+            if not (np.isfinite(tau).all() and np.isfinite(d.qpos).all()
+                    and np.isfinite(d.qvel).all()):
+                # MuJoCo would silently zero a bad ctrl or reset a bad state (hiding
+                # the NaN); stop here so the guard sees and dumps the bad state.
+                break
             mujoco.mj_step(m, d)
         self._tau = tau
         self.tick += 1
-        self.guard.check(self.tick, d.qpos, d.qvel, d.ctrl,
-                         d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > bad_before)
+        mj_bad = any(d.warning[w].number > b
+                     for w, b in zip(_BAD_WARNINGS, bad_before, strict=True))
+        self.guard.check(self.tick, d.qpos, d.qvel, d.ctrl, mj_bad)
         self.guard.record(self.tick, d.qpos, d.qvel, d.ctrl)
 
     def sense(self) -> Sensing:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -39,11 +41,17 @@ def _mission_file(tmp: Path, duration_s: float, policy: str = "abort") -> Path:
 
 
 def test_lockstep_same_seed_same_digest_concurrently_other_seed_differs(tmp_path: Path) -> None:
-    # Two runs at once with one seed (they also load each other), then another seed.
+    # Two runs at once with one seed, on a machine loaded by a busy loop as well
+    # as by each other; then another seed.
     a, b = tmp_path / "a", tmp_path / "b"
-    pa, pb = launch(a, "stand", "--duration", "1.5", "--seed", "7"), \
-        launch(b, "stand", "--duration", "1.5", "--seed", "7")
-    (ra, oa), (rb, ob) = finish(pa), finish(pb)
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        pa, pb = launch(a, "stand", "--duration", "1.5", "--seed", "7"), \
+            launch(b, "stand", "--duration", "1.5", "--seed", "7")
+        (ra, oa), (rb, ob) = finish(pa), finish(pb)
+    finally:
+        hog.kill()
+        hog.wait()
     assert ra == 0, oa
     assert rb == 0, ob
     rep_a, rep_b = report(a), report(b)
@@ -146,3 +154,42 @@ def test_restart_policy_brings_the_controller_back(tmp_path: Path) -> None:
     assert rep["mission_result"]["restarts"] == 1
     assert rc == 0, out
     assert rep["sim_time_s"] == pytest.approx(8.0)
+
+
+def test_bad_mission_is_rejected_before_anything_starts(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: bad\nmode: warp\n")
+    out = tmp_path / "runs"
+    rc, text = finish(launch(out, str(bad)))
+    assert rc == 2
+    assert "$.mode" in text and "lockstep" in text and "realtime" in text
+    assert not out.exists(), "a run folder was created for a rejected mission"
+    bad.write_text("name: bad\nplant: {terrain: [{type: lava}]}\n")
+    rc, text = finish(launch(out, str(bad)))
+    assert rc == 2 and "lava" in text and "incline" in text
+    assert not out.exists()
+
+
+def test_missions_lists_builtins() -> None:
+    import subprocess
+
+    from runs_helpers import ROLLERWALK
+
+    out = subprocess.run([*ROLLERWALK, "missions"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and "stand" in out.stdout
+
+
+def test_router_endpoint_option(tmp_path: Path) -> None:
+    from rwlink.session import free_loopback_endpoint
+
+    ep = free_loopback_endpoint()
+    cfg = {"mode": "router", "listen": {"endpoints": [ep]},
+           "scouting": {"multicast": {"enabled": False}}}
+    with zenoh.open(zenoh.Config.from_json5(json.dumps(cfg))):
+        path = tmp_path / "router.yaml"
+        path.write_text(f"name: via_router\nduration_s: 1.0\nzenoh: {{router: '{ep}'}}\n")
+        rc, out = finish(launch(tmp_path / "runs", str(path)))
+    assert rc == 0, out
+    rep = report(tmp_path / "runs")
+    assert rep["ok"] and rep["nodes"]["controller"]["outputs"] == 401
+    assert json.loads((run_dir(tmp_path / "runs") / "zenoh.json5").read_text())["mode"] == "client"
