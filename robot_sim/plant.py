@@ -22,6 +22,7 @@ from robot_sim.description import (
     LEGS,
     build_mjspec,
     load_description,
+    wheel_contacts_mj,
     wheel_geom_name,
 )
 from robot_sim.nan_guard import NanGuard
@@ -145,10 +146,16 @@ class Plant:
         jitter[3::4] = 0.0  # wheels: their angle is arbitrary anyway
         qpos[self._qadr] += jitter
         d.qpos[:] = qpos
+        # The jitter moves the wheels: lift the base so the lowest wheel clears the
+        # terrain under it by DROP_CLEARANCE_M.
+        mujoco.mj_kinematics(self.model, d)
+        lowest = min(c[2] - max(height_at(self.cfg.terrain, c[0], c[1]), 0.0)
+                     for c in wheel_contacts_mj(self.model, d, self.desc))
+        d.qpos[2] += DROP_CLEARANCE_M - lowest
         mujoco.mj_forward(self.model, d)
         self.tick = 0
         self._tau[:] = 0.0
-        self.start_height_m = float(qpos[2]) - DROP_CLEARANCE_M - ground
+        self.start_height_m = float(d.qpos[2]) - DROP_CLEARANCE_M - ground
 
     def step(self, u: JointTargets) -> None:
         """Advance one tick: ``substeps`` physics steps with the ideal actuators."""

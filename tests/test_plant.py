@@ -75,7 +75,10 @@ def test_reset_start_pose_and_wheels_touch(desc):
     np.testing.assert_allclose(tr.base_pos_m[:2], (0.7, -0.4), atol=1e-12)
     w, _, _, z = tr.base_quat_wxyz
     assert math.degrees(2 * math.atan2(z, w)) == pytest.approx(30.0, abs=1e-9)
-    assert tr.base_pos_m[2] == pytest.approx(desc.stand_base_height_m + DROP_CLEARANCE_M)
+    # The joint jitter moves the wheels; the lowest one starts DROP_CLEARANCE_M up.
+    assert min(wheel_contacts_mj(p.model, p.data, desc)[:, 2]) == pytest.approx(
+        DROP_CLEARANCE_M, abs=1e-9)
+    assert tr.base_pos_m[2] == pytest.approx(desc.stand_base_height_m, abs=0.01)
     _run(p, _hold(p), 0.1)
     tr = p.truth()
     assert tr.wheel_contact.all()
@@ -90,14 +93,14 @@ def test_reset_start_pose_and_wheels_touch(desc):
 ])
 def test_reset_places_robot_on_top_of_raised_terrain(desc, terrain, x, top):
     p = _plant(terrain=terrain, start=StartPose(x_m=x))
-    assert p.truth().base_pos_m[2] == pytest.approx(top + desc.stand_base_height_m
-                                                    + DROP_CLEARANCE_M, abs=1e-9)
+    assert min(wheel_contacts_mj(p.model, p.data, desc)[:, 2]) == pytest.approx(
+        top + DROP_CLEARANCE_M, abs=1e-9)
     _run(p, _hold(p), 0.2)
     tr = p.truth()
     assert tr.wheel_contact.all() and not tr.body_contact
     # settled on the top surface: within 1 cm of the stand height above it
     assert tr.base_pos_m[2] - top == pytest.approx(desc.stand_base_height_m, abs=0.01)
-    assert p.start_height_m == pytest.approx(desc.stand_base_height_m, abs=1e-9)
+    assert p.start_height_m == pytest.approx(desc.stand_base_height_m, abs=0.01)
 
 
 # --- torque limits -------------------------------------------------------------------
