@@ -17,7 +17,7 @@ import threading
 from pathlib import Path
 
 from mission.launch import LaunchDescription
-from rwlink.config import from_dict
+from rwlink.config import from_dict, to_dict
 from rwlink.node_context import NodeContext
 from rwlink.session import request_stop_all
 
@@ -65,7 +65,7 @@ def main(argv: list[str]) -> int:
             "schedule": None if spec.schedule is None else
             {"period_ticks": spec.schedule.period_ticks,
              "latency_ticks": spec.schedule.latency_ticks},
-            "participants": json.loads(launch.to_json())["participants"],
+            "participants": to_dict(launch.participants),
         })
         try:
             _resolve(spec.entry)(ctx)

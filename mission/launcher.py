@@ -169,16 +169,17 @@ class Launcher:
                 elif time.monotonic() - t_start > sv.startup_timeout_s:
                     missing = [n for n, s in snap.items() if s.last_beat_wall is None]
                     return f"startup timeout: no heartbeat from {', '.join(missing)}"
-            problems = self._process_problems() + sup.problems(sv.stale_after_s)
+            problems = self._process_problems() + [
+                (self._process_of(node), what) for node, what in sup.problems(sv.stale_after_s)]
             if not problems:
                 continue
-            culprit = self._culprit(problems)
-            fault = Fault(problems[0], None, plant.sim_time_s, "abort", False)
+            culprit, what = problems[0]
+            fault = Fault(what, None, plant.sim_time_s, "abort", False)
             self.faults.append(fault)
-            if (sv.policy == "restart" and culprit is not None and culprit.spec.restartable
+            if (sv.policy == "restart" and culprit.spec.restartable
                     and culprit.restarts < sv.max_restarts):
                 fault.reaction = "restart"
-                log.warning("%s: restarting process %s", problems[0], culprit.spec.name)
+                log.warning("%s: restarting process %s", what, culprit.spec.name)
                 culprit.kill_now()
                 culprit.stop(0.0)
                 culprit.restarts += 1
@@ -187,23 +188,19 @@ class Launcher:
                     restart_pending[n.name] = fault
                 culprit.start()
                 continue
-            return problems[0]
+            return what
 
-    def _process_problems(self) -> list[str]:
+    def _process_problems(self) -> list[tuple[ManagedProcess, str]]:
         out = []
         for p in self.procs:
             rc = p.returncode()
             if rc is not None:
                 nodes = ", ".join(n.name for n in p.spec.nodes)
-                out.append(f"process {p.spec.name} ({nodes}) exited with code {rc}")
+                out.append((p, f"process {p.spec.name} ({nodes}) exited with code {rc}"))
         return out
 
-    def _culprit(self, problems: list[str]) -> ManagedProcess | None:
-        for p in self.procs:
-            names = [p.spec.name] + [n.name for n in p.spec.nodes]
-            if any(f" {n} " in f" {problems[0]} " for n in names):
-                return p
-        return None
+    def _process_of(self, node: str) -> ManagedProcess:
+        return next(p for p in self.procs if any(n.name == node for n in p.spec.nodes))
 
     # -- the end -------------------------------------------------------------------
     def _collect_stats(self, hub: zenoh.Session, run_id: str) -> dict[str, dict[str, Any]]:

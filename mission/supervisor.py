@@ -79,17 +79,17 @@ class Supervisor:
         with self._lock:
             self.nodes[node] = NodeStatus(node)
 
-    def problems(self, stale_after_s: float) -> list[str]:
-        """Nodes that were up and are now silent or gone."""
+    def problems(self, stale_after_s: float) -> list[tuple[str, str]]:
+        """(node, what) for nodes that were up and are now silent or gone."""
         now = time.monotonic()
         out = []
         with self._lock:
             for st in self.nodes.values():
                 if st.last_beat_wall is not None and now - st.last_beat_wall > stale_after_s:
-                    out.append(f"node {st.name} is hung or gone: no heartbeat for "
-                               f"{now - st.last_beat_wall:.2f} s")
+                    out.append((st.name, f"node {st.name} is hung or gone: no heartbeat for "
+                                         f"{now - st.last_beat_wall:.2f} s"))
                 elif st.ever_alive and not st.alive:
-                    out.append(f"node {st.name} lost its liveliness token")
+                    out.append((st.name, f"node {st.name} lost its liveliness token"))
         return out
 
     def close(self) -> None:
