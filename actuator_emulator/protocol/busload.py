@@ -51,7 +51,6 @@ interfaces both carry FD frames).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
