@@ -97,8 +97,9 @@ class SeaParams:
     spring_damping_nms_per_rad: float = 2.0
     torque_limit_nm: float = 80.0
     speed_limit_radps: float = 7.5
-    #: Torque in the direction of motion fades to 0 over this speed band below the limit.
-    speed_limit_band_radps: float = 0.75
+    #: Torque in the direction of motion fades to 0 over this band below the limit and turns
+    #: into braking (full at limit + band) above it.
+    speed_limit_band_radps: float = 1.0
     torque_loop_rate_hz: float = 10000.0
     torque_bandwidth_hz: float = 80.0           # design; published ANYdrive: > 70 Hz
     damping_ratio: float = 1.0

@@ -1,0 +1,69 @@
+"""Wheel drives: motor + low-ratio gearbox, no spring, vectorized over n drives.
+
+The rotor's reflected inertia is rigid with the wheel (plant armature), so the drive
+state is only the motor torque behind its current loop (first-order lag at
+``current_bandwidth_hz``, exact discretization). Per substep: setpoint law (TORQUE,
+VELOCITY with the derived gain, JOINT_PD, FREEZE) against ``q(t) = q_k + dq_k t``,
+clipped to 32 Nm and faded to zero in the direction of motion near the speed limit;
+output torque = motor torque - gearbox friction(dq), clipped to the joint limit.
+The coupling returns tau_ff = the tick-mean output torque, kp = kd = 0.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from actuator_emulator.drives.coupling import DriveBank, DriveCouplingOutput
+from actuator_emulator.drives.firmware import Mode
+from actuator_emulator.drives.params import FirmwareParams, WheelDriveParams
+
+
+class WheelDriveBank(DriveBank):
+    """n wheel drives with firmware (arguments as :class:`SeaDriveBank`)."""
+
+    SUPPORTED_MODES = (Mode.FREEZE, Mode.TORQUE, Mode.JOINT_PD, Mode.VELOCITY, Mode.DISABLE)
+
+    def __init__(self, n: int, params: WheelDriveParams = WheelDriveParams(),
+                 firmware: FirmwareParams = FirmwareParams(), tick_s: float = 0.0025,
+                 q_min_rad=None, q_max_rad=None, t0_s: float = 0.0) -> None:
+        super().__init__(n, firmware, params.thermal, tick_s, params.torque_loop_rate_hz,
+                         q_min_rad, q_max_rad, t0_s)
+        self.params = p = params
+        self.tau_m = np.zeros(n)
+        self._alpha = 1.0 - math.exp(-2 * math.pi * p.current_bandwidth_hz * p.substep_s)
+        self._t = np.arange(self.substeps) * p.substep_s
+        self._kt_n = p.torque_constant_nm_per_a * p.gear_ratio
+
+    def _velocity_gain(self) -> float:
+        return self.params.velocity_gain_nms_per_rad
+
+    def _advance(self, q, dq, law, powered):
+        p = self.params
+        tau_ff, q_des, dq_des, kp, kd = law
+        m, lim, tm = self.substeps, p.torque_limit_nm, p.motor_peak_torque_nm
+        a0 = tau_ff + kp * (q_des - q) + kd * (dq_des - dq)
+        slope = -kp * dq
+        hi = lim * np.clip((p.speed_limit_radps - dq) / p.speed_limit_band_radps, -1.0, 1.0)
+        lo = -lim * np.clip((p.speed_limit_radps + dq) / p.speed_limit_band_radps, -1.0, 1.0)
+        fric = (p.coulomb_friction_nm * np.tanh(dq / p.friction_smoothing_radps)
+                + p.viscous_friction_nms_per_rad * dq)
+        on = powered.astype(float)
+        tau_m = self.tau_m
+        acc = np.zeros(self.n)
+        i2 = np.zeros(self.n)
+        nsat = np.zeros(self.n)
+        for i in range(m):
+            tau_set = np.minimum(np.maximum(a0 + slope * self._t[i], lo), hi)
+            tau_m = (tau_m + self._alpha * (tau_set - tau_m)) * on
+            nsat += (np.abs(tau_m) >= tm) & powered
+            tau_m = np.clip(tau_m, -tm, tm)
+            i2 += tau_m * tau_m
+            acc += np.clip(tau_m - fric, -lim, lim)
+        self.tau_m = tau_m
+        tau_out = acc / m
+        z = np.zeros(self.n)
+        out = DriveCouplingOutput(z, z.copy(), tau_out, z.copy(), z.copy())
+        torque = np.clip(tau_m - fric, -lim, lim)
+        return out, torque, tau_m / self._kt_n, i2 / (m * self._kt_n ** 2), nsat / m
