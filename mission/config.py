@@ -20,8 +20,7 @@ from rwlink.clock import Mode
 from rwlink.config import from_dict, to_dict
 from rwlink.errors import ConfigError
 
-Actuators = Literal["ideal", "emulated"]
-ACTUATORS_AVAILABLE = ("ideal",)  # "emulated" arrives with the drive emulators (issue 3)
+Actuators = Literal["emulated", "ideal"]
 
 
 @dataclass(frozen=True)
@@ -58,6 +57,25 @@ class SupervisionConfig:
 
 
 @dataclass(frozen=True)
+class CanOptions:
+    """The drive buses. ``interface``: udp_multicast (default; crosses processes with no
+    kernel support, one group and port per run and bus) or socketcan (vcan or a real
+    adapter; ``channels`` maps LF, RF, LH, RH to devices). python-can's ``virtual``
+    interface only works inside one process: for tests, not for launches."""
+
+    interface: Literal["udp_multicast", "socketcan"] = "udp_multicast"
+    channels: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        buses = ("LF", "RF", "LH", "RH")
+        bad = [b for b in self.channels if b not in buses]
+        if bad:
+            raise ConfigError(f"channels: unknown bus {bad[0]!r}; valid: {', '.join(buses)}")
+        if self.interface == "socketcan" and set(self.channels) != set(buses):
+            raise ConfigError("interface=socketcan needs channels for LF, RF, LH and RH")
+
+
+@dataclass(frozen=True)
 class ZenohOptions:
     """``router``: a Zenoh router endpoint (e.g. ``tcp/10.0.0.2:7447``) that all
     sessions connect to as clients, instead of the default router-less loopback peers."""
@@ -76,12 +94,13 @@ class MissionConfig:
     mode: Mode = "lockstep"
     seed: int = 0
     duration_s: float = 10.0
-    actuators: Actuators = "ideal"
+    actuators: Actuators = "emulated"
     rtf_target: float = 1.0
     plant: PlantConfig = field(default_factory=PlantConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     supervision: SupervisionConfig = field(default_factory=SupervisionConfig)
     zenoh: ZenohOptions = field(default_factory=ZenohOptions)
+    can: CanOptions = field(default_factory=CanOptions)
     idle_participants: int = 0
     idle_work_ms: float = 0.0
 
@@ -96,11 +115,6 @@ class MissionConfig:
             raise ConfigError(f"idle_participants={self.idle_participants} must lie in [0, 32]")
         if not 0.0 <= self.idle_work_ms <= 100.0:
             raise ConfigError(f"idle_work_ms={self.idle_work_ms} must lie in [0, 100] ms")
-        if self.actuators not in ACTUATORS_AVAILABLE:
-            raise ConfigError(
-                f"actuators={self.actuators!r} is not available yet; "
-                f"valid choices now: {', '.join(ACTUATORS_AVAILABLE)}"
-            )
 
     @property
     def ticks(self) -> int:

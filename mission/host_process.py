@@ -66,6 +66,7 @@ def main(argv: list[str]) -> int:
             {"period_ticks": spec.schedule.period_ticks,
              "latency_ticks": spec.schedule.latency_ticks},
             "participants": to_dict(launch.participants),
+            "params": spec.params,
         })
         try:
             _resolve(spec.entry)(ctx)

@@ -9,7 +9,8 @@ more nodes; each node is a library entry point ``module:function`` taking a
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 from mission.config import MissionConfig
 from rwlink.clock import Schedule
@@ -25,6 +26,7 @@ class NodeSpec:
     host: str
     entry: str  # "package.module:function"
     schedule: Schedule | None = None
+    params: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.host not in HOSTS:
@@ -64,14 +66,32 @@ class LaunchDescription:
 def describe(m: MissionConfig) -> LaunchDescription:
     """The launch description of a mission."""
     ctrl_sched = Schedule(m.controller.period_ticks, m.controller.latency_ticks)
-    processes = [
-        ProcessSpec("world-plant", "world",
-                    (NodeSpec("plant", "world", "robot_sim.node:run"),), restartable=False),
-        ProcessSpec("lpc-locomotion", "lpc",
-                    (NodeSpec("controller", "lpc", "controller.node:run", ctrl_sched),)),
-    ]
-    participants = [Participant("lpc", "controller", "joint_command", "JointCommand",
-                                ctrl_sched, role="command")]
+    processes = [ProcessSpec("world-plant", "world",
+                             (NodeSpec("plant", "world", "robot_sim.node:run"),),
+                             restartable=False)]
+    if m.actuators == "ideal":
+        processes.append(ProcessSpec(
+            "lpc-locomotion", "lpc",
+            (NodeSpec("controller", "lpc", "controller.node:run", ctrl_sched),)))
+        participants = [Participant("lpc", "controller", "joint_command", "JointCommand",
+                                    ctrl_sched, role="command")]
+    else:
+        # The drives answer the plant within the tick (latency 0) with the command the
+        # locomotion loop sent over CAN one tick earlier; the loop itself is clocked by
+        # the IMU sample and the drives' STATE frames, not by the plant.
+        participants = []
+        for bus in ("LF", "RF", "LH", "RH"):
+            name = f"drives_{bus}"
+            processes.append(ProcessSpec(
+                f"world-drives-{bus}", "world",
+                (NodeSpec(name, "world", "actuator_emulator.node:run", Schedule(1, 0),
+                          {"bus": bus}),), restartable=False))
+            participants.append(Participant("world", name, "output", "BusDriveOutput",
+                                            Schedule(1, 0), role="bus"))
+        processes.append(ProcessSpec(
+            "lpc-locomotion", "lpc",
+            (NodeSpec("controller", "lpc", "controller.locomotion_node:run"),),
+            restartable=False))
     for i in range(m.idle_participants):
         name = f"idle{i}"
         processes.append(ProcessSpec(f"lpc-{name}", "lpc",

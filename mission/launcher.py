@@ -232,6 +232,11 @@ class Launcher:
             report["rtf"] = report["sim_time_s"] / plant["loop_wall_time_s"]
         for name, s in stats.items():
             merge_node(report, name, s)
+            for other, sub in s.get("also", {}).items():  # nodes sharing a loop
+                merge_node(report, other, sub)
+            bus = s.get("can_bus")
+            if bus:
+                report["can"][bus["bus"]] = {k: v for k, v in bus.items() if k != "bus"}
         for producer, misses in plant.get("deadline_misses_by_producer", {}).items():
             report["nodes"].setdefault(producer, {})["deadline_misses"] = misses
         merge_node(report, "mission", {"decode_errors": own_decode_errors, "deadline_misses": 0})

@@ -40,7 +40,7 @@ def merge_node(report: dict[str, Any], name: str, stats: dict[str, Any]) -> None
     """Put one node's stats under ``nodes.<name>`` (contract keys first, extras kept)."""
     entry = report["nodes"].setdefault(name, dict.fromkeys(NODE_KEYS))
     for k, v in stats.items():
-        if k != "plant_metrics":
+        if k not in ("plant_metrics", "also", "can_bus"):
             entry[k] = v
 
 

@@ -23,11 +23,20 @@ from rwlink.clock import DueGate
 from rwlink.config import from_dict
 from rwlink.errors import SimulationError
 from rwlink.keys import key, truth_key
-from rwlink.messages import SCHEMA_BY_NAME, JointCommand, SensorFrame, TruthState
+from rwlink.messages import (
+    SCHEMA_BY_NAME,
+    BusDriveOutput,
+    ImuSample,
+    JointCommand,
+    JointState,
+    SensorFrame,
+    TruthState,
+)
 from rwlink.node_context import NodeContext, Participant
 from rwlink.session import NodeIO
 
 log = logging.getLogger(__name__)
+BUS_ORDER = ("LF", "RF", "LH", "RH")  # joint order: leg by leg
 RESEND_AFTER_S = 0.1  # lockstep: re-publish an input whose output is this late
 
 
@@ -47,7 +56,11 @@ class PlantNode:
         self.gates: dict[Participant, DueGate[Any]] = {}
         self.misses: dict[str, int] = collections.Counter()
         self.overruns = 0  # realtime: ticks that started more than a tick late
-        self.history: collections.OrderedDict[int, SensorFrame] = collections.OrderedDict()
+        # Inputs by tick, kept for re-sending while a late output is awaited.
+        self.history: collections.OrderedDict[int, tuple[Any, ...]] = collections.OrderedDict()
+        # With emulated drives the plant sends the drives the joints' physical state and the
+        # IMU goes to the LPC; with ideal actuators the controller gets a SensorFrame.
+        self.emulated = ctx.mission.get("actuators") == "emulated"
         self.step_ms: list[float] = []
         self.loop_wall_s: float | None = None
         self.state, self.detail = "starting", ""
@@ -56,21 +69,39 @@ class PlantNode:
             self.gates[p] = gate
             io.subscribe(key(ctx.run_id, p.host, p.node, p.topic), SCHEMA_BY_NAME[p.schema],
                          lambda m, g=gate: g.put(m.due_tick, m))
-        self.pub_sensors = io.publisher("sensors")
+        if self.emulated:
+            pub_imu, pub_js = io.publisher("imu"), io.publisher("joint_state")
+            self.pub_inputs = lambda msgs: (pub_imu(msgs[0]), pub_js(msgs[1]))
+        else:
+            pub_sensors = io.publisher("sensors")
+            self.pub_inputs = lambda msgs: pub_sensors(msgs[0])
         self.pub_truth = io.publisher(truth_key(ctx.run_id, "state"))
         io.serve_stats(self.stats)
+
+    def _take_bus(self, out: BusDriveOutput) -> None:
+        """One bus's four drives: joints 4b .. 4b+3 of the targets."""
+        b = BUS_ORDER.index(out.bus)
+        j = slice(4 * b, 4 * b + 4)
+        t = self.targets
+        t.q_des[j], t.dq_des[j], t.tau_ff[j] = out.q_des_rad, out.dq_des_radps, out.tau_ff_nm
+        t.kp[j], t.kd[j] = out.kp_nm_per_rad, out.kd_nms_per_rad
 
     # -- publishing ------------------------------------------------------------
     def _publish(self) -> None:
         p, k = self.plant, self.plant.tick
         s, t = p.sense(), p.truth()
-        frame = SensorFrame(k, p.sim_time_s, s.imu_accel_mps2.tolist(), s.imu_gyro_radps.tolist(),
-                            s.joint_pos_rad.tolist(), s.joint_vel_radps.tolist(),
-                            s.joint_tau_nm.tolist())
-        self.history[k] = frame
+        if self.emulated:
+            msgs: tuple[Any, ...] = (
+                ImuSample(k, p.sim_time_s, s.imu_accel_mps2.tolist(), s.imu_gyro_radps.tolist()),
+                JointState(k, p.sim_time_s, t.joint_pos_rad.tolist(), t.joint_vel_radps.tolist()))
+        else:
+            msgs = (SensorFrame(k, p.sim_time_s, s.imu_accel_mps2.tolist(),
+                                s.imu_gyro_radps.tolist(), s.joint_pos_rad.tolist(),
+                                s.joint_vel_radps.tolist(), s.joint_tau_nm.tolist()),)
+        self.history[k] = msgs
         while len(self.history) > 256:
             self.history.popitem(last=False)
-        self.pub_sensors(frame)
+        self.pub_inputs(msgs)
         self.pub_truth(TruthState(
             k, p.sim_time_s, t.base_pos_m.tolist(), t.base_quat_wxyz.tolist(),
             t.base_linvel_mps.tolist(), t.base_angvel_radps.tolist(), t.joint_pos_rad.tolist(),
@@ -105,7 +136,7 @@ class PlantNode:
                 return False
             io.heartbeat("waiting", k, self.plant.sim_time_s, f"{p.node} due {k}")
             if time.monotonic() - last_send > RESEND_AFTER_S and src in self.history:
-                self.pub_sensors(self.history[src])
+                self.pub_inputs(self.history[src])
                 last_send = time.monotonic()
         return True
 
@@ -131,8 +162,12 @@ class PlantNode:
                     self.misses[p.node] += 1
             for p, gate in self.gates.items():
                 out = gate.take_latest(k)
-                if out is not None and p.role == "command":
+                if out is None:
+                    continue
+                if p.role == "command":
                     self.targets = _targets(out)
+                elif p.role == "bus":
+                    self._take_bus(out)
             ts = time.perf_counter()
             try:
                 plant.step(self.targets)

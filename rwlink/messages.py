@@ -146,5 +146,55 @@ class TickAck(_Msg, tag="rw.TickAck/1"):
     source_tick: Tick
 
 
-SCHEMAS = (*SCHEMAS, TickAck)
+Legs4 = Annotated[list[float], msgspec.Meta(min_length=4, max_length=4)]
+BusName = Literal["LF", "RF", "LH", "RH"]
+
+
+class ImuSample(_Msg, tag="rw.ImuSample/1"):
+    """The IMU at one tick (wired to the locomotion PC, not on CAN), base frame."""
+
+    tick: Tick
+    sim_time_s: float
+    accel_mps2: Vec3
+    gyro_radps: Vec3
+
+    def __post_init__(self) -> None:
+        _finite(self, "sim_time_s", "accel_mps2", "gyro_radps")
+
+
+class JointState(_Msg, tag="rw.JointState/1"):
+    """The joints' physical state at one tick, plant -> drive emulators (the link side
+    of each drive; the drives measure it with their own encoders). (16,) each."""
+
+    tick: Tick
+    sim_time_s: float
+    q_rad: Joints
+    dq_radps: Joints
+
+    def __post_init__(self) -> None:
+        _finite(self, "sim_time_s", "q_rad", "dq_radps")
+
+
+class BusDriveOutput(_Msg, tag="rw.BusDriveOutput/1"):
+    """What the 4 drives of one bus apply over tick ``due_tick`` (drive -> plant), as
+    the joint-level rule tau = tau_ff + kp (q_des - q) + kd (dq_des - dq); (4,) each
+    in the order HAA, HFE, KFE, WHEEL. For series-elastic drives this is the spring
+    seen from the link (kp, kd = spring stiffness and damping)."""
+
+    due_tick: Tick
+    source_tick: Tick
+    bus: BusName
+    q_des_rad: Legs4
+    dq_des_radps: Legs4
+    tau_ff_nm: Legs4
+    kp_nm_per_rad: Legs4
+    kd_nms_per_rad: Legs4
+
+    def __post_init__(self) -> None:
+        _finite(self, "q_des_rad", "dq_des_radps", "tau_ff_nm", "kp_nm_per_rad", "kd_nms_per_rad")
+        if any(k < 0 for k in self.kp_nm_per_rad) or any(k < 0 for k in self.kd_nms_per_rad):
+            raise ValueError("BusDriveOutput gains must be >= 0")
+
+
+SCHEMAS = (*SCHEMAS, TickAck, ImuSample, JointState, BusDriveOutput)
 SCHEMA_BY_NAME: dict[str, type[_Msg]] = {s.__name__: s for s in SCHEMAS}

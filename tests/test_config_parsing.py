@@ -167,7 +167,7 @@ def test_builtin_stand_mission_loads_and_round_trips() -> None:
     assert "stand" in builtin_missions()
     m = load_mission("stand")
     assert isinstance(m, MissionConfig)
-    assert m.name == "stand" and m.mode == "lockstep" and m.actuators == "ideal"
+    assert m.name == "stand" and m.mode == "lockstep" and m.actuators == "emulated"
     assert m.controller.period_ticks == 1 and m.controller.latency_ticks == 1
     assert m.ticks == 4000
     plain = m.to_dict()
@@ -224,7 +224,11 @@ def test_mission_bad_terrain_type(tmp_path: Path) -> None:
 def test_mission_other_rejections(tmp_path: Path) -> None:
     assert "$.seed: expected an integer" in _mission_err(_write(tmp_path, "seed: true\n"))
     assert "duration_s" in _mission_err(_write(tmp_path, "duration_s: 0\n"))
-    assert "valid choices now: ideal" in _mission_err(_write(tmp_path, "actuators: emulated\n"))
+    msg = _mission_err(_write(tmp_path, "actuators: hydraulic\n"))
+    assert "$.actuators" in msg and "emulated, ideal" in msg
+    msg = _mission_err(_write(tmp_path, "can: {interface: virtual}\n"))
+    assert "$.can.interface" in msg and "udp_multicast, socketcan" in msg
+    assert "channels for LF" in _mission_err(_write(tmp_path, "can: {interface: socketcan}\n"))
     assert "$.name: required key is missing" in _mission_err(_only(tmp_path, "mode: lockstep\n"))
     assert "not valid YAML" in _mission_err(_only(tmp_path, "name: [\n"))
     assert "mapping" in _mission_err(_only(tmp_path, "- 1\n- 2\n"))

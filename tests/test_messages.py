@@ -19,9 +19,12 @@ from rwlink.errors import DecodeError
 from rwlink.messages import (
     N_JOINTS,
     SCHEMAS,
+    BusDriveOutput,
     Control,
     Heartbeat,
+    ImuSample,
     JointCommand,
+    JointState,
     SensorFrame,
     TickAck,
     TruthState,
@@ -60,6 +63,14 @@ def tick_acks(draw: st.DrawFn) -> TickAck:
     return TickAck(source + draw(st.integers(min_value=0, max_value=1000)), source)
 
 
+@st.composite
+def bus_outputs(draw: st.DrawFn) -> BusDriveOutput:
+    source = draw(st.integers(min_value=0, max_value=2**62))
+    return BusDriveOutput(source + draw(st.integers(min_value=0, max_value=1000)), source,
+                          draw(st.sampled_from(["LF", "RF", "LH", "RH"])), draw(vec(4)),
+                          draw(vec(4)), draw(vec(4)), draw(vec(4, nonneg)), draw(vec(4, nonneg)))
+
+
 STRATEGIES: dict[type, st.SearchStrategy] = {
     SensorFrame: st.builds(SensorFrame, ticks, finite, vec(3), vec(3), joints, joints, joints),
     JointCommand: joint_commands(),
@@ -72,6 +83,9 @@ STRATEGIES: dict[type, st.SearchStrategy] = {
         ticks, st.integers(min_value=-(2**63), max_value=2**63 - 1), finite, st.text()),
     Control: st.builds(Control, st.just("stop"), st.text()),
     TickAck: tick_acks(),
+    ImuSample: st.builds(ImuSample, ticks, finite, vec(3), vec(3)),
+    JointState: st.builds(JointState, ticks, finite, joints, joints),
+    BusDriveOutput: bus_outputs(),
 }
 
 any_message = st.one_of(*(STRATEGIES[s] for s in SCHEMAS))
@@ -87,6 +101,10 @@ EXAMPLES: dict[type, msgspec.Struct] = {
     Heartbeat: Heartbeat("controller", "running", 3, 7, 0.0175, "ok"),
     Control: Control("stop", "operator"),
     TickAck: TickAck(8, 7),
+    ImuSample: ImuSample(7, 0.0175, [0.1, 0.2, 9.81], [0.0, 0.0, 0.01]),
+    JointState: JointState(7, 0.0175, [0.3] * 16, [0.0] * 16),
+    BusDriveOutput: BusDriveOutput(7, 7, "LF", [0.1] * 4, [0.0] * 4, [0.0] * 4, [3000.0] * 4,
+                                   [2.0] * 4),
 }
 
 

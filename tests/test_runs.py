@@ -23,6 +23,7 @@ from runs_helpers import (
 )
 
 pytestmark = pytest.mark.timeout(240)
+IDEAL = ("--actuators", "ideal")
 
 CONTRACT = ("mission", "mode", "seed", "ok", "failure_reason", "sim_time_s", "wall_time_s", "rtf",
             "ground_truth_digest", "distance_m", "mean_speed_mps", "max_speed_mps", "cot_mech",
@@ -46,8 +47,8 @@ def test_lockstep_same_seed_same_digest_concurrently_other_seed_differs(tmp_path
     a, b = tmp_path / "a", tmp_path / "b"
     hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     try:
-        pa, pb = launch(a, "stand", "--duration", "1.5", "--seed", "7"), \
-            launch(b, "stand", "--duration", "1.5", "--seed", "7")
+        pa, pb = launch(a, "stand", "--duration", "1.5", "--seed", "7", *IDEAL), \
+            launch(b, "stand", "--duration", "1.5", "--seed", "7", *IDEAL)
         (ra, oa), (rb, ob) = finish(pa), finish(pb)
     finally:
         hog.kill()
@@ -62,13 +63,13 @@ def test_lockstep_same_seed_same_digest_concurrently_other_seed_differs(tmp_path
         assert rep["nodes"]["controller"]["outputs"] == 601  # ticks 0..600
         assert rep["nodes"]["controller"]["decode_errors"] == 0
     c = tmp_path / "c"
-    rc, oc = finish(launch(c, "stand", "--duration", "1.5", "--seed", "8"))
+    rc, oc = finish(launch(c, "stand", "--duration", "1.5", "--seed", "8", *IDEAL))
     assert rc == 0, oc
     assert report(c)["ground_truth_digest"] != rep_a["ground_truth_digest"]
 
 
 def test_report_contract_and_run_folder(tmp_path: Path) -> None:
-    rc, out = finish(launch(tmp_path, "stand", "--duration", "1.0"))
+    rc, out = finish(launch(tmp_path, "stand", "--duration", "1.0", *IDEAL))
     assert rc == 0, out
     rdir = run_dir(tmp_path)
     rep = report(tmp_path)
@@ -90,7 +91,7 @@ def test_report_contract_and_run_folder(tmp_path: Path) -> None:
 
 
 def test_garbage_on_an_input_key_is_counted_and_run_goes_on(tmp_path: Path) -> None:
-    proc = launch(tmp_path, "stand", "--duration", "15")
+    proc = launch(tmp_path, "stand", "--duration", "15", *IDEAL)
     rdir = wait_running(tmp_path, proc)
     ctx = json.loads((rdir / "context.json").read_text())
     sensors_key = f"rw/{ctx['run_id']}/world/plant/sensors"
@@ -111,7 +112,7 @@ def test_garbage_on_an_input_key_is_counted_and_run_goes_on(tmp_path: Path) -> N
 
 
 def test_sigint_stops_everything(tmp_path: Path) -> None:
-    proc = launch(tmp_path, "stand", "--duration", "60")
+    proc = launch(tmp_path, "stand", "--duration", "60", *IDEAL)
     rdir = wait_running(tmp_path, proc)
     assert len(run_processes(rdir)) >= 2
     sigint(proc)
@@ -125,7 +126,7 @@ def test_sigint_stops_everything(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("how", ["crash", "hang"])
 def test_crashed_or_hung_node_detected_within_half_a_second(tmp_path: Path, how: str) -> None:
-    proc = launch(tmp_path, str(_mission_file(tmp_path, 60.0)))
+    proc = launch(tmp_path, str(_mission_file(tmp_path, 60.0)), *IDEAL)
     rdir = wait_running(tmp_path, proc)
     victim = node_process(rdir, "lpc-locomotion")
     t_fault = time.time()
@@ -144,7 +145,7 @@ def test_crashed_or_hung_node_detected_within_half_a_second(tmp_path: Path, how:
 
 
 def test_restart_policy_brings_the_controller_back(tmp_path: Path) -> None:
-    proc = launch(tmp_path, str(_mission_file(tmp_path, 8.0, policy="restart")))
+    proc = launch(tmp_path, str(_mission_file(tmp_path, 8.0, policy="restart")), *IDEAL)
     rdir = wait_running(tmp_path, proc)
     node_process(rdir, "lpc-locomotion").kill()
     rc, out = finish(proc, 90)
@@ -187,7 +188,8 @@ def test_router_endpoint_option(tmp_path: Path) -> None:
            "scouting": {"multicast": {"enabled": False}}}
     with zenoh.open(zenoh.Config.from_json5(json.dumps(cfg))):
         path = tmp_path / "router.yaml"
-        path.write_text(f"name: via_router\nduration_s: 1.0\nzenoh: {{router: '{ep}'}}\n")
+        path.write_text(f"name: via_router\nduration_s: 1.0\nactuators: ideal\n"
+                        f"zenoh: {{router: '{ep}'}}\n")
         rc, out = finish(launch(tmp_path / "runs", str(path)))
     assert rc == 0, out
     rep = report(tmp_path / "runs")

@@ -26,11 +26,19 @@ Wheel joints (no spring) return ``tau_ff`` = mean output torque over the tick, k
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from actuator_emulator.drives.firmware import ControlWord, DriveState, ErrorCode, Firmware, Mode
+from actuator_emulator.drives.firmware import (
+    ControlWord,
+    DriveState,
+    ErrorCode,
+    Firmware,
+    Mode,
+    as_list,
+)
 from actuator_emulator.drives.params import FirmwareParams
 from rwlink.errors import ConfigError
 
@@ -57,7 +65,12 @@ class DriveCommand:
              kp=0.0, kd=0.0, valid=True) -> DriveCommand:
         """Broadcast scalars or arrays to (n,)."""
         def f(x, dt=float):
-            return np.broadcast_to(np.asarray(x, dtype=dt), (n,)).copy()
+            a = np.asarray(x, dtype=dt)
+            if a.shape == (n,):
+                return a.copy()
+            if a.ndim == 0:
+                return np.full(n, a, dtype=dt)
+            return np.broadcast_to(a, (n,)).copy()
         return DriveCommand(f(mode, np.int64), f(tau_ff), f(q_des), f(dq_des), f(kp), f(kd),
                             f(valid, bool))
 
@@ -125,7 +138,11 @@ class DriveBank:
 
     Subclasses implement ``_advance(q, dq, law, powered) -> (output, torque, current,
     current_sq_mean, saturated_fraction)`` over one tick, where ``law`` is the
-    setpoint law (tau_ff, q_des, dq_des, kp, kd), each (n,), evaluated at the substep rate.
+    setpoint law (tau_ff, q_des, dq_des, kp, kd), evaluated at the substep rate. For
+    speed on the few drives of a bank, everything here runs on Python lists of floats
+    (n each) with numpy only at the tick boundary: ``q``, ``dq``, the law, ``powered``
+    and the returned torque, current, current_sq_mean and saturated_fraction are lists;
+    ``output`` is a :class:`DriveCouplingOutput` of arrays.
     """
 
     SUPPORTED_MODES: tuple[Mode, ...] = ()
@@ -140,10 +157,12 @@ class DriveBank:
         self.tick_s = tick_s
         self.substeps = int(round(m))
         self.fw = Firmware(n, firmware, thermal, q_min_rad, q_max_rad, t0_s)
-        self._cmd = DriveCommand.make(n, Mode.FREEZE)
-        self._hold_q = np.zeros(n)
-        self._freezing = np.zeros(n, dtype=bool)
-        self._supported = np.array([int(x) for x in self.SUPPORTED_MODES])
+        # Last valid command, as lists: mode, tau_ff, q_des, dq_des, kp, kd.
+        self._cmd = ([int(Mode.FREEZE)] * n, [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n,
+                     [0.0] * n)
+        self._hold_q = [0.0] * n
+        self._freezing = [False] * n
+        self._supported = frozenset(int(x) for x in self.SUPPORTED_MODES)
         self.status: DriveStatus | None = None
 
     def _velocity_gain(self) -> float:
@@ -157,40 +176,77 @@ class DriveBank:
         Returns what the drives apply over [t_s, t_s + tick_s]; status in ``self.status``.
         """
         n = self.n
-        q = np.asarray(q, float)
-        dq = np.asarray(dq, float)
-        refused = np.zeros(n, bool) if control_words is None else self.fw.control(control_words)
-        c = command if command is not None else DriveCommand.none(n)
-        valid = (c.valid & np.isin(c.mode, self._supported) & np.isfinite(c.tau_ff)
-                 & np.isfinite(c.q_des) & np.isfinite(c.dq_des) & np.isfinite(c.kp)
-                 & np.isfinite(c.kd) & (c.kp >= 0) & (c.kd >= 0))
-        if valid.any():
-            old = self._cmd
-            self._cmd = DriveCommand(*(np.where(valid, getattr(c, k), getattr(old, k))
-                                       for k in ("mode", "tau_ff", "q_des", "dq_des", "kp", "kd")),
-                                     valid)
-        self.fw.supervise(t_s, valid, q, dq, bus_error)
-        cmd = self._cmd
-        freeze, damping, limp = self.fw.reaction(cmd.mode)
-        newly = freeze & ~self._freezing
-        self._hold_q = np.where(newly, q, self._hold_q)
-        self._freezing = freeze
-        fp = self.fw.params
-        torque_mode = cmd.mode == Mode.TORQUE
-        vel = cmd.mode == Mode.VELOCITY
-        tau_ff = np.where(freeze | damping, 0.0, cmd.tau_ff)
-        q_des = np.where(freeze, self._hold_q, cmd.q_des)
-        dq_des = np.where(freeze | damping, 0.0, cmd.dq_des)
-        kp = np.where(freeze, fp.freeze_kp_nm_per_rad,
-                      np.where(damping | torque_mode | vel, 0.0, cmd.kp))
-        kd = np.where(freeze, fp.freeze_kd_nms_per_rad,
-                      np.where(damping, fp.damping_kd_nms_per_rad,
-                               np.where(torque_mode, 0.0,
-                                        np.where(vel, self._velocity_gain(), cmd.kd))))
-        out, torque, current, i2, sat = self._advance(q, dq, (tau_ff, q_des, dq_des, kp, kd), ~limp)
-        self.fw.account(t_s + self.tick_s, self.tick_s, i2, sat)
+        ql = as_list(q, n)
+        dql = as_list(dq, n)
         fw = self.fw
-        self.status = DriveStatus(fw.state.copy(), fw.errors.copy(), refused, torque, current,
+        s = fw._load()
+        refused = ([False] * n if control_words is None
+                   else fw._control_l(s, as_list(control_words, n, np.int64)))
+        if command is None:
+            valid = [False] * n
+        else:
+            c = command
+            cm = as_list(c.mode, n, None)
+            ct, cq, cdq = as_list(c.tau_ff, n), as_list(c.q_des, n), as_list(c.dq_des, n)
+            ckp, ckd = as_list(c.kp, n), as_list(c.kd, n)
+            sup, fin = self._supported, math.isfinite
+            valid = [bool(v) and m in sup and fin(a) and fin(b) and fin(e) and fin(f) and fin(g)
+                     and f >= 0 and g >= 0
+                     for v, m, a, b, e, f, g in zip(as_list(c.valid, n, bool), cm, ct, cq, cdq,
+                                                   ckp, ckd, strict=True)]
+            if all(valid):  # the usual case: take the fresh lists (owned: from tolist)
+                self._cmd = (cm, ct, cq, cdq, ckp, ckd)
+            else:
+                for i, v in enumerate(valid):
+                    if v:
+                        for dst, src in zip(self._cmd, (cm, ct, cq, cdq, ckp, ckd), strict=True):
+                            dst[i] = src[i]
+        fw._supervise_l(s, t_s, valid, ql, dql,
+                        None if bus_error is None else as_list(bus_error, n, bool))
+        mode, c_tau, c_q, c_dq, c_kp, c_kd = self._cmd
+        freeze, damping, limp = fw._reaction_l(s.state, mode)
+        fp = fw.params
+        fkp, fkd, dkd = fp.freeze_kp_nm_per_rad, fp.freeze_kd_nms_per_rad, fp.damping_kd_nms_per_rad
+        vgain = self._velocity_gain()
+        torque_m, vel_m = int(Mode.TORQUE), int(Mode.VELOCITY)
+        hold, freezing = self._hold_q, self._freezing
+        tau_ff, q_des, dq_des, kp, kd = [], [], [], [], []
+        for i in range(n):
+            fr, dm, md = freeze[i], damping[i], mode[i]
+            if fr and not freezing[i]:
+                hold[i] = ql[i]
+            freezing[i] = fr
+            if fr:
+                tau_ff.append(0.0)
+                q_des.append(hold[i])
+                dq_des.append(0.0)
+                kp.append(fkp)
+                kd.append(fkd)
+                continue
+            q_des.append(c_q[i])
+            if dm:
+                tau_ff.append(0.0)
+                dq_des.append(0.0)
+                kp.append(0.0)
+                kd.append(dkd)
+                continue
+            tau_ff.append(c_tau[i])
+            dq_des.append(c_dq[i])
+            if md == torque_m:
+                kp.append(0.0)
+                kd.append(0.0)
+            elif md == vel_m:
+                kp.append(0.0)
+                kd.append(vgain)
+            else:
+                kp.append(c_kp[i])
+                kd.append(c_kd[i])
+        out, torque, current, i2, sat = self._advance(ql, dql, (tau_ff, q_des, dq_des, kp, kd),
+                                                      [not x for x in limp])
+        fw._account_l(s, t_s + self.tick_s, self.tick_s, i2, sat)
+        fw._store(s)
+        self.status = DriveStatus(fw.state.copy(), fw.errors.copy(), np.array(refused, bool),
+                                  np.array(torque, float), np.array(current, float),
                                   fw.temperature_c.copy())
         return out
 

@@ -18,6 +18,8 @@ dtheta (rad/s). At each substep h (10 kHz):
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from actuator_emulator.drives.coupling import DriveBank, DriveCouplingOutput
@@ -58,6 +60,9 @@ class SeaDriveBank(DriveBank):
         ps = min(plant_substep_s, tick_s)
         self._plant_mean_t = 0.5 * (tick_s - ps)
         self._kt_n = p.torque_constant_nm_per_a * p.gear_ratio
+        self._ts = self._t.tolist()
+        self._consts_for: SeaParams | None = None
+        self._consts: tuple = ()
 
     def spring_torque(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Measured joint torque at joint state (q, dq), Nm (n,)."""
@@ -71,62 +76,104 @@ class SeaDriveBank(DriveBank):
         return (0.5 * p.reflected_inertia_kgm2 * self.dtheta ** 2
                 + 0.5 * p.spring_stiffness_nm_per_rad * (self.theta - q) ** 2)
 
-    def _advance(self, q, dq, law, powered):
+    def _constants(self) -> tuple:
+        """Per-params constants of the substep loop (recomputed if ``params`` is replaced)."""
         p = self.params
+        if self._consts_for is not p:
+            h = p.substep_s
+            k, d = p.spring_stiffness_nm_per_rad, p.spring_damping_nms_per_rad
+            inv_j = 1.0 / p.reflected_inertia_kgm2
+            lim, tm = p.torque_limit_nm, p.motor_peak_torque_nm
+            # 2 * braking deceleration (rad/s^2; at the limit the spring helps, so tm/J is
+            # conservative) and the deflection at the torque limit less the largest share
+            # the spring damping d * rel can add along the braking curve rel = sqrt(a x):
+            # max_x (d sqrt(a x) - k x) = d^2 a / (4 k)  (0.8 Nm with the defaults).
+            a_brake = 2.0 * tm * inv_j
+            dmax = (lim - d * d * a_brake / (4.0 * k)) / k
+            self._consts = (h, k, d, p.torque_loop_kp, p.torque_loop_kd_nms_per_rad,
+                            h * inv_j, lim, tm, p.coulomb_friction_nm,
+                            p.friction_smoothing_radps, p.viscous_friction_nms_per_rad,
+                            p.speed_limit_radps, p.speed_limit_band_radps, a_brake, dmax)
+            self._consts_for = p
+        return self._consts
+
+    def _advance(self, q, dq, law, powered):
+        (h, k, d, kpt, kdt, hj, lim, tm, fc, eps, b, vlim, band, a_brake,
+         dmax) = self._constants()
         tau_ff, q_des, dq_des, kp, kd = law
-        h, m = p.substep_s, self.substeps
-        k, d = p.spring_stiffness_nm_per_rad, p.spring_damping_nms_per_rad
-        kpt, kdt = p.torque_loop_kp, p.torque_loop_kd_nms_per_rad
-        inv_j = 1.0 / p.reflected_inertia_kgm2
-        lim, tm = p.torque_limit_nm, p.motor_peak_torque_nm
-        fc, eps, b = p.coulomb_friction_nm, p.friction_smoothing_radps, p.viscous_friction_nms_per_rad
-        # Everything that depends only on the tick's (q, dq) is hoisted out of the loop.
-        a0 = tau_ff + kp * (q_des - q) + kd * (dq_des - dq)
-        slope = -kp * dq
-        hi = lim * np.clip((p.speed_limit_radps - dq) / p.speed_limit_band_radps, -1.0, 1.0)
-        lo = -lim * np.clip((p.speed_limit_radps + dq) / p.speed_limit_band_radps, -1.0, 1.0)
-        on = powered.astype(float)
-        # 2 * braking deceleration (rad/s^2; at the limit the spring helps, so tm/J is
-        # conservative) and the deflection at the torque limit less the largest share the
-        # spring damping d * rel can add along the braking curve rel = sqrt(a x):
-        # max_x (d sqrt(a x) - k x) = d^2 a / (4 k)  (0.8 Nm with the defaults).
-        a_brake = 2.0 * tm * inv_j
-        dmax = (lim - d * d * a_brake / (4.0 * k)) / k
-        th, w = self.theta, self.dtheta
-        sum_dlt = np.zeros(self.n)
-        sum_w = np.zeros(self.n)
-        i2 = np.zeros(self.n)
-        nsat = np.zeros(self.n)
-        for i in range(m):
-            t = self._t[i]
-            qh = q + dq * t
-            tau_set = np.minimum(np.maximum(a0 + slope * t, lo), hi)
-            rel = w - dq
-            tau_s = k * (th - qh) + d * rel
-            tau_m = tau_set + kpt * (tau_set - tau_s) - kdt * rel
-            # Deflection guard: above the motor speed from which full braking still stops
-            # the spring end before the torque limit, brake at full current. Without it a
-            # saturated -80 -> +80 flip overshoots the spring torque by ~4 %.
-            dlt = th - qh
-            sum_dlt += dlt
-            sum_w += w
-            up = np.sqrt(a_brake * np.maximum(dmax - dlt, 0.0))
-            dn = np.sqrt(a_brake * np.maximum(dmax + dlt, 0.0))
-            tau_m = np.where(rel > up, -tm, np.where(rel < -dn, tm, tau_m))
-            sat = np.abs(tau_m) >= tm
-            tau_m = np.clip(tau_m, -tm, tm) * on
-            nsat += sat & powered
-            i2 += tau_m * tau_m
-            w = w + h * inv_j * (tau_m - tau_s - fc * np.tanh(w / eps) - b * w)
-            th = th + h * w
-        self.theta, self.dtheta = th, w
-        q_end = q + dq * (m * h)
-        torque = k * (th - q_end) + d * (w - dq)
-        current = tau_m / self._kt_n
-        # Momentum-consistent anchor: the motor felt sum_i k dlt_i h over the tick (left
-        # points, as integrated); the plant sums k (q_des - q(t_j)) h_p at its own sample
-        # times t_j, whose mean is q_k + dq_k * mean(t_j). Equal impulses <=>
-        # q_des = mean(dlt) + q_k + dq_k * mean(t_j); likewise dq_des = mean(dtheta).
-        out = DriveCouplingOutput(sum_dlt / m + q + dq * self._plant_mean_t, sum_w / m,
-                                  np.zeros(self.n), np.full(self.n, k), np.full(self.n, d))
-        return out, torque, current, i2 / (m * self._kt_n ** 2), nsat / m
+        m, ts = self.substeps, self._ts
+        sqrt, tanh = math.sqrt, math.tanh
+        mlim = -lim
+        theta, dtheta = self.theta.tolist(), self.dtheta.tolist()
+        q_out, dq_out, torque, current, i2_out, sat_out = [], [], [], [], [], []
+        t_end, pmt, i2_den = m * h, self._plant_mean_t, m * self._kt_n ** 2
+        # Plain floats per drive; everything that depends only on the tick's (q, dq) and
+        # the law is hoisted out of the substep loop.
+        for j in range(self.n):
+            qj, dqj = q[j], dq[j]
+            a0 = tau_ff[j] + kp[j] * (q_des[j] - qj) + kd[j] * (dq_des[j] - dqj)
+            slope = -kp[j] * dqj
+            x = (vlim - dqj) / band
+            hi = lim * (-1.0 if x < -1.0 else 1.0 if x > 1.0 else x)
+            x = (vlim + dqj) / band
+            lo = mlim * (-1.0 if x < -1.0 else 1.0 if x > 1.0 else x)
+            vary = slope != 0.0
+            if not vary:
+                tau_set = lo if a0 < lo else a0
+                tau_set = hi if tau_set > hi else tau_set
+            on = 1.0 if powered[j] else 0.0
+            pw = powered[j]
+            th, w = theta[j], dtheta[j]
+            sum_dlt = sum_w = i2 = 0.0
+            nsat = 0
+            tau_m = 0.0
+            for t in ts:
+                if vary:
+                    x = a0 + slope * t
+                    tau_set = lo if x < lo else x
+                    tau_set = hi if tau_set > hi else tau_set
+                rel = w - dqj
+                dlt = th - (qj + dqj * t)
+                tau_s = k * dlt + d * rel
+                tau_m = tau_set + kpt * (tau_set - tau_s) - kdt * rel
+                sum_dlt += dlt
+                sum_w += w
+                # Deflection guard: above the motor speed from which full braking still
+                # stops the spring end before the torque limit, brake at full current.
+                # Without it a saturated -80 -> +80 flip overshoots the spring torque ~4 %.
+                if rel > 0.0:
+                    x = dmax - dlt
+                    if x <= 0.0 or rel > sqrt(a_brake * x):
+                        tau_m = -tm
+                elif rel < 0.0:
+                    x = dmax + dlt
+                    if x <= 0.0 or -rel > sqrt(a_brake * x):
+                        tau_m = tm
+                if tau_m >= tm:
+                    tau_m = tm
+                    if pw:
+                        nsat += 1
+                elif tau_m <= -tm:
+                    tau_m = -tm
+                    if pw:
+                        nsat += 1
+                tau_m = tau_m * on
+                i2 += tau_m * tau_m
+                w = w + hj * (tau_m - tau_s - fc * tanh(w / eps) - b * w)
+                th = th + h * w
+            theta[j], dtheta[j] = th, w
+            torque.append(k * (th - (qj + dqj * t_end)) + d * (w - dqj))
+            current.append(tau_m / self._kt_n)
+            # Momentum-consistent anchor: the motor felt sum_i k dlt_i h over the tick
+            # (left points, as integrated); the plant sums k (q_des - q(t_j)) h_p at its own
+            # sample times t_j, whose mean is q_k + dq_k * mean(t_j). Equal impulses <=>
+            # q_des = mean(dlt) + q_k + dq_k * mean(t_j); likewise dq_des = mean(dtheta).
+            q_out.append(sum_dlt / m + qj + dqj * pmt)
+            dq_out.append(sum_w / m)
+            i2_out.append(i2 / i2_den)
+            sat_out.append(nsat / m)
+        self.theta, self.dtheta = np.array(theta), np.array(dtheta)
+        n = self.n
+        out = DriveCouplingOutput(np.array(q_out), np.array(dq_out), np.zeros(n),
+                                  np.full(n, k), np.full(n, d))
+        return out, torque, current, i2_out, sat_out

@@ -3,7 +3,7 @@ description: Stand on four wheels and hold the pose under the joint impedance co
 mode: lockstep
 seed: 0
 duration_s: 10.0
-actuators: ideal
+actuators: emulated
 plant:
   terrain:
     - type: flat

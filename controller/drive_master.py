@@ -1,0 +1,174 @@
+"""The locomotion PC's CAN drive master: the pure core (frames in, frames out).
+
+Keeps a table of the 16 drives (state, mode, errors, last STATE frame and the
+tick it belongs to), brings them up to OPERATION_ENABLED with CiA 402-like
+control words, assembles the joint state the controllers read (unwrapping the
+single-turn wheel angle), and encodes joint commands into COMMAND frames. A
+malformed or foreign frame is counted and dropped.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import can
+import numpy as np
+
+from actuator_emulator.protocol.codec import BUS_NAMES, DRIVE_NAMES, CanCodec, FrameKind
+from rwlink.errors import DecodeError, RollerwalkError
+
+log = logging.getLogger(__name__)
+N = 16
+ERROR_FLAGS = ("err_over_current", "err_over_temperature", "err_position_limit",
+               "err_command_timeout", "err_bus_error")
+#: The control word that moves a drive one step towards OPERATION_ENABLED.
+NEXT_WORD = {"SWITCH_ON_DISABLED": "ENABLE", "READY_TO_SWITCH_ON": "ENABLE",
+             "SWITCHED_ON": "OPERATE", "OPERATION_ENABLED": "NONE", "FAULT": "NONE",
+             "NOT_READY_TO_SWITCH_ON": "NONE"}
+
+
+class BringUpError(RollerwalkError):
+    """Drives did not reach OPERATION_ENABLED; the message names them."""
+
+
+def joint_name(j: int) -> str:
+    return f"{BUS_NAMES[j // 4]}_{DRIVE_NAMES[j % 4]}"
+
+
+@dataclass
+class DriveHealth:
+    """What the master knows of one drive."""
+
+    state: str = "UNKNOWN"
+    mode: str = "UNKNOWN"
+    errors: tuple[str, ...] = ()
+    last_counter: int = -1
+    state_frames: int = 0
+    timeouts: int = 0  # ticks its STATE was missing when the loop needed it
+    temperature_c: float | None = None
+
+
+@dataclass
+class MasterCounters:
+    frames_rx: int = 0
+    frames_tx: int = 0
+    decode_errors: int = 0
+    foreign: int = 0  # decodable, but not a frame a master should receive
+    by_bus_rx: dict[str, int] = field(default_factory=lambda: dict.fromkeys(BUS_NAMES, 0))
+
+
+class DriveMaster:
+    """The 16 drives on the four buses LF, RF, LH, RH."""
+
+    def __init__(self, codec: CanCodec) -> None:
+        self.codec = codec
+        self.health = [DriveHealth() for _ in range(N)]
+        self.counters = MasterCounters()
+        self._q = np.zeros(N)
+        self._dq = np.zeros(N)
+        self._tau = np.zeros(N)
+        self._wheel_turns = np.zeros(4)
+        self._wheel_raw = np.full(4, np.nan)
+
+    # -- frames in -----------------------------------------------------------------
+    def on_frame(self, bus: str, msg: can.Message) -> None:
+        c = self.counters
+        c.frames_rx += 1
+        c.by_bus_rx[bus] += 1
+        try:
+            f = self.codec.decode(msg)
+        except DecodeError as e:
+            c.decode_errors += 1
+            if c.decode_errors <= 10:
+                log.warning("bus %s: dropped frame 0x%x: %s", bus, msg.arbitration_id, e)
+            return
+        if f.kind not in (FrameKind.STATE, FrameKind.HEARTBEAT, FrameKind.ERROR):
+            c.foreign += 1
+            return
+        j = 4 * BUS_NAMES.index(bus) + f.node - 1
+        h = self.health[j]
+        h.state = str(f.fields["state"])
+        if f.kind is FrameKind.STATE:
+            self._take_state(j, f.fields)
+        elif f.kind is FrameKind.ERROR:
+            log.warning("drive %s reports %s", joint_name(j), f.fields.get("error_code"))
+
+    def _take_state(self, j: int, fields: Mapping) -> None:
+        h = self.health[j]
+        h.mode = str(fields["mode"])
+        h.errors = tuple(s[4:] for s in ERROR_FLAGS if fields.get(s))
+        h.last_counter = int(fields["counter"])
+        h.state_frames += 1
+        h.temperature_c = float(fields["temperature"])
+        q = float(fields["q"])
+        if j % 4 == 3:  # wheel: single-turn on the wire, unwrap to a continuous angle
+            w = j // 4
+            if not math.isnan(self._wheel_raw[w]):
+                step = q - self._wheel_raw[w]
+                self._wheel_turns[w] -= round(step / (2 * math.pi))
+            self._wheel_raw[w] = q
+            q += 2 * math.pi * self._wheel_turns[w]
+        self._q[j], self._dq[j], self._tau[j] = q, float(fields["dq"]), float(fields["tau"])
+
+    # -- the cyclic exchange -------------------------------------------------------
+    def missing(self, counter: int) -> list[int]:
+        """Joints whose STATE for ``counter`` has not arrived."""
+        return [j for j, h in enumerate(self.health) if h.last_counter != counter & 0xFF]
+
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q (16,) rad, dq (16,) rad/s, measured torque (16,) Nm, as last reported."""
+        return self._q.copy(), self._dq.copy(), self._tau.copy()
+
+    def sync_frame(self, counter: int, sim_time_s: float) -> can.Message:
+        us = int(round(sim_time_s * 1e6)) % 2**32
+        return self.codec.encode_sync(counter & 0xFF, us, timestamp=sim_time_s)
+
+    def command_frames(self, bus: str, counter: int, mode: str, q_des: np.ndarray,
+                       dq_des: np.ndarray, tau_ff: np.ndarray, kp: np.ndarray, kd: np.ndarray,
+                       sim_time_s: float, control: str | None = None) -> list[can.Message]:
+        """COMMAND frames of the four drives of ``bus``; arrays (16,) in joint order.
+
+        Without ``control`` each drive gets the word that brings it up (NONE once it is
+        OPERATION_ENABLED). Setpoints are clipped into what the DBC can carry.
+        """
+        b = BUS_NAMES.index(bus)
+        out = []
+        for i, name in enumerate(DRIVE_NAMES):
+            j = 4 * b + i
+            q = float(q_des[j])
+            if name == "WHEEL":
+                q = (q + math.pi) % (2 * math.pi) - math.pi
+            fields = {
+                "counter": counter & 0xFF, "mode": mode,
+                "control": control or NEXT_WORD.get(self.health[j].state, "ENABLE"),
+                "q_ref": float(np.clip(q, -4 * math.pi, 4 * math.pi)),
+                "dq_ref": float(np.clip(dq_des[j], -60.0, 60.0)),
+                "tau_ff": float(np.clip(tau_ff[j], -100.0, 100.0)),
+                "kp": float(np.clip(kp[j], 0.0, 1000.0)),
+                "kd": float(np.clip(kd[j], 0.0, 50.0)),
+            }
+            out.extend(self.codec.encode_command(bus, name, fields, timestamp=sim_time_s))
+        self.counters.frames_tx += len(out)
+        return out
+
+    def all_operational(self) -> bool:
+        return all(h.state == "OPERATION_ENABLED" for h in self.health)
+
+    def not_operational(self) -> list[str]:
+        return [f"{joint_name(j)} ({h.state})" for j, h in enumerate(self.health)
+                if h.state != "OPERATION_ENABLED"]
+
+    def summary(self) -> dict[str, object]:
+        c = self.counters
+        return {
+            "decode_errors": c.decode_errors, "foreign_frames": c.foreign,
+            "frames_rx": c.frames_rx, "frames_tx": c.frames_tx,
+            "drives": {joint_name(j): {"state": h.state, "mode": h.mode,
+                                       "errors": list(h.errors), "timeouts": h.timeouts,
+                                       "state_frames": h.state_frames,
+                                       "temperature_c": h.temperature_c}
+                       for j, h in enumerate(self.health)},
+        }

@@ -1,0 +1,210 @@
+"""The locomotion loop on the LPC with emulated drives: CAN drive master + controller.
+
+Per tick k: the IMU sample of tick k arrives (Zenoh, wired to this PC); the
+master sends SYNC(k) on the four buses, collects the sixteen STATE(k) frames,
+the controller computes, and the master sends the COMMAND(k) frames the drives
+apply over tick k+1. In lockstep a missing STATE is asked for again (SYNC
+re-sent) and a command the drives may have missed is re-sent while the loop
+idles; in realtime a STATE missing at its deadline is a per-drive timeout and
+the last value holds.
+
+Bring-up, before the clock runs: SYNC and COMMAND frames stamped 255 (tick -1)
+with FREEZE setpoints and the control words that move each drive towards
+OPERATION_ENABLED, until all sixteen are there; a drive that does not come up
+within the timeout ends the run with its name.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import logging
+import queue
+import time
+from typing import Any
+
+import numpy as np
+
+from actuator_emulator.protocol.buses import open_run_bus
+from actuator_emulator.protocol.codec import BUS_NAMES, CanCodec
+from actuator_emulator.protocol.reader import BusReader
+from controller.drive_master import BringUpError, DriveMaster, joint_name
+from controller.impedance import ImpedanceController, ImpedanceGains
+from robot_sim.description import load_description
+from rwlink.config import from_dict
+from rwlink.keys import key
+from rwlink.messages import ImuSample
+from rwlink.node_context import NodeContext
+from rwlink.participant import LoopStats
+from rwlink.session import NodeIO
+
+log = logging.getLogger(__name__)
+RESEND_AFTER_S = 0.05
+BRINGUP_TIMEOUT_S = 10.0
+#: realtime: how long the loop waits for STATE frames after its SYNC (wall), s.
+REALTIME_STATE_WAIT_S = 0.0015
+BRINGUP_COUNTER = 255
+
+
+class LocomotionLoop:
+    def __init__(self, ctx: NodeContext, io: NodeIO, buses: dict[str, Any]) -> None:
+        self.ctx, self.io, self.buses = ctx, io, buses
+        self.master = DriveMaster(CanCodec())
+        gains = from_dict(ImpedanceGains, ctx.mission.get("controller", {}).get("gains"),
+                          "$.controller.gains")
+        self.desc = load_description()
+        self.ctrl = ImpedanceController(self.desc, gains)
+        self.inbox: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self.deferred: collections.deque[Any] = collections.deque()  # events for after a wait
+        io.subscribe(key(ctx.run_id, "world", "plant", "imu"), ImuSample,
+                     lambda m: self.inbox.put(("imu", m)))
+        self.stats_ctrl = LoopStats()
+        self.stats_master = LoopStats()
+        self.last_frames: list[tuple[str, Any]] = []
+        self.tick = -1
+        self.sim_time_s = 0.0
+        self.timeouts = 0
+        io.serve_stats(self.stats)
+
+    # -- CAN ----------------------------------------------------------------------
+    def _send(self, bus: str, frames: list) -> None:
+        for m in frames:
+            self.buses[bus].send(m)
+
+    def _sync_all(self, counter: int) -> None:
+        for b in BUS_NAMES:
+            self._send(b, [self.master.sync_frame(counter, self.sim_time_s)])
+
+    def _pump(self, timeout_s: float, defer: bool = False) -> Any:
+        """Handle one event: a CAN frame goes to the master (returns None); any other
+        event is returned, or with ``defer`` kept for after the current tick."""
+        if self.deferred and not defer:
+            return self.deferred.popleft()
+        try:
+            ev = self.inbox.get(timeout=timeout_s) if timeout_s > 0 else self.inbox.get_nowait()
+        except queue.Empty:
+            return None
+        if ev[0] == "can":
+            self.master.on_frame(ev[1], ev[2])
+            return None
+        if defer:
+            self.deferred.append(ev)
+            return None
+        return ev
+
+    # -- bring-up -----------------------------------------------------------------
+    def bring_up(self) -> None:
+        q_hold = np.asarray(self.desc.q_stand_joints)
+        zeros = np.zeros(16)
+        t_end = time.monotonic() + BRINGUP_TIMEOUT_S
+        while not self.master.all_operational():
+            if self.io.stop_requested.is_set():
+                return
+            if time.monotonic() > t_end:
+                raise BringUpError("drives did not come up within "
+                                   f"{BRINGUP_TIMEOUT_S:.0f} s: "
+                                   + ", ".join(self.master.not_operational()))
+            self.io.heartbeat("starting", -1, 0.0, "bringing up drives")
+            q_now, _, _ = self.master.joint_state()
+            # FREEZE holds where the joint is; the setpoint only matters for JOINT_PD.
+            q_ref = np.where(self.master_has_state(), q_now, q_hold)
+            for b in BUS_NAMES:
+                self._send(b, [self.master.sync_frame(BRINGUP_COUNTER, 0.0)])
+                self._send(b, self.master.command_frames(b, BRINGUP_COUNTER, "FREEZE", q_ref,
+                                                         zeros, zeros, zeros, zeros, 0.0))
+            t_poll = time.monotonic() + 0.02
+            while time.monotonic() < t_poll and not self.master.all_operational():
+                self._pump(0.005, defer=True)  # an IMU sample: the clock has started
+        log.info("all 16 drives OPERATION_ENABLED")
+
+    def master_has_state(self) -> np.ndarray:
+        return np.array([h.state_frames > 0 for h in self.master.health])
+
+    # -- the cyclic loop ----------------------------------------------------------
+    def run(self) -> None:
+        io = self.io
+        self.bring_up()
+        lockstep = self.ctx.mode == "lockstep"
+        last_send = time.monotonic()
+        while not io.stop_requested.is_set():
+            io.heartbeat("running" if self.tick >= 0 else "ready", self.tick, self.sim_time_s)
+            ev = self._pump(0.02)
+            if ev is None:
+                if lockstep and self.last_frames and time.monotonic() - last_send > RESEND_AFTER_S:
+                    for b, frames in self.last_frames:  # the drives may have missed them
+                        self._send(b, frames)
+                    last_send = time.monotonic()
+                continue
+            imu: ImuSample = ev[1]
+            if imu.tick <= self.tick:
+                continue
+            if not lockstep:
+                while not self.inbox.empty() or self.deferred:
+                    more = self._pump(0.0)
+                    if more is not None and more[1].tick > imu.tick:
+                        imu = more[1]
+            if self._cycle(imu, lockstep):
+                last_send = time.monotonic()
+
+    def _cycle(self, imu: ImuSample, lockstep: bool) -> bool:
+        t0 = time.perf_counter()
+        k = imu.tick
+        self.sim_time_s = imu.sim_time_s
+        self._sync_all(k)
+        resend = time.monotonic() + RESEND_AFTER_S
+        deadline = time.perf_counter() + REALTIME_STATE_WAIT_S
+        while missing := self.master.missing(k):
+            if self.io.stop_requested.is_set():
+                return False
+            if lockstep:
+                self._pump(0.02, defer=True)
+                if time.monotonic() > resend:
+                    self._sync_all(k)
+                    resend = time.monotonic() + RESEND_AFTER_S
+                    self.io.heartbeat("waiting", k, self.sim_time_s,
+                                      "STATE from " + ", ".join(joint_name(j) for j in missing))
+            else:
+                self._pump(max(deadline - time.perf_counter(), 0.0), defer=True)
+                if time.perf_counter() >= deadline:
+                    for j in missing:
+                        self.master.health[j].timeouts += 1
+                    self.timeouts += len(missing)
+                    break
+        t1 = time.perf_counter()
+        q, _, _ = self.master.joint_state()
+        out = self.ctrl.step(q)
+        t2 = time.perf_counter()
+        self.last_frames = []
+        for b in BUS_NAMES:
+            frames = self.master.command_frames(b, k, "JOINT_PD", out.q_des, out.dq_des,
+                                                out.tau_ff, out.kp, out.kd, self.sim_time_s)
+            self._send(b, frames)
+            self.last_frames.append((b, frames))
+        t3 = time.perf_counter()
+        self.stats_ctrl.add(self.sim_time_s, (t2 - t1) * 1e3)
+        self.stats_master.add(self.sim_time_s, ((t1 - t0) + (t3 - t2)) * 1e3)
+        self.tick = k
+        return True
+
+    def stats(self) -> dict[str, Any]:
+        ctrl = self.stats_ctrl.summary(self.ctx.tick_s)
+        ctrl["decode_errors"] = self.io.counters.decode_errors
+        master = self.stats_master.summary(self.ctx.tick_s)
+        master.update(self.master.summary())
+        master["deadline_misses"] = self.timeouts
+        return {**ctrl, "also": {"drive_master": master}}
+
+
+def run(ctx: NodeContext) -> None:
+    interface = ctx.mission.get("can", {}).get("interface", "udp_multicast")
+    codec = CanCodec()
+    rx = codec.ids_sent_by("HAA") | codec.ids_sent_by("HFE") | codec.ids_sent_by("KFE") \
+        | codec.ids_sent_by("WHEEL")
+    with contextlib.ExitStack() as stack:
+        io = stack.enter_context(NodeIO(ctx.zenoh, ctx.run_id, ctx.host, ctx.node))
+        buses = {b: stack.enter_context(open_run_bus(interface, ctx.run_id, b, rx_ids=rx))
+                 for b in BUS_NAMES}
+        loop = LocomotionLoop(ctx, io, buses)
+        for b, bus in buses.items():
+            stack.callback(BusReader(b, bus, loop.inbox).close)
+        loop.run()

@@ -1,0 +1,137 @@
+"""Drive master and bus emulator cores against each other, frames only (no bus, no Zenoh)."""
+
+from __future__ import annotations
+
+import math
+
+import can
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from actuator_emulator.bus_core import BusEmulator, wrap_pi
+from actuator_emulator.protocol.codec import BUS_NAMES, CanCodec
+from controller.drive_master import DriveMaster
+from robot_sim.description import load_description
+
+CODEC = CanCodec()
+Z = np.zeros(16)
+
+
+def _bus(bus: str = "LF", seed: int = 0) -> BusEmulator:
+    desc = load_description()
+    j = slice(4 * BUS_NAMES.index(bus), 4 * BUS_NAMES.index(bus) + 4)
+    return BusEmulator(bus, CODEC, desc.position_lower[j], desc.position_upper[j],
+                       np.random.default_rng(seed), 0.0025)
+
+
+def _exchange(master: DriveMaster, emus: dict[str, BusEmulator], counter: int) -> None:
+    for b, emu in emus.items():
+        emu.on_frame(master.sync_frame(counter, 0.0))
+        for fr in emu.state_frames(counter, 0.0):
+            master.on_frame(b, fr)
+
+
+def _bring_up(master: DriveMaster, emus: dict[str, BusEmulator]) -> int:
+    for n in range(1, 10):
+        _exchange(master, emus, 255)
+        if master.all_operational():
+            return n
+        for b, emu in emus.items():
+            for fr in master.command_frames(b, 255, "FREEZE", Z, Z, Z, Z, Z, 0.0):
+                emu.on_frame(fr)
+            emu.apply_control_words_now(0.0)
+    raise AssertionError(master.not_operational())
+
+
+def test_bring_up_reaches_operation_enabled_in_three_polls() -> None:
+    master = DriveMaster(CODEC)
+    emus = {b: _bus(b) for b in BUS_NAMES}
+    for emu in emus.values():
+        emu.prepare(np.zeros(4))
+    assert _bring_up(master, emus) == 3  # DISABLED -ENABLE-> READY -OPERATE-> OPERATIONAL
+    assert master.not_operational() == []
+
+
+def test_a_drive_that_stays_silent_is_named() -> None:
+    master = DriveMaster(CODEC)
+    emus = {b: _bus(b) for b in BUS_NAMES}
+    for emu in emus.values():
+        emu.prepare(np.zeros(4))
+    emus.pop("RH")  # its bus is dead
+    for _ in range(5):
+        _exchange(master, emus, 255)
+        for b, emu in emus.items():
+            for fr in master.command_frames(b, 255, "FREEZE", Z, Z, Z, Z, Z, 0.0):
+                emu.on_frame(fr)
+            emu.apply_control_words_now(0.0)
+    names = master.not_operational()
+    assert names == [f"RH_{d} (UNKNOWN)" for d in ("HAA", "HFE", "KFE", "WHEEL")]
+
+
+def test_command_stamps_select_what_the_drives_apply() -> None:
+    master = DriveMaster(CODEC)
+    emu = _bus("LF")
+    emu.prepare(np.zeros(4))
+    q = np.zeros(16)
+    q[:4] = [0.1, 0.5, -0.8, 0.0]
+    for counter, kp in ((7, 100.0), (8, 300.0)):
+        for fr in master.command_frames("LF", counter, "JOINT_PD", q, Z, Z, np.full(16, kp),
+                                        np.full(16, 2.0), 0.0):
+            emu.on_frame(fr)
+    assert emu.has_commands(7) and emu.has_commands(8) and not emu.has_commands(9)
+    cmd7, cmd8 = emu._command(7), emu._command(8)
+    assert np.allclose(cmd7.kp, 100.0, atol=0.02) and np.allclose(cmd8.kp, 300.0, atol=0.02)
+    assert np.allclose(cmd8.q_des, q[:4], atol=1e-5)
+    assert not emu._command(9).valid.any()  # no such command: the watchdog runs
+
+
+def test_wheel_angle_unwraps_across_turns() -> None:
+    master = DriveMaster(CODEC)
+    emu = _bus("LF")
+    angles = np.linspace(0.0, 6 * math.pi, 60)  # three turns, 0.32 rad per step
+    for k, a in enumerate(angles):
+        emu.prepare(np.zeros(4))
+        emu.last_q = np.array([0.0, 0.5, -0.8, a])
+        emu.last_dq = np.zeros(4)
+        for fr in emu.state_frames(k, 0.0):
+            master.on_frame("LF", fr)
+        q, _, _ = master.joint_state()
+        assert q[3] == pytest.approx(a, abs=1e-3), k
+    assert wrap_pi(3 * math.pi) == pytest.approx(-math.pi)
+
+
+frames = st.builds(
+    lambda i, data, ext, fd: can.Message(arbitration_id=i if not ext else i | 0x800,
+                                         data=data, is_extended_id=ext, is_fd=fd),
+    st.integers(0, 0x7FF), st.binary(max_size=64), st.booleans(), st.booleans())
+
+
+@settings(max_examples=3000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(frames, min_size=1, max_size=8))
+def test_garbage_frames_never_crash_master_or_drives(msgs: list[can.Message]) -> None:
+    master, emu = DriveMaster(CODEC), _bus("LF")
+    emu.prepare(np.zeros(4))
+    for m in msgs:
+        master.on_frame("LF", m)
+        emu.on_frame(m)
+    out = emu.step(0.0, np.zeros(4), np.zeros(4), None)
+    assert np.isfinite(out.kp).all() and np.isfinite(out.q_des).all()
+    assert master.counters.frames_rx == emu.counters.frames_rx == len(msgs)
+
+
+def test_out_of_range_and_wrong_length_frames_are_counted() -> None:
+    master, emu = DriveMaster(CODEC), _bus("LF")
+    good = CODEC.encode_state("LF", "HAA", {"counter": 1, "state": "SWITCHED_ON", "mode": "FREEZE",
+                                            "q": 0.0, "dq": 0.0, "tau": 0.0,
+                                            "temperature": 30.0})[0]
+    short = can.Message(arbitration_id=good.arbitration_id, data=good.data[:5],
+                        is_extended_id=False, is_fd=True)
+    unknown = can.Message(arbitration_id=0x555, data=b"\x00" * 8, is_extended_id=False)
+    for m in (short, unknown):
+        master.on_frame("LF", m)
+        emu.on_frame(m)
+    assert master.counters.decode_errors == 2 and emu.counters.decode_errors == 2
+    master.on_frame("LF", good)
+    assert master.health[0].state == "SWITCHED_ON" and master.counters.decode_errors == 2
