@@ -10,9 +10,7 @@ Every frame on the bus is logged with sim time to ``can/<bus>.log``.
 
 from __future__ import annotations
 
-import collections
 import logging
-import queue
 import time
 from typing import Any
 
@@ -23,7 +21,7 @@ from actuator_emulator.protocol.buses import open_run_bus
 from actuator_emulator.protocol.busload import frame_time_s
 from actuator_emulator.protocol.canlog import CanRunLog
 from actuator_emulator.protocol.codec import BUS_NAMES, CanCodec, FrameKind
-from actuator_emulator.protocol.reader import BusReader
+from actuator_emulator.protocol.multiplex import Multiplexer
 from robot_sim.description import load_description
 from rwlink.keys import key
 from rwlink.messages import BusDriveOutput, JointState
@@ -44,10 +42,8 @@ class DriveBusNode:
         self.codec = CanCodec()
         self.core = BusEmulator(self.bus, self.codec, desc.position_lower[self.joints],
                                 desc.position_upper[self.joints], ctx.rng(0), ctx.tick_s)
-        self.inbox: queue.SimpleQueue[Any] = queue.SimpleQueue()
-        self.deferred: collections.deque[Any] = collections.deque()  # events for after a wait
-        io.subscribe(key(ctx.run_id, "world", "plant", "joint_state"), JointState,
-                     lambda m: self.inbox.put(("js", m)))
+        self.mux = Multiplexer({self.bus: canbus})
+        io.subscribe(key(ctx.run_id, "world", "plant", "joint_state"), JointState, self.mux.post)
         self.publish = io.publisher("output")
         self.tick = -1  # last tick advanced
         self.sim_time_s = 0.0
@@ -91,38 +87,27 @@ class DriveBusNode:
             self._send(self.core.state_frames(counter, self.sim_time_s))
 
     # -- the loop -----------------------------------------------------------------
-    def _next(self, timeout_s: float) -> Any:
-        if self.deferred:
-            return self.deferred.popleft()
-        try:
-            return self.inbox.get(timeout=timeout_s)
-        except queue.Empty:
-            return None
-
     def run(self) -> None:
         io = self.io
         lockstep = self.ctx.mode == "lockstep"
         while not io.stop_requested.is_set():
             io.heartbeat("running" if self.tick >= 0 else "ready", self.tick, self.sim_time_s)
-            ev = self._next(0.02)
-            if ev is None:
+            states: list[JointState] = []
+            for ev in self.mux.poll(0.02):
+                if ev[0] == "can":
+                    self._on_can(ev[2])
+                elif ev[1].tick in self.answered:
+                    self.publish(self.answered[ev[1].tick])  # the plant is still waiting
+                elif ev[1].tick > self.tick:
+                    states.append(ev[1])
+            if not states:
                 continue
-            if ev[0] == "can":
-                self._on_can(ev[2])
-                continue
-            js: JointState = ev[1]
-            if js.tick in self.answered:
-                self.publish(self.answered[js.tick])  # the plant is still waiting: re-send
-                continue
-            if js.tick <= self.tick:
-                continue
-            if not lockstep:  # realtime: only the newest joint state counts
-                while (more := self._next(0.0)) is not None:
-                    if more[0] == "can":
-                        self._on_can(more[2])
-                    elif more[1].tick > js.tick:
-                        js = more[1]
-            self._advance(js, lockstep)
+            states.sort(key=lambda m: m.tick)
+            if lockstep:  # one tick at a time, in order; the rest after it
+                self.mux.deferred.extend(("msg", m) for m in states[1:])
+                self._advance(states[0], lockstep)
+            else:  # realtime: only the newest joint state counts
+                self._advance(states[-1], lockstep)
 
     def _advance(self, js: JointState, lockstep: bool) -> None:
         q = np.asarray(js.q_rad)[self.joints]
@@ -156,14 +141,13 @@ class DriveBusNode:
                 self.waits += 1
                 first = False
             io.heartbeat("waiting", tick, self.sim_time_s, f"commands {counter}")
-            try:
-                ev = self.inbox.get(timeout=0.02)
-            except queue.Empty:
-                continue
-            if ev[0] == "can":
-                self._on_can(ev[2])
-            else:
-                self.deferred.append(ev)  # a later joint state: for after this tick
+            later = []
+            for ev in self.mux.poll(0.02):
+                if ev[0] == "can":
+                    self._on_can(ev[2])
+                else:
+                    later.append(ev)  # a later joint state: for after this tick
+            self.mux.deferred.extend(later)
         return True
 
     def stats(self) -> dict[str, Any]:
@@ -195,8 +179,7 @@ def run(ctx: NodeContext) -> None:
                          rx_ids=codec.ids_sent_by("MASTER")) as canbus, \
             CanRunLog(ctx.run_dir, [ctx.params["bus"]]) as canlog:
         node = DriveBusNode(ctx, io, canbus, canlog)
-        reader = BusReader(node.bus, canbus, node.inbox)
         try:
             node.run()
         finally:
-            reader.close()
+            node.mux.close()

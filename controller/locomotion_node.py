@@ -16,10 +16,8 @@ within the timeout ends the run with its name.
 
 from __future__ import annotations
 
-import collections
 import contextlib
 import logging
-import queue
 import time
 from typing import Any
 
@@ -27,7 +25,7 @@ import numpy as np
 
 from actuator_emulator.protocol.buses import open_run_bus
 from actuator_emulator.protocol.codec import BUS_NAMES, CanCodec
-from actuator_emulator.protocol.reader import BusReader
+from actuator_emulator.protocol.multiplex import Multiplexer
 from controller.drive_master import BringUpError, DriveMaster, joint_name
 from controller.impedance import ImpedanceController, ImpedanceGains
 from robot_sim.description import load_description
@@ -54,10 +52,8 @@ class LocomotionLoop:
                           "$.controller.gains")
         self.desc = load_description()
         self.ctrl = ImpedanceController(self.desc, gains)
-        self.inbox: queue.SimpleQueue[Any] = queue.SimpleQueue()
-        self.deferred: collections.deque[Any] = collections.deque()  # events for after a wait
-        io.subscribe(key(ctx.run_id, "world", "plant", "imu"), ImuSample,
-                     lambda m: self.inbox.put(("imu", m)))
+        self.mux = Multiplexer(buses)
+        io.subscribe(key(ctx.run_id, "world", "plant", "imu"), ImuSample, self.mux.post)
         self.stats_ctrl = LoopStats()
         self.stats_master = LoopStats()
         self.last_frames: list[tuple[str, Any]] = []
@@ -75,22 +71,18 @@ class LocomotionLoop:
         for b in BUS_NAMES:
             self._send(b, [self.master.sync_frame(counter, self.sim_time_s)])
 
-    def _pump(self, timeout_s: float, defer: bool = False) -> Any:
-        """Handle one event: a CAN frame goes to the master (returns None); any other
-        event is returned, or with ``defer`` kept for after the current tick."""
-        if self.deferred and not defer:
-            return self.deferred.popleft()
-        try:
-            ev = self.inbox.get(timeout=timeout_s) if timeout_s > 0 else self.inbox.get_nowait()
-        except queue.Empty:
-            return None
-        if ev[0] == "can":
-            self.master.on_frame(ev[1], ev[2])
-            return None
-        if defer:
-            self.deferred.append(ev)
-            return None
-        return ev
+    def _pump(self, timeout_s: float) -> list[ImuSample]:
+        """Hand every CAN frame to the master; return the IMU samples that arrived."""
+        samples = []
+        for ev in self.mux.poll(timeout_s):
+            if ev[0] == "can":
+                self.master.on_frame(ev[1], ev[2])
+            else:
+                samples.append(ev[1])
+        return samples
+
+    def _defer(self, samples: list[ImuSample]) -> None:
+        self.mux.deferred.extend(("msg", m) for m in samples)
 
     # -- bring-up -----------------------------------------------------------------
     def bring_up(self) -> None:
@@ -114,7 +106,7 @@ class LocomotionLoop:
                                                          zeros, zeros, zeros, zeros, 0.0))
             t_poll = time.monotonic() + 0.02
             while time.monotonic() < t_poll and not self.master.all_operational():
-                self._pump(0.005, defer=True)  # an IMU sample: the clock has started
+                self._defer(self._pump(0.005))  # IMU samples: the clock has started
         log.info("all 16 drives OPERATION_ENABLED")
 
     def master_has_state(self) -> np.ndarray:
@@ -128,21 +120,19 @@ class LocomotionLoop:
         last_send = time.monotonic()
         while not io.stop_requested.is_set():
             io.heartbeat("running" if self.tick >= 0 else "ready", self.tick, self.sim_time_s)
-            ev = self._pump(0.02)
-            if ev is None:
+            samples = sorted((m for m in self._pump(0.02) if m.tick > self.tick),
+                             key=lambda m: m.tick)
+            if not samples:
                 if lockstep and self.last_frames and time.monotonic() - last_send > RESEND_AFTER_S:
                     for b, frames in self.last_frames:  # the drives may have missed them
                         self._send(b, frames)
                     last_send = time.monotonic()
                 continue
-            imu: ImuSample = ev[1]
-            if imu.tick <= self.tick:
-                continue
-            if not lockstep:
-                while not self.inbox.empty() or self.deferred:
-                    more = self._pump(0.0)
-                    if more is not None and more[1].tick > imu.tick:
-                        imu = more[1]
+            if lockstep:  # every tick, in order
+                self._defer(samples[1:])
+                imu = samples[0]
+            else:  # realtime: the newest only
+                imu = samples[-1]
             if self._cycle(imu, lockstep):
                 last_send = time.monotonic()
 
@@ -157,14 +147,14 @@ class LocomotionLoop:
             if self.io.stop_requested.is_set():
                 return False
             if lockstep:
-                self._pump(0.02, defer=True)
+                self._defer(self._pump(0.02))
                 if time.monotonic() > resend:
                     self._sync_all(k)
                     resend = time.monotonic() + RESEND_AFTER_S
                     self.io.heartbeat("waiting", k, self.sim_time_s,
                                       "STATE from " + ", ".join(joint_name(j) for j in missing))
             else:
-                self._pump(max(deadline - time.perf_counter(), 0.0), defer=True)
+                self._defer(self._pump(max(deadline - time.perf_counter(), 0.0)))
                 if time.perf_counter() >= deadline:
                     for j in missing:
                         self.master.health[j].timeouts += 1
@@ -205,6 +195,5 @@ def run(ctx: NodeContext) -> None:
         buses = {b: stack.enter_context(open_run_bus(interface, ctx.run_id, b, rx_ids=rx))
                  for b in BUS_NAMES}
         loop = LocomotionLoop(ctx, io, buses)
-        for b, bus in buses.items():
-            stack.callback(BusReader(b, bus, loop.inbox).close)
+        stack.callback(loop.mux.close)
         loop.run()

@@ -22,6 +22,7 @@ from rwlink.node_context import NodeContext
 from rwlink.session import request_stop_all
 
 log = logging.getLogger("rollerwalk.host")
+SWITCH_INTERVAL_S = 1e-4
 
 
 def _resolve(entry: str):
@@ -42,6 +43,10 @@ def _die_with_launcher() -> None:
 
 def main(argv: list[str]) -> int:
     _die_with_launcher()
+    # Frames and messages arrive on helper threads (CAN readers, Zenoh callbacks) while
+    # the node loop runs: with CPython's default 5 ms GIL switch interval a hand-over can
+    # wait that long, which in a lockstep chain is paid several times per 2.5 ms tick.
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     run_dir, proc_name = Path(argv[0]), argv[1]
     logging.basicConfig(
         level=logging.INFO, stream=sys.stderr,
@@ -69,7 +74,17 @@ def main(argv: list[str]) -> int:
             "params": spec.params,
         })
         try:
-            _resolve(spec.entry)(ctx)
+            profile_dir = os.environ.get("RW_PROFILE_DIR")  # developers: cProfile every node
+            if profile_dir:
+                import cProfile
+
+                with cProfile.Profile() as prof:
+                    try:
+                        _resolve(spec.entry)(ctx)
+                    finally:
+                        prof.dump_stats(os.path.join(profile_dir, f"{spec.name}.prof"))
+            else:
+                _resolve(spec.entry)(ctx)
         except Exception:
             log.exception("node %s failed", spec.name)
             failures.append(spec.name)

@@ -1,0 +1,76 @@
+"""Wait on CAN buses and on Zenoh deliveries in one call, from the node's own thread.
+
+A node loop in a lockstep chain waits many times per 2.5 ms tick. Handing every
+frame from a reader thread through a queue costs a thread wake-up and a GIL
+hand-over per frame; selecting on the buses' sockets directly (python-can
+exposes ``fileno()``) and on a self-pipe that Zenoh callbacks write to keeps the
+whole exchange in one thread.
+"""
+
+from __future__ import annotations
+
+import collections
+import os
+import select
+from collections.abc import Iterator
+from typing import Any
+
+import can
+
+
+class Multiplexer:
+    """Events from ``buses`` (``("can", bus_name, msg)``) and from ``post`` (``("msg", x)``).
+
+    ``post`` is thread-safe (Zenoh callbacks); everything else runs on the owner's
+    thread. ``close()`` releases the pipe (safe twice).
+    """
+
+    def __init__(self, buses: dict[str, can.BusABC]) -> None:
+        self.buses = buses
+        self._by_fd = {bus.fileno(): (name, bus) for name, bus in buses.items()}
+        self._r, self._w = os.pipe()
+        os.set_blocking(self._r, False)
+        os.set_blocking(self._w, False)
+        self._posted: collections.deque[Any] = collections.deque()
+        self.deferred: collections.deque[Any] = collections.deque()  # events for later
+        self._closed = False
+
+    def post(self, item: Any) -> None:
+        """From any thread: queue ``("msg", item)`` and wake the owner."""
+        self._posted.append(item)  # deque.append is atomic
+        try:
+            os.write(self._w, b"\0")
+        except (BlockingIOError, OSError):
+            pass  # the pipe is full (the owner is awake anyway) or closed
+
+    def _drain_pipe(self) -> None:
+        try:
+            while os.read(self._r, 4096):
+                pass
+        except (BlockingIOError, OSError):
+            pass
+
+    def poll(self, timeout_s: float) -> Iterator[Any]:
+        """Events available now, or within ``timeout_s`` (deferred ones first)."""
+        while self.deferred:
+            yield self.deferred.popleft()
+        if not self._posted:
+            ready, _, _ = select.select([self._r, *self._by_fd], [], [], max(timeout_s, 0.0))
+        else:
+            ready, _, _ = select.select(list(self._by_fd), [], [], 0.0)
+        for fd in ready:
+            if fd == self._r:
+                self._drain_pipe()
+                continue
+            name, bus = self._by_fd[fd]
+            while (msg := bus.recv(timeout=0.0)) is not None:
+                yield ("can", name, msg)
+        while self._posted:
+            yield ("msg", self._posted.popleft())
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        os.close(self._r)
+        os.close(self._w)
