@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from actuator_emulator.bus_core import BusEmulator
-from actuator_emulator.protocol.buses import open_run_bus
+from actuator_emulator.protocol.buses import open_mission_bus
 from actuator_emulator.protocol.busload import frame_time_s
 from actuator_emulator.protocol.canlog import CanRunLog
 from actuator_emulator.protocol.codec import BUS_NAMES, CanCodec, FrameKind
@@ -172,11 +172,10 @@ class DriveBusNode:
 
 
 def run(ctx: NodeContext) -> None:
-    interface = ctx.mission.get("can", {}).get("interface", "udp_multicast")
     codec = CanCodec()
     with NodeIO(ctx.zenoh, ctx.run_id, ctx.host, ctx.node) as io, \
-            open_run_bus(interface, ctx.run_id, ctx.params["bus"],
-                         rx_ids=codec.ids_sent_by("MASTER")) as canbus, \
+            open_mission_bus(ctx.mission.get("can", {}), ctx.run_id, ctx.params["bus"],
+                             "drive", rx_ids=codec.ids_sent_by("MASTER")) as canbus, \
             CanRunLog(ctx.run_dir, [ctx.params["bus"]]) as canlog:
         node = DriveBusNode(ctx, io, canbus, canlog)
         try:

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from actuator_emulator.protocol.buses import open_run_bus
+from actuator_emulator.protocol.buses import open_mission_bus
 from actuator_emulator.protocol.codec import BUS_NAMES, CanCodec
 from actuator_emulator.protocol.multiplex import Multiplexer
 from controller.drive_master import BringUpError, DriveMaster, joint_name
@@ -186,13 +186,13 @@ class LocomotionLoop:
 
 
 def run(ctx: NodeContext) -> None:
-    interface = ctx.mission.get("can", {}).get("interface", "udp_multicast")
     codec = CanCodec()
     rx = codec.ids_sent_by("HAA") | codec.ids_sent_by("HFE") | codec.ids_sent_by("KFE") \
         | codec.ids_sent_by("WHEEL")
     with contextlib.ExitStack() as stack:
         io = stack.enter_context(NodeIO(ctx.zenoh, ctx.run_id, ctx.host, ctx.node))
-        buses = {b: stack.enter_context(open_run_bus(interface, ctx.run_id, b, rx_ids=rx))
+        buses = {b: stack.enter_context(open_mission_bus(ctx.mission.get("can", {}), ctx.run_id,
+                                                         b, "master", rx_ids=rx))
                  for b in BUS_NAMES}
         loop = LocomotionLoop(ctx, io, buses)
         stack.callback(loop.mux.close)

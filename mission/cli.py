@@ -25,6 +25,10 @@ def run(
     out: Path = typer.Option(Path("runs"), help="Folder for run folders."),
     actuators: str | None = typer.Option(None, help="emulated | ideal"),
     quiet: bool = typer.Option(False, help="No progress display."),
+    viewer: str = typer.Option("none", help="Live dashboard: none | spawn | serve "
+                               "(a Rerun gRPC server on 127.0.0.1:9876 to connect a viewer to)."),
+    dashboard: bool | None = typer.Option(None, "--dashboard/--no-dashboard",
+                                             help="Record recording.rrd (default: on)."),
 ) -> None:
     """Launch a mission, supervise it, write its run folder; exit 0 if report.ok."""
     from mission.config import load_mission
@@ -34,12 +38,15 @@ def run(
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
         cfg = load_mission(mission, mode=mode, seed=seed, duration_s=duration,
-                           actuators=actuators)
+                           actuators=actuators, dashboard=dashboard)
+        from mission.launch import VIEWERS
+        if viewer not in VIEWERS:
+            raise ConfigError(f"--viewer {viewer!r}; valid: {', '.join(VIEWERS)}")
     except ConfigError as e:
         console.print(f"[red]invalid mission:[/] {e}")
         raise typer.Exit(2) from None
     with Progress(cfg.name, cfg.duration_s, enabled=not quiet) as progress:
-        report, run_dir = Launcher(cfg, out, progress).run()
+        report, run_dir = Launcher(cfg, out, progress, viewer).run()
     status = "[green]ok[/]" if report["ok"] else f"[red]failed:[/] {report['failure_reason']}"
     rtf = report.get("rtf")
     console.print(f"{cfg.name}: {status}  sim {report['sim_time_s'] or 0:.2f} s  "
@@ -60,6 +67,18 @@ def missions() -> None:
         data = yaml.safe_load(path.read_text()) or {}
         t.add_row(name, f"{data.get('duration_s', '')} s", str(data.get("description", "")))
     Console().print(t)
+
+
+@app.command()
+def view(run_dir: Path = typer.Argument(..., help="A run folder (or its recording.rrd).")) -> None:
+    """Open a run's Rerun recording in the viewer."""
+    from mission.view import view as open_view
+
+    try:
+        open_view(run_dir)
+    except FileNotFoundError as e:
+        console.print(f"[red]{e}[/]")
+        raise typer.Exit(2) from None
 
 
 if __name__ == "__main__":

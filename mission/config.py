@@ -85,7 +85,10 @@ class ZenohOptions:
 
 @dataclass(frozen=True)
 class MissionConfig:
-    """A mission. ``idle_participants`` extra clocked nodes that only acknowledge
+    """A mission. ``dashboard``: record the run to Rerun (``recording.rrd``);
+    ``dashboard_detail``: also the sensors, commands and drive outputs (each a 400 Hz
+    subscription more, which costs the run real-time factor on a small machine).
+    ``idle_participants`` extra clocked nodes that only acknowledge
     each tick (after busy work of ``idle_work_ms``) measure what the clock costs
     per participant and how deadline misses are counted; 0 in real missions."""
 
@@ -101,6 +104,8 @@ class MissionConfig:
     supervision: SupervisionConfig = field(default_factory=SupervisionConfig)
     zenoh: ZenohOptions = field(default_factory=ZenohOptions)
     can: CanOptions = field(default_factory=CanOptions)
+    dashboard: bool = True
+    dashboard_detail: bool = False
     idle_participants: int = 0
     idle_work_ms: float = 0.0
 

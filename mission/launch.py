@@ -19,6 +19,8 @@ from rwlink.errors import ConfigError
 from rwlink.keys import HOSTS
 from rwlink.node_context import Participant
 
+VIEWERS = ("none", "spawn", "serve")
+
 
 @dataclass(frozen=True)
 class NodeSpec:
@@ -39,6 +41,8 @@ class ProcessSpec:
     host: str
     nodes: tuple[NodeSpec, ...]
     restartable: bool = True
+    critical: bool = True  # False: its failure is recorded, the run goes on (dashboard)
+    stale_after_s: float | None = None  # overrides the mission's (e.g. a slow flush)
 
 
 @dataclass(frozen=True)
@@ -63,8 +67,8 @@ class LaunchDescription:
         return from_dict(LaunchDescription, json.loads(text))
 
 
-def describe(m: MissionConfig) -> LaunchDescription:
-    """The launch description of a mission."""
+def describe(m: MissionConfig, viewer: str = "none") -> LaunchDescription:
+    """The launch description of a mission. ``viewer``: none | spawn | serve (dashboard)."""
     ctrl_sched = Schedule(m.controller.period_ticks, m.controller.latency_ticks)
     processes = [ProcessSpec("world-plant", "world",
                              (NodeSpec("plant", "world", "robot_sim.node:run"),),
@@ -97,4 +101,25 @@ def describe(m: MissionConfig) -> LaunchDescription:
         processes.append(ProcessSpec(f"lpc-{name}", "lpc",
                                      (NodeSpec(name, "lpc", "rwlink.idle:run", Schedule(1, 1)),)))
         participants.append(Participant("lpc", name, "ack", "TickAck", Schedule(1, 1)))
+    if m.dashboard:
+        processes.append(ProcessSpec(
+            "operator-dashboard", "operator",
+            (NodeSpec("dashboard", "operator", "mission.dashboard.node:run",
+                      # Decimated (signals 50 Hz, poses 25 Hz sim time) and flushed once
+                      # per sim second: what keeps the dashboard's cost small on 2 cores.
+                      params={"viewer": viewer, "flush_s": 1.0, "pose_hz": 25.0,
+                              "scalar_hz": 50.0, "stats_period_s": 2.0,
+                              "detail": m.dashboard_detail}),),
+            restartable=False, critical=False, stale_after_s=2.0))  # a restart would
+        # overwrite recording.rrd; its loop may pause for a flush, which must not count
+        # as hung the way a stalled control loop would.
+    # The plant starts the clock once every other node is up.
+    others = [f"{n.host}/{n.name}" for p in processes for n in p.nodes if n.name != "plant"]
+    plant = processes[0]
+    processes[0] = ProcessSpec(plant.name, plant.host,
+                               (NodeSpec("plant", "world", "robot_sim.node:run",
+                                         params={"await_nodes": others}),),
+                               restartable=False)
+    if viewer not in VIEWERS:
+        raise ConfigError(f"viewer={viewer!r}; valid: {', '.join(VIEWERS)}")
     return LaunchDescription(tuple(processes), tuple(participants))

@@ -76,11 +76,12 @@ def _open_hub(router: str | None) -> tuple[zenoh.Session, ZenohSettings]:
 class Launcher:
     """Runs one mission to its end. Use ``run()`` once."""
 
-    def __init__(self, mission: MissionConfig, out: Path, progress: Progress) -> None:
+    def __init__(self, mission: MissionConfig, out: Path, progress: Progress,
+                 viewer: str = "none") -> None:
         self.m = mission
         self.out = out
         self.progress = progress
-        self.launch: LaunchDescription = describe(mission)
+        self.launch: LaunchDescription = describe(mission, viewer)
         self.faults: list[Fault] = []
         self.procs: list[ManagedProcess] = []
 
@@ -169,13 +170,25 @@ class Launcher:
                 elif time.monotonic() - t_start > sv.startup_timeout_s:
                     missing = [n for n, s in snap.items() if s.last_beat_wall is None]
                     return f"startup timeout: no heartbeat from {', '.join(missing)}"
+            per_node = {n.name: max(p.stale_after_s, sv.stale_after_s) for p in self.launch.processes
+                        if p.stale_after_s is not None for n in p.nodes}
             problems = self._process_problems() + [
-                (self._process_of(node), what) for node, what in sup.problems(sv.stale_after_s)]
+                (self._process_of(node), what)
+                for node, what in sup.problems(sv.stale_after_s, per_node)]
             if not problems:
                 continue
             culprit, what = problems[0]
             fault = Fault(what, None, plant.sim_time_s, "abort", False)
             self.faults.append(fault)
+            if not culprit.spec.critical:  # e.g. the dashboard: note it, run on without it
+                fault.reaction = "ignored"
+                log.warning("%s: non-critical process %s dropped", what, culprit.spec.name)
+                culprit.kill_now()
+                culprit.stop(0.0)
+                self.procs.remove(culprit)
+                for n in culprit.spec.nodes:
+                    sup.forget(n.name)
+                continue
             if (sv.policy == "restart" and culprit.spec.restartable
                     and culprit.restarts < sv.max_restarts):
                 fault.reaction = "restart"

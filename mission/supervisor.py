@@ -74,18 +74,29 @@ class Supervisor:
         with self._lock:
             return {k: NodeStatus(**vars(v)) for k, v in self.nodes.items()}
 
+    def forget(self, node: str) -> None:
+        """Stop watching a node (a dropped non-critical process)."""
+        with self._lock:
+            self.nodes.pop(node, None)
+
     def reset(self, node: str) -> None:
         """Forget a node's history (after its process was restarted)."""
         with self._lock:
             self.nodes[node] = NodeStatus(node)
 
-    def problems(self, stale_after_s: float) -> list[tuple[str, str]]:
-        """(node, what) for nodes that were up and are now silent or gone."""
+    def problems(self, stale_after_s: float,
+                 per_node: dict[str, float] | None = None) -> list[tuple[str, str]]:
+        """(node, what) for nodes that were up and are now silent or gone.
+
+        ``per_node``: staleness thresholds that override ``stale_after_s``.
+        """
         now = time.monotonic()
         out = []
+        per_node = per_node or {}
         with self._lock:
             for st in self.nodes.values():
-                if st.last_beat_wall is not None and now - st.last_beat_wall > stale_after_s:
+                stale = per_node.get(st.name, stale_after_s)
+                if st.last_beat_wall is not None and now - st.last_beat_wall > stale:
                     out.append((st.name, f"node {st.name} is hung or gone: no heartbeat for "
                                          f"{now - st.last_beat_wall:.2f} s"))
                 elif st.ever_alive and not st.alive:

@@ -114,7 +114,11 @@ class PlantNode:
     # -- the clock ---------------------------------------------------------------
     def _wait_participants_alive(self) -> bool:
         io = self.io
-        want = {f"rw/{self.ctx.run_id}/{p.host}/{p.node}/alive" for p in self.ctx.participants}
+        # Every other node of the launch, not only the clock's participants: a node that
+        # misses tick 0 (e.g. the locomotion loop with emulated drives) stalls the chain.
+        nodes = {f"{p.host}/{p.node}" for p in self.ctx.participants}
+        nodes |= set(self.ctx.params.get("await_nodes", []))
+        want = {f"rw/{self.ctx.run_id}/{n}/alive" for n in nodes}
         while not io.stop_requested.is_set():
             io.heartbeat("starting", -1, 0.0, "waiting for participants")
             have = set()

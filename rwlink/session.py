@@ -117,9 +117,7 @@ class NodeIO:
         try:
             self._hb_pub = self.publisher("heartbeat")
             self.subscribe(key(run, "operator", "mission", "control"), Control, self._on_control)
-            self._decls.append(
-                self.session.liveliness().declare_token(self.key("alive"))
-            )
+            self._token: Any = None  # declared at the first heartbeat, see heartbeat()
         except BaseException:
             self.close()
             raise
@@ -177,6 +175,11 @@ class NodeIO:
         Call from the node's main loop (including inside waits), never from a
         helper thread: silence must mean the loop is stuck.
         """
+        if self._token is None:
+            # Presence is announced from the main loop, i.e. after the node has declared
+            # its subscriptions: whoever waits for the token can then publish to it.
+            self._token = self.session.liveliness().declare_token(self.key("alive"))
+            self._decls.append(self._token)
         now = time.monotonic()
         if not force and now - self._hb_last < HEARTBEAT_PERIOD_S:
             return

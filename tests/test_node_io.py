@@ -219,6 +219,11 @@ def test_liveliness_token_appears_and_disappears() -> None:
                 return [str(r.ok.key_expr) for r in
                         hub.liveliness().get("rw/r5/**", timeout=1) if r.ok is not None]
 
+            # Presence comes with the first heartbeat, i.e. from the node's main loop
+            # once its subscriptions exist, not with the session.
+            time.sleep(0.3)
+            assert tokens() == []
+            io.heartbeat("ready", -1, 0.0)
             assert wait_for(tokens, what="the liveliness token") == [alive]
         finally:
             io.close()
@@ -263,6 +268,9 @@ def test_two_hubs_are_isolated() -> None:
             assert {m.tick for m in in1.snapshot()} == {1, 11}
             assert {m.tick for m in in2.snapshot()} == {2, 22}
             # Liveliness does not leak across either.
+            for io in (p1, c1, p2, c2):
+                io.heartbeat("ready", -1, 0.0)
+            time.sleep(0.3)
             toks = [str(r.ok.key_expr) for r in hub1.liveliness().get("rw/**", timeout=1)
                     if r.ok is not None]
             assert sorted(toks) == ["rw/same/lpc/controller/alive", "rw/same/world/plant/alive"]

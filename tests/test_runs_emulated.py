@@ -65,7 +65,7 @@ def test_garbage_frames_on_a_bus_are_counted_and_the_run_goes_on(tmp_path: Path)
     proc = launch(tmp_path, "stand", "--duration", "4")
     rdir = wait_running(tmp_path, proc, 120)
     run_id = json.loads((rdir / "context.json").read_text())["run_id"]
-    with open_run_bus("udp_multicast", run_id, "LF") as bus:
+    with open_run_bus("udp_multicast", run_id, "LF", side="master") as bus:  # a rogue master
         time.sleep(0.3)
         for i in range(20):  # a COMMAND id with a payload of the wrong length
             bus.send(can.Message(arbitration_id=0x201, data=bytes([i] * 5), is_extended_id=False,

@@ -37,6 +37,7 @@ import ipaddress
 import logging
 import secrets
 import socket
+import struct
 from collections.abc import Collection, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -72,10 +73,18 @@ def _check_bus(bus: str) -> None:
         raise ConfigError(f"unknown bus {bus!r}; valid: {BUS_NAMES}")
 
 
-def udp_channel(run_id: str, bus: str) -> UdpChannel:
-    """The udp_multicast group and port for ``bus`` of run ``run_id`` (see module doc)."""
+Side = Literal["both", "master", "drive"]
+SIDES = ("both", "master", "drive")
+
+
+def udp_channel(run_id: str, bus: str, direction: str = "") -> UdpChannel:
+    """The udp_multicast group and port for ``bus`` of run ``run_id`` (see module doc).
+
+    ``direction`` ("m2d", "d2m" or "" for the shared group) selects the group of one
+    direction of the split buses (see :func:`open_run_bus`); the port is the bus's.
+    """
     _check_bus(bus)
-    h = hashlib.sha256(f"{run_id}/{bus}".encode()).digest()
+    h = hashlib.sha256(f"{run_id}/{bus}{'/' + direction if direction else ''}".encode()).digest()
     group = ipaddress.IPv6Address(b"\xff\x11" + bytes(6) + h[-8:])
     block = int.from_bytes(hashlib.sha256(run_id.encode()).digest()[:8], "big") % _PORT_BLOCKS
     return UdpChannel(str(group), _PORT_BASE + 4 * block + BUS_NAMES.index(bus))
@@ -118,6 +127,42 @@ class _LocalUdpMulticastBus(UdpMulticastBus):
             return None, False  # our own datagram, looped back by the kernel
         msg.channel = self._group
         return msg, filtered
+
+
+class _SplitUdpBus(can.BusABC):
+    """One side of an emulated bus that sends on its direction's group and listens on
+    the other's, so it never receives its own frames back.
+
+    Why: the kernel loops every multicast datagram back to every joined socket on the
+    host, so with one shared group each side spent a full receive (syscall, unpack,
+    discard) on each of its own frames -- more than half of the master's receives.
+    """
+
+    def __init__(self, tx: _LocalUdpMulticastBus, rx: _LocalUdpMulticastBus,
+                 can_filters: list[dict[str, Any]] | None) -> None:
+        self._tx, self._rx = tx, rx
+        super().__init__(channel=rx._group, can_filters=can_filters)
+        try:  # the sending socket need not hear its own group at all
+            sock = tx._multicast._socket  # private in python-can 4.6
+            mreq = ipaddress.IPv6Address(tx._group).packed + struct.pack("@I", 0)
+            sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_LEAVE_GROUP, mreq)
+        except (AttributeError, OSError) as exc:
+            log.debug("could not leave the send group %s: %s", tx._group, exc)
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self._tx.send(msg, timeout)
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        msg, _ = self._rx._recv_internal(timeout)
+        return msg, False  # python-can applies this bus's filters
+
+    def fileno(self) -> int:
+        return self._rx.fileno()
+
+    def shutdown(self) -> None:
+        super().shutdown()
+        self._tx.shutdown()
+        self._rx.shutdown()
 
 
 def _id_filters(rx_ids: Collection[int] | None) -> list[dict[str, Any]] | None:
@@ -179,12 +224,36 @@ def open_run_bus(
     *,
     fd: bool = True,
     rx_ids: Collection[int] | None = None,
+    side: Side = "both",
     **kwargs: Any,
 ) -> Iterator[can.BusABC]:
     """:func:`open_bus` on the channel of ``bus`` (LF, RF, LH, RH) for run ``run_id``.
 
     For socketcan the channel is ``kwargs["channel"]`` (the devices are real).
+    ``side`` (udp_multicast only): "master" or "drive" open the bus split by direction
+    (master-to-drive and drive-to-master groups, :class:`_SplitUdpBus`); "both" the
+    single shared group (a tool that listens to everything, tests).
     """
+    if side not in SIDES:
+        raise ConfigError(f"side={side!r}; valid: {', '.join(SIDES)}")
+    if interface == "udp_multicast" and side != "both":
+        tx_dir, rx_dir = ("m2d", "d2m") if side == "master" else ("d2m", "m2d")
+        tx_ch, rx_ch = udp_channel(run_id, bus, tx_dir), udp_channel(run_id, bus, rx_dir)
+        try:
+            tx = _LocalUdpMulticastBus(tx_ch.group, tx_ch.port, fd, **kwargs)
+        except can.CanError as exc:
+            raise ConfigError(f"cannot open udp_multicast bus {bus}: {exc}") from exc
+        try:
+            rx = _LocalUdpMulticastBus(rx_ch.group, rx_ch.port, fd, **kwargs)
+        except BaseException:
+            tx.shutdown()
+            raise
+        split = _SplitUdpBus(tx, rx, _id_filters(rx_ids))
+        try:
+            yield split
+        finally:
+            split.shutdown()
+        return
     if interface == "udp_multicast":
         ch = udp_channel(run_id, bus)
         cm = open_bus(interface, ch.group, fd, port=ch.port, rx_ids=rx_ids, **kwargs)
@@ -198,3 +267,13 @@ def open_run_bus(
         cm = open_bus(interface, channel, fd, rx_ids=rx_ids, **kwargs)
     with cm as b:
         yield b
+
+
+def open_mission_bus(can_cfg: dict[str, Any], run_id: str, bus: str, side: Side,
+                     rx_ids: Collection[int] | None = None) -> Any:
+    """:func:`open_run_bus` as a mission's ``can`` section asks (interface, channels)."""
+    interface = can_cfg.get("interface", "udp_multicast")
+    kwargs: dict[str, Any] = {}
+    if interface == "socketcan":
+        kwargs["channel"] = can_cfg["channels"][bus]
+    return open_run_bus(interface, run_id, bus, rx_ids=rx_ids, side=side, **kwargs)

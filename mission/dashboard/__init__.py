@@ -1,0 +1,9 @@
+"""Live and recorded Rerun dashboard of a rollerwalk run.
+
+* :mod:`.core` — pure: decoded messages -> batched Rerun columns (entity path constants).
+* :mod:`.robot_meshes` — the robot's visual meshes (loaded once) and their FK poses.
+* :mod:`.terrain` — the mission's terrain as static Rerun shapes.
+* :mod:`.blueprint` — the layout sent with every recording.
+* :mod:`.recording` — the recording stream (``.rrd`` file, optional live viewer).
+* :mod:`.node` — the process shell ``run(ctx)`` (operator host).
+"""

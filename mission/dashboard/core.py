@@ -1,0 +1,538 @@
+"""The dashboard's pure core: decoded messages in, batched Rerun columns out.
+
+No Zenoh, no threads, no wall clock: the process shell (:mod:`.node`) feeds messages in
+order of arrival from one thread and calls :meth:`DashboardCore.flush` when
+:meth:`DashboardCore.due` says a batch is complete. Everything is stamped on the
+``sim_time`` timeline (a duration: seconds of simulated time).
+
+Messages are only kept (references) when they arrive; a flush turns each buffer into
+arrays once and sends every signal with one ``send_columns``. Robot poses (one rigid
+transform per moving body, from Pinocchio forward kinematics of the ground-truth base
+pose and joint positions) are sampled at ``pose_hz``, time series at ``scalar_hz`` (0:
+every message). Discrete signals (gait contact state, node states) are logged only on
+transitions, from every message.
+
+Entity paths are the constants below; the blueprint (:mod:`.blueprint`) is laid out on them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import rerun as rr
+
+from robot_sim.terrain import Element, height_at
+from rwlink.messages import (
+    BusDriveOutput,
+    Heartbeat,
+    ImuSample,
+    JointCommand,
+    JointState,
+    SensorFrame,
+    TruthState,
+)
+
+from .robot_meshes import RobotPoser, RobotVisual
+from .terrain import log_terrain
+
+TIMELINE = "sim_time"
+LEGS = ("LF", "RF", "LH", "RH")
+LEG_JOINTS3 = ("HAA", "HFE", "KFE")
+LEG_JOINTS4 = ("HAA", "HFE", "KFE", "WHEEL")
+
+# -- 3D ----------------------------------------------------------------------------------
+WORLD = "world"
+ROBOT = "world/robot"                    # /<body> Transform3D; /<body>/<mesh> Mesh3D (static)
+BASE_TRUTH = "world/base/truth"          # ground-truth base pose (Transform3D + axes)
+BASE_ESTIMATE = "world/base/estimate"    # the estimator's base pose: reserved, stays empty for now
+CONTACTS = "world/contacts"              # contact points of the wheels in contact (Points3D)
+WHEEL_DIRECTIONS = "world/wheel_directions"  # rolling direction of each wheel (Arrows3D)
+TERRAIN = "world/terrain"                # /<i>_<kind> Boxes3D / Cylinders3D (static)
+# -- time series -------------------------------------------------------------------------
+TS = "ts"
+TS_BASE = "ts/base"        # velocity|yaw_rate|height/{truth,command}, attitude, position, angular_velocity
+TS_LEGS = "ts/legs"        # /<LEG>/{q, tau, wheel_speed}                         (truth)
+TS_COMMAND = "ts/command"  # /<LEG>/{q_des, wheel_speed_des, tau_ff, kp, kd}      (JointCommand)
+TS_DRIVES = "ts/drives"    # /<BUS>/{q_des, wheel_speed_des, tau_ff, kp, kd}      (BusDriveOutput)
+TS_IMU = "ts/imu"          # accel, gyro                        (SensorFrame or ImuSample)
+TS_NODES = "ts/nodes"      # /<node>/<stat>        (stats: rate_hz, deadline_misses, ...)
+# -- discrete and text -------------------------------------------------------------------
+GAIT = "gait"              # /<LEG> StateChange "stance" | "swing" (wheel contact, truth)
+NODES = "nodes"            # /<node> StateChange (heartbeat state)
+MISSION_INFO = "mission/info"      # TextDocument (markdown), static
+MISSION_EVENTS = "mission/events"  # TextLog: node transitions, stop, dropped payloads
+
+BASE_VELOCITY_CMD = f"{TS_BASE}/velocity/command"  # reserved: no velocity reference yet
+BASE_HEIGHT_CMD = f"{TS_BASE}/height/command"      # reserved
+BASE_YAW_RATE_CMD = f"{TS_BASE}/yaw_rate/command"  # reserved
+
+STANCE_RGBA = 0x2E9E4FFF
+SWING_RGBA = 0xD9822BFF
+NODE_STATES = ("starting", "ready", "running", "waiting", "stopping", "done", "failed")
+NODE_STATE_RGBA = (0x9E9E9EFF, 0x64B5F6FF, 0x43A047FF, 0xFBC02DFF, 0x8D6E63FF, 0x1E88E5FF,
+                   0xE53935FF)
+STAT_KEYS = ("rate_hz", "deadline_misses", "decode_errors", "solve_ms_p50", "solve_ms_p99",
+             "messages")
+_LOOP_STATES = {"running", "waiting"}
+_IN_CONTACT_RGBA = (46, 158, 79, 255)
+_IN_AIR_RGBA = (150, 150, 150, 255)
+
+
+@dataclass(frozen=True)
+class DashboardConfig:
+    """flush_s: sim time per batch; pose_hz: robot/contact sampling (sim time);
+    scalar_hz: time-series sampling, 0 = every message; meshes: log the robot's meshes;
+    plane_half_extent_m: drawn size of huge ground planes; arrow_horizon_s: a rolling
+    arrow is as long as the wheel rolls in this time (clipped to 0.05..1 m)."""
+
+    flush_s: float = 0.25
+    pose_hz: float = 50.0
+    scalar_hz: float = 0.0
+    meshes: bool = True
+    plane_half_extent_m: float = 25.0
+    arrow_horizon_s: float = 0.5
+
+    @staticmethod
+    def from_params(params: dict[str, Any]) -> DashboardConfig:
+        names = DashboardConfig.__dataclass_fields__
+        return DashboardConfig(**{k: v for k, v in params.items() if k in names})
+
+
+class _Sampler:
+    """Keeps a sample when at least ``dt`` of sim time passed (always if dt = 0, or when
+    time went back, e.g. a restarted plant)."""
+
+    __slots__ = ("dt", "last")
+
+    def __init__(self, dt: float) -> None:
+        self.dt, self.last = dt, -math.inf
+
+    def take(self, t: float) -> bool:
+        if self.dt <= 0.0 or t >= self.last + self.dt - 1e-9 or t < self.last:
+            self.last = t
+            return True
+        return False
+
+
+class _States:
+    """Transitions of one discrete signal, flushed as ``StateChange`` columns."""
+
+    __slots__ = ("path", "t", "states", "current")
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+        self.t: list[float] = []
+        self.states: list[str] = []
+        self.current: str | None = None
+
+    def set(self, t: float, state: str) -> bool:
+        if state == self.current:
+            return False
+        self.current = state
+        self.t.append(t)
+        self.states.append(state)
+        return True
+
+    def flush(self, rec: rr.RecordingStream) -> int:
+        if not self.t:
+            return 0
+        n = len(self.t)
+        rec.send_columns(self.path, indexes=[_time(self.t)],
+                         columns=rr.StateChange.columns(state=self.states))
+        self.t, self.states = [], []
+        return n
+
+
+def _time(t: Sequence[float] | np.ndarray) -> rr.TimeColumn:
+    return rr.TimeColumn(TIMELINE, duration=np.asarray(t, dtype=np.float64))
+
+
+def quat_wxyz_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (n, 3, 3) from quaternions (n, 4) w, x, y, z (normalized here)."""
+    q = np.asarray(q, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def matrix_to_quat_xyzw(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) x, y, z, w of rotation matrices (..., 3, 3) (w >= 0)."""
+    R = np.asarray(R, dtype=np.float64)
+    m00, m11, m22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]
+    q = np.empty(R.shape[:-2] + (4,))
+    # Shepperd: pick the largest of 4w^2, 4x^2, 4y^2, 4z^2 for stability
+    cand = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22,
+                     1 - m00 - m11 + m22], -1)
+    k = np.argmax(cand, axis=-1)
+    s = 2.0 * np.sqrt(np.maximum(np.take_along_axis(cand, k[..., None], -1)[..., 0], 1e-300))
+    r21_12 = R[..., 2, 1] - R[..., 1, 2]
+    r02_20 = R[..., 0, 2] - R[..., 2, 0]
+    r10_01 = R[..., 1, 0] - R[..., 0, 1]
+    r01_10 = R[..., 0, 1] + R[..., 1, 0]
+    r02_20p = R[..., 0, 2] + R[..., 2, 0]
+    r12_21 = R[..., 1, 2] + R[..., 2, 1]
+    w = np.select([k == 0, k == 1, k == 2, k == 3], [s / 4, r21_12 / s, r02_20 / s, r10_01 / s])
+    x = np.select([k == 0, k == 1, k == 2, k == 3], [r21_12 / s, s / 4, r01_10 / s, r02_20p / s])
+    y = np.select([k == 0, k == 1, k == 2, k == 3], [r02_20 / s, r01_10 / s, s / 4, r12_21 / s])
+    z = np.select([k == 0, k == 1, k == 2, k == 3], [r10_01 / s, r02_20p / s, r12_21 / s, s / 4])
+    q[..., 0], q[..., 1], q[..., 2], q[..., 3] = x, y, z, w
+    q *= np.where(q[..., 3:4] < 0, -1.0, 1.0)
+    return q
+
+
+@dataclass
+class CoreCounters:
+    messages: dict[str, int] = field(default_factory=dict)
+    flushes: int = 0
+    rows: int = 0
+
+    def count(self, kind: str) -> None:
+        self.messages[kind] = self.messages.get(kind, 0) + 1
+
+
+class DashboardCore:
+    """Turns a run's decoded messages into a Rerun recording (see module docstring).
+
+    Args:
+        rec: the recording stream to log into (its sinks are the caller's business).
+        tick_s: plant tick, to stamp messages that carry ticks only (commands, drives).
+        config: sampling and batching.
+        visual: robot meshes (``None``: no meshes); poser: FK (``None``: no poses,
+            contacts or rolling arrows).
+        terrain: terrain elements (drawn, and used for the base height above ground).
+    """
+
+    def __init__(self, rec: rr.RecordingStream, tick_s: float,
+                 config: DashboardConfig | None = None, *, visual: RobotVisual | None = None,
+                 poser: RobotPoser | None = None, terrain: Iterable[Element] = ()) -> None:
+        self.rec = rec
+        self.tick_s = float(tick_s)
+        self.cfg = config or DashboardConfig()
+        self.visual = visual
+        self.poser = poser
+        self.terrain = tuple(terrain)
+        self.counters = CoreCounters()
+        self.latest_t = 0.0
+        self._last_flush_t = 0.0
+        sdt = 1.0 / self.cfg.scalar_hz if self.cfg.scalar_hz > 0 else 0.0
+        self._pose_sampler = _Sampler(1.0 / self.cfg.pose_hz if self.cfg.pose_hz > 0 else 0.0)
+        self._samplers: dict[str, _Sampler] = {}
+        self._sdt = sdt
+        self._truth: list[TruthState] = []
+        self._pose: list[TruthState] = []
+        self._imu: list[tuple[float, Sequence[float], Sequence[float]]] = []
+        self._cmd: list[JointCommand] = []
+        self._drive: dict[str, list[BusDriveOutput]] = {}
+        self._stats: dict[str, tuple[list[float], list[float]]] = {}
+        self._states: dict[str, _States] = {}
+        self._gait = [_States(f"{GAIT}/{leg}") for leg in LEGS]
+        self._last_contact: tuple[bool, ...] | None = None
+        self._events: list[tuple[float, str, str]] = []
+        self._declared: set[str] = set()
+        self._started = False
+
+    # -- static content ------------------------------------------------------------------
+    def start(self, mission: dict[str, Any] | None = None, run_id: str = "") -> None:
+        """Log the static content: world axes, robot meshes, terrain, mission text, styles."""
+        rec = self.rec
+        rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        if self.visual is not None and self.cfg.meshes:
+            for m in self.visual.meshes:
+                rec.log(f"{ROBOT}/{m.body}/{m.name}",
+                        rr.Mesh3D(vertex_positions=m.vertices, triangle_indices=m.faces,
+                                  vertex_normals=m.normals, vertex_colors=m.colors), static=True)
+        log_terrain(rec, self.terrain, self.cfg.plane_half_extent_m)
+        rec.log(BASE_TRUTH, rr.TransformAxes3D(0.3), static=True)
+        for g in self._gait:
+            rec.log(g.path, rr.StateConfiguration(values=["stance", "swing"],
+                                                  labels=["stance", "swing"],
+                                                  colors=[STANCE_RGBA, SWING_RGBA]), static=True)
+        rec.log(MISSION_INFO, rr.TextDocument(mission_markdown(mission, run_id),
+                                              media_type="text/markdown"), static=True)
+        self._started = True
+
+    # -- helpers -------------------------------------------------------------------------
+    def _take(self, stream: str, t: float) -> bool:
+        s = self._samplers.get(stream)
+        if s is None:
+            s = self._samplers[stream] = _Sampler(self._sdt)
+        return s.take(t)
+
+    def _advance(self, t: float) -> None:
+        if t > self.latest_t:
+            self.latest_t = t
+
+    def _send(self, path: str, names: Sequence[str], t: np.ndarray, values: np.ndarray) -> int:
+        if path not in self._declared:
+            self.rec.log(path, rr.SeriesLines(names=list(names)), static=True)
+            self._declared.add(path)
+        self.rec.send_columns(path, indexes=[_time(t)],
+                              columns=rr.Scalars.columns(scalars=np.ascontiguousarray(values)))
+        return len(t)
+
+    def event(self, t: float | None, text: str, level: str = "INFO") -> None:
+        """A line on the mission's event log (at sim time ``t``, default: the latest)."""
+        self._events.append((self.latest_t if t is None else t, text, level))
+
+    # -- messages ------------------------------------------------------------------------
+    def on_truth(self, m: TruthState) -> None:
+        self.counters.count("truth")
+        t = m.sim_time_s
+        self._advance(t)
+        wc = tuple(m.wheel_contact)
+        if wc != self._last_contact:
+            for i, g in enumerate(self._gait):
+                g.set(t, "stance" if wc[i] else "swing")
+            self._last_contact = wc
+        if self._take("truth", t):
+            self._truth.append(m)
+        if self.poser is not None and self._pose_sampler.take(t):
+            self._pose.append(m)
+
+    def on_sensors(self, m: SensorFrame) -> None:
+        self.counters.count("sensors")
+        self._advance(m.sim_time_s)
+        if self._take("imu", m.sim_time_s):
+            self._imu.append((m.sim_time_s, m.imu_accel_mps2, m.imu_gyro_radps))
+
+    def on_imu(self, m: ImuSample) -> None:
+        self.counters.count("imu")
+        self._advance(m.sim_time_s)
+        if self._take("imu", m.sim_time_s):
+            self._imu.append((m.sim_time_s, m.accel_mps2, m.gyro_radps))
+
+    def on_joint_state(self, m: JointState) -> None:
+        """The plant's joint state for the drive emulators equals the truth's joints: counted
+        (and advancing time), not plotted twice."""
+        self.counters.count("joint_state")
+        self._advance(m.sim_time_s)
+
+    def on_command(self, m: JointCommand) -> None:
+        self.counters.count("command")
+        if self._take("command", m.due_tick * self.tick_s):
+            self._cmd.append(m)
+
+    def on_drive(self, m: BusDriveOutput) -> None:
+        self.counters.count("drive")
+        if self._take(f"drive_{m.bus}", m.due_tick * self.tick_s):
+            self._drive.setdefault(m.bus, []).append(m)
+
+    def on_heartbeat(self, m: Heartbeat) -> None:
+        self.counters.count("heartbeat")
+        t = m.sim_time_s if m.sim_time_s > 0.0 else self.latest_t
+        st = self._states.get(m.node)
+        if st is None:
+            st = self._states[m.node] = _States(f"{NODES}/{m.node}")
+            self.rec.log(st.path, rr.StateConfiguration(values=list(NODE_STATES),
+                                                        labels=list(NODE_STATES),
+                                                        colors=list(NODE_STATE_RGBA)), static=True)
+        before = st.current
+        if st.set(t, m.state) and {before, m.state} != _LOOP_STATES:
+            # running <-> waiting flips every beat in lockstep: the timeline shows it,
+            # the event log would drown in it
+            detail = f" ({m.detail})" if m.detail else ""
+            level = "ERROR" if m.state == "failed" else "INFO"
+            self.event(t, f"{m.node}: {before or '-'} -> {m.state}{detail}", level)
+
+    def on_stats(self, node: str, stats: dict[str, Any], t: float | None = None) -> None:
+        """Numbers from a node's stats (a query's reply, or the dashboard's own)."""
+        self.counters.count("stats")
+        t = self.latest_t if t is None else t
+
+        def put(path: str, v: Any) -> None:
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+                ts, vs = self._stats.setdefault(path, ([], []))
+                ts.append(t)
+                vs.append(float(v))
+
+        for k in STAT_KEYS:
+            put(f"{TS_NODES}/{node}/{k}", stats.get(k))
+        by = stats.get("deadline_misses_by_producer")
+        if isinstance(by, dict):
+            for producer, v in by.items():
+                put(f"{TS_NODES}/{producer}/deadline_misses_at_plant", v)
+
+    # -- batching ------------------------------------------------------------------------
+    def due(self) -> bool:
+        """A batch is complete: ``flush_s`` of sim time since the last flush."""
+        return self.latest_t >= self._last_flush_t + self.cfg.flush_s
+
+    def flush(self) -> int:
+        """Send every buffered row; return how many rows (time points x signals) were sent."""
+        if not self._started:
+            self.start()
+        n = 0
+        if self._truth:
+            n += self._flush_truth(self._truth)
+            self._truth = []
+        if self._pose:
+            n += self._flush_poses(self._pose)
+            self._pose = []
+        if self._imu:
+            t = np.fromiter((s[0] for s in self._imu), float, len(self._imu))
+            n += self._send(f"{TS_IMU}/accel", ("ax", "ay", "az"), t, np.array([s[1] for s in self._imu]))
+            n += self._send(f"{TS_IMU}/gyro", ("gx", "gy", "gz"), t, np.array([s[2] for s in self._imu]))
+            self._imu = []
+        if self._cmd:
+            c = self._cmd
+            t = np.fromiter((m.due_tick for m in c), float, len(c)) * self.tick_s
+            arrs = self._rule_arrays(c)
+            for i, leg in enumerate(LEGS):
+                n += self._send_rule(f"{TS_COMMAND}/{leg}", t, arrs, slice(4 * i, 4 * i + 4))
+            self._cmd = []
+        for bus, msgs in self._drive.items():
+            if msgs:
+                t = np.fromiter((m.due_tick for m in msgs), float, len(msgs)) * self.tick_s
+                n += self._send_rule(f"{TS_DRIVES}/{bus}", t, self._rule_arrays(msgs), slice(0, 4))
+                self._drive[bus] = []
+        for path, (ts, vs) in self._stats.items():
+            if ts:
+                n += self._send(path, (path.rsplit("/", 1)[-1],), np.asarray(ts), np.asarray(vs)[:, None])
+                ts.clear()
+                vs.clear()
+        for g in self._gait:
+            n += g.flush(self.rec)
+        for st in self._states.values():
+            n += st.flush(self.rec)
+        if self._events:
+            t, text, level = zip(*self._events, strict=True)
+            self.rec.send_columns(MISSION_EVENTS, indexes=[_time(t)],
+                                  columns=rr.TextLog.columns(text=list(text), level=list(level)))
+            n += len(t)
+            self._events = []
+        self._last_flush_t = self.latest_t
+        self.counters.flushes += 1
+        self.counters.rows += n
+        return n
+
+    def _flush_truth(self, ms: list[TruthState]) -> int:
+        k = len(ms)
+        t = np.fromiter((m.sim_time_s for m in ms), float, k)
+        pos = np.array([m.base_pos_m for m in ms])
+        quat = np.array([m.base_quat_wxyz for m in ms])
+        vel = np.array([m.base_linvel_mps for m in ms])
+        omega_b = np.array([m.base_angvel_radps for m in ms])
+        q = np.array([m.joint_pos_rad for m in ms])
+        dq = np.array([m.joint_vel_radps for m in ms])
+        tau = np.array([m.joint_tau_nm for m in ms])
+        R = quat_wxyz_to_matrix(quat)
+        yaw = np.arctan2(R[:, 1, 0], R[:, 0, 0])
+        pitch = np.arcsin(np.clip(-R[:, 2, 0], -1.0, 1.0))
+        roll = np.arctan2(R[:, 2, 1], R[:, 2, 2])
+        cy, sy = np.cos(yaw), np.sin(yaw)
+        v_h = np.stack([cy * vel[:, 0] + sy * vel[:, 1], -sy * vel[:, 0] + cy * vel[:, 1],
+                        vel[:, 2]], -1)
+        yaw_rate = np.einsum("nj,nj->n", R[:, 2, :], omega_b)  # (R @ w_B)_z
+        if self.terrain:
+            ground = np.array([height_at(self.terrain, x, y) for x, y in pos[:, :2]])
+            ground[~np.isfinite(ground)] = 0.0
+        else:
+            ground = np.zeros(k)
+        b = TS_BASE
+        n = self._send(f"{b}/velocity/truth", ("vx (heading)", "vy (heading)", "vz"), t, v_h)
+        n += self._send(f"{b}/yaw_rate/truth", ("yaw rate",), t, yaw_rate[:, None])
+        n += self._send(f"{b}/height/truth", ("height above terrain",), t,
+                        (pos[:, 2] - ground)[:, None])
+        n += self._send(f"{b}/attitude", ("roll", "pitch", "yaw"), t,
+                        np.degrees(np.stack([roll, pitch, yaw], -1)))
+        n += self._send(f"{b}/position", ("x", "y", "z"), t, pos)
+        n += self._send(f"{b}/angular_velocity", ("wx (base)", "wy (base)", "wz (base)"), t, omega_b)
+        for i, leg in enumerate(LEGS):
+            j = 4 * i
+            n += self._send(f"{TS_LEGS}/{leg}/q", LEG_JOINTS3, t, q[:, j:j + 3])
+            n += self._send(f"{TS_LEGS}/{leg}/tau", LEG_JOINTS4, t, tau[:, j:j + 4])
+            n += self._send(f"{TS_LEGS}/{leg}/wheel_speed", ("wheel speed",), t, dq[:, j + 3:j + 4])
+        return n
+
+    def _flush_poses(self, ms: list[TruthState]) -> int:
+        poser = self.poser
+        k = len(ms)
+        nb = len(poser.bodies)
+        T = np.empty((k, nb, 3))
+        Rb = np.empty((k, nb, 3, 3))
+        centers = np.empty((k, 4, 3))
+        axes = np.empty((k, 4, 3))
+        contacts = np.empty((k, 4, 3))
+        for s, m in enumerate(ms):
+            T[s], Rb[s] = poser.poses(m.base_pos_m, m.base_quat_wxyz, m.joint_pos_rad)
+            centers[s], axes[s], contacts[s] = poser.wheels()
+        Q = matrix_to_quat_xyzw(Rb)
+        t = np.fromiter((m.sim_time_s for m in ms), float, k)
+        idx = [_time(t)]
+        rec = self.rec
+        for b, body in enumerate(poser.bodies):
+            rec.send_columns(f"{ROBOT}/{body}", indexes=idx,
+                             columns=rr.Transform3D.columns(translation=T[:, b], quaternion=Q[:, b]))
+        quat = np.array([m.base_quat_wxyz for m in ms])
+        rec.send_columns(BASE_TRUTH, indexes=idx, columns=rr.Transform3D.columns(
+            translation=np.array([m.base_pos_m for m in ms]), quaternion=quat[:, [1, 2, 3, 0]]))
+        flags = np.array([m.wheel_contact for m in ms], dtype=bool)
+        rec.send_columns(CONTACTS, indexes=idx, columns=rr.Points3D.columns(
+            positions=contacts[flags].reshape(-1, 3), radii=np.full(int(flags.sum()), 0.025),
+            colors=np.tile(_IN_CONTACT_RGBA, (int(flags.sum()), 1))).partition(flags.sum(1)))
+        # rolling direction: the wheel centre's velocity for a positive wheel rate is
+        # omega r (a x n), n the ground normal (flat ground assumed: z)
+        d = np.cross(axes, np.array([0.0, 0.0, 1.0]))
+        d /= np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
+        speed = np.array([m.joint_vel_radps[3::4] for m in ms]) * poser.desc.wheel.radius_m
+        length = np.clip(np.abs(speed) * self.cfg.arrow_horizon_s, 0.05, 1.0)
+        vec = d * (np.where(speed < 0.0, -1.0, 1.0) * length)[..., None]
+        col = np.where(flags[..., None], np.array(_IN_CONTACT_RGBA), np.array(_IN_AIR_RGBA))
+        rec.send_columns(WHEEL_DIRECTIONS, indexes=idx, columns=rr.Arrows3D.columns(
+            origins=contacts.reshape(-1, 3), vectors=vec.reshape(-1, 3),
+            colors=col.reshape(-1, 4).astype(np.uint8)).partition(np.full(k, 4)))
+        return k * (nb + 3)
+
+    @staticmethod
+    def _rule_arrays(msgs: list) -> tuple[np.ndarray, ...]:
+        return (np.array([m.q_des_rad for m in msgs]), np.array([m.dq_des_radps for m in msgs]),
+                np.array([m.tau_ff_nm for m in msgs]), np.array([m.kp_nm_per_rad for m in msgs]),
+                np.array([m.kd_nms_per_rad for m in msgs]))
+
+    def _send_rule(self, root: str, t: np.ndarray, arrs: tuple[np.ndarray, ...], j: slice) -> int:
+        q_des, dq_des, tau_ff, kp, kd = (a[:, j] for a in arrs)
+        n = self._send(f"{root}/q_des", LEG_JOINTS3, t, q_des[:, :3])
+        n += self._send(f"{root}/wheel_speed_des", ("wheel speed des",), t, dq_des[:, 3:4])
+        n += self._send(f"{root}/tau_ff", LEG_JOINTS4, t, tau_ff)
+        n += self._send(f"{root}/kp", LEG_JOINTS4, t, kp)
+        n += self._send(f"{root}/kd", LEG_JOINTS4, t, kd)
+        return n
+
+
+def mission_markdown(mission: dict[str, Any] | None, run_id: str = "") -> str:
+    """The mission panel's text (markdown)."""
+    m = mission or {}
+    plant = m.get("plant") or {}
+    lines = [f"# {m.get('name', 'rollerwalk run')}", ""]
+    if m.get("description"):
+        lines += [str(m["description"]), ""]
+    rows = [("run", run_id), ("mode", m.get("mode")), ("seed", m.get("seed")),
+            ("duration", f"{m.get('duration_s')} s" if "duration_s" in m else None),
+            ("actuators", m.get("actuators")),
+            ("controller", (m.get("controller") or {}).get("type")),
+            ("tick", f"{plant.get('tick_s')} s" if "tick_s" in plant else None)]
+    lines += ["| | |", "|---|---|"] + [f"| {k} | {v} |" for k, v in rows if v not in (None, "")]
+    terrain = plant.get("terrain") or []
+    if terrain:
+        lines += ["", "## Terrain", ""]
+        for i, el in enumerate(terrain):
+            if isinstance(el, dict):
+                args = ", ".join(f"{k}={v}" for k, v in el.items() if k != "type")
+                lines.append(f"{i}. **{el.get('type')}** {args}")
+    lines += ["", "## Reading the dashboard", "",
+              "* 3D: the robot posed from ground truth (`world/robot`), ground-truth base axes "
+              "(`world/base/truth`), the estimator's pose (`world/base/estimate`, empty until an "
+              "estimator publishes), wheel contacts (green dots) and rolling directions "
+              "(arrows: green in contact, grey in the air; length: distance rolled in 0.5 s).",
+              "* Gait: per-leg wheel contact (stance / swing) from ground truth.",
+              "* Time series on the `sim_time` timeline (seconds of simulated time).",
+              "* Events: node state changes, stop requests, dropped payloads."]
+    return "\n".join(lines)

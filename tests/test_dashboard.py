@@ -1,0 +1,395 @@
+"""The Rerun dashboard: pure core -> .rrd that Rerun's own CLI reads, robot meshes and FK,
+terrain shapes, and the node over real Zenoh on loopback. Never spawns a viewer."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import re
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import zenoh
+
+from mission.dashboard import core as c
+from mission.dashboard.blueprint import dashboard_blueprint
+from mission.dashboard.core import DashboardConfig, DashboardCore, matrix_to_quat_xyzw
+from mission.dashboard.recording import close_recording, open_recording
+from mission.dashboard.robot_meshes import RobotPoser, load_robot_visual
+from mission.dashboard.terrain import elements_from_mission, terrain_shapes
+from mission.view import recording_path, viewer_command
+from robot_sim.description import LEGS, load_description, pin_model, wheel_link_name
+from rwlink.codec import encode
+from rwlink.keys import key, truth_key
+from rwlink.messages import (
+    BusDriveOutput,
+    Control,
+    Heartbeat,
+    ImuSample,
+    JointCommand,
+    SensorFrame,
+    TruthState,
+)
+from rwlink.node_context import NodeContext
+from rwlink.session import ZenohSettings, free_loopback_endpoint, open_session
+
+pytestmark = pytest.mark.timeout(60)
+
+TICK_S = 0.0025
+MISSION = {
+    "name": "dash-test", "mode": "lockstep", "seed": 3, "duration_s": 1.0, "actuators": "ideal",
+    "plant": {"tick_s": TICK_S, "terrain": [
+        {"type": "flat"},
+        {"type": "step", "start_x_m": 2.0, "height_m": 0.1, "length_m": 1.0, "width_m": 2.0},
+        {"type": "bumps", "start_x_m": 4.0, "length_m": 2.0, "height_m": 0.03,
+         "spacing_m": 0.3, "width_m": 3.0},
+    ]},
+}
+RERUN = [str(Path(sys.executable).with_name("rerun"))]
+if not Path(RERUN[0]).is_file():
+    RERUN = [sys.executable, "-m", "rerun"]
+
+
+# -- reading recordings back with Rerun's own CLI -----------------------------------------
+def rrd_chunks(path: Path) -> list[tuple[str, int, str]]:
+    """(entity path, rows, data columns) of every chunk, from ``rerun rrd print``."""
+    subprocess.run([*RERUN, "rrd", "verify", str(path)], check=True, capture_output=True,
+                   timeout=30)
+    out = subprocess.run([*RERUN, "rrd", "print", str(path)], check=True, capture_output=True,
+                         text=True, timeout=30).stdout
+    pat = re.compile(r"^Chunk\(\S+\) with (\d+) rows \([^)]*\) - (\S+) - data columns: \[(.*)\]")
+    chunks = []
+    for line in out.splitlines():
+        m = pat.match(line.strip())
+        if m:
+            chunks.append((m.group(2), int(m.group(1)), m.group(3)))
+    assert chunks, f"no chunks parsed from rerun rrd print:\n{out[:2000]}"
+    return chunks
+
+
+def entity_rows(chunks: list[tuple[str, int, str]]) -> dict[str, int]:
+    """Rows per entity; static style chunks (series names, state colours) not counted."""
+    rows: dict[str, int] = {}
+    for path, n, cols in chunks:
+        static_style = all(x.startswith(("SeriesLines:", "StateConfiguration:"))
+                           for x in cols.split())
+        rows[path] = rows.get(path, 0) + (0 if static_style else n)
+    return rows
+
+
+# -- synthetic messages -------------------------------------------------------------------
+def truth(k: int, contact: list[bool] | None = None) -> TruthState:
+    d = load_description()
+    t = k * TICK_S
+    q = np.array(d.q_stand_joints)
+    q[3::4] = 4.0 * t
+    dq = np.zeros(16)
+    dq[3::4] = 4.0
+    yaw = 0.1 * t
+    return TruthState(k, t, [0.4 * t, 0.0, d.stand_base_height_m],
+                      [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)], [0.4, 0.0, 0.0],
+                      [0.0, 0.0, 0.1], q.tolist(), dq.tolist(), np.sin(np.arange(16) + t).tolist(),
+                      contact if contact is not None else [True, True, (k // 100) % 2 == 0, True])
+
+
+def sensors(k: int) -> SensorFrame:
+    return SensorFrame(k, k * TICK_S, [0.0, 0.0, 9.81], [0.0, 0.0, 0.1], [0.1] * 16, [0.0] * 16,
+                       [0.0] * 16)
+
+
+def command(k: int) -> JointCommand:
+    return JointCommand(k + 1, k, [0.1] * 16, [0.0] * 16, [0.5] * 16, [80.0] * 16, [2.0] * 16)
+
+
+def drive(k: int, bus: str) -> BusDriveOutput:
+    return BusDriveOutput(k, k - 1 if k else 0, bus, [0.1] * 4, [0.0] * 4, [0.2] * 4, [300.0] * 4,
+                          [1.0] * 4)
+
+
+@pytest.fixture(scope="module")
+def visual():
+    return load_robot_visual()
+
+
+def make_core(rrd: Path, visual=None, config: DashboardConfig | None = None):
+    rec, url = open_recording(rrd, "test-run", blueprint=dashboard_blueprint())
+    assert url is None
+    core = DashboardCore(rec, TICK_S, config or DashboardConfig(),
+                         visual=visual, poser=RobotPoser(visual.bodies if visual else None),
+                         terrain=elements_from_mission(MISSION))
+    core.start(MISSION, "test-run")
+    return rec, core
+
+
+def feed(core: DashboardCore, events: list[tuple[Callable[[Any], None], Any]]) -> int:
+    flushes = 0
+    for handler, msg in events:
+        handler(msg)
+        if core.due():
+            core.flush()
+            flushes += 1
+    core.flush()
+    return flushes + 1
+
+
+# -- core -> recording --------------------------------------------------------------------
+def test_core_turns_a_message_stream_into_a_recording_rerun_reads(tmp_path, visual):
+    rrd = tmp_path / "recording.rrd"
+    rec, core = make_core(rrd, visual)
+    n = 400  # 1 s of sim time
+    events: list = []
+    for k in range(n):
+        events += [(core.on_truth, truth(k)), (core.on_sensors, sensors(k)),
+                   (core.on_command, command(k)), (core.on_drive, drive(k, "LF"))]
+        if k % 20 == 0:
+            events.append((core.on_heartbeat, Heartbeat("plant", "running" if k else "starting",
+                                                        k // 20 + 1, k, k * TICK_S)))
+    events.append((core.on_imu, ImuSample(n, n * TICK_S, [0.0, 0.0, 9.8], [0.0, 0.0, 0.0])))
+    core.on_stats("plant", {"rate_hz": 400.0, "deadline_misses": 2,
+                            "deadline_misses_by_producer": {"controller": 2}})
+    flushes = feed(core, events)
+    close_recording(rec)
+
+    rows = entity_rows(rrd_chunks(rrd))
+    expected = {
+        "/world/robot/base", "/world/robot/LF_THIGH", *(f"/world/robot/{wheel_link_name(leg)}"
+                                                         for leg in LEGS),
+        "/world/terrain/0_flat", "/world/terrain/1_step", "/world/terrain/2_bumps",
+        f"/{c.BASE_TRUTH}", f"/{c.CONTACTS}", f"/{c.WHEEL_DIRECTIONS}",
+        "/ts/base/velocity/truth", "/ts/base/height/truth", "/ts/base/yaw_rate/truth",
+        *(f"/ts/legs/{leg}/{s}" for leg in LEGS for s in ("q", "tau", "wheel_speed")),
+        "/ts/imu/accel", "/ts/imu/gyro", "/ts/command/RH/q_des", "/ts/command/LF/kp",
+        "/ts/drives/LF/tau_ff", "/ts/drives/LF/q_des",
+        "/ts/nodes/plant/rate_hz", "/ts/nodes/controller/deadline_misses_at_plant",
+        *(f"/gait/{leg}" for leg in LEGS), "/nodes/plant", f"/{c.MISSION_INFO}",
+        f"/{c.MISSION_EVENTS}",
+    }
+    missing = expected - set(rows)
+    assert not missing, f"entities missing from the recording: {sorted(missing)}"
+    assert f"/{c.BASE_ESTIMATE}" not in rows  # reserved for the estimator, stays empty
+    assert "/ts/drives/RF/tau_ff" not in rows  # no messages from that bus
+    # meshes in the body frames, logged once
+    assert sum(1 for p in rows if p.startswith("/world/robot/base/")) > 5
+    # full-rate series: every truth sample, batched (one chunk per flush, not per message)
+    assert rows["/ts/legs/LF/q"] == n
+    lf_q_chunks = [r for p, r, _ in rrd_chunks(rrd) if p == "/ts/legs/LF/q"]
+    assert len(lf_q_chunks) <= flushes and max(lf_q_chunks) > 50
+    # poses decimated to 50 Hz of sim time
+    assert 45 <= rows["/world/robot/LF_WHEEL_L"] <= 55
+    # the gait diagram holds transitions only (LH toggles every 100 ticks), not samples
+    assert rows["/gait/LH"] == 4 and rows["/gait/LF"] == 1
+    assert rows["/nodes/plant"] == 2  # starting -> running
+
+
+def test_missing_topics_still_record(tmp_path):
+    """Only ground truth (no sensors, commands, drives, heartbeats), no meshes."""
+    rrd = tmp_path / "recording.rrd"
+    rec, core = make_core(rrd, None, DashboardConfig(meshes=False))
+    feed(core, [(core.on_truth, truth(k)) for k in range(200)])
+    close_recording(rec)
+    rows = entity_rows(rrd_chunks(rrd))
+    assert {"/world/robot/base", "/world/robot/RH_WHEEL_L", "/world/base/truth", "/gait/RF",
+            "/ts/base/velocity/truth", "/ts/legs/RH/tau"} <= set(rows)
+    assert not any(p.startswith(("/ts/imu", "/ts/command", "/ts/drives", "/nodes/"))
+                   for p in rows)
+    assert not any(p.startswith("/world/robot/base/") for p in rows)  # meshes off
+
+
+def test_empty_run_still_writes_a_valid_recording(tmp_path):
+    rrd = tmp_path / "recording.rrd"
+    rec, core = make_core(rrd, None, DashboardConfig(meshes=False))
+    core.flush()
+    close_recording(rec)
+    rows = entity_rows(rrd_chunks(rrd))
+    assert f"/{c.MISSION_INFO}" in rows and "/world/terrain/0_flat" in rows
+
+
+def test_scalar_decimation(tmp_path):
+    rrd = tmp_path / "recording.rrd"
+    rec, core = make_core(rrd, None, DashboardConfig(meshes=False, scalar_hz=100.0))
+    feed(core, [(core.on_truth, truth(k)) for k in range(400)])
+    close_recording(rec)
+    rows = entity_rows(rrd_chunks(rrd))
+    assert 95 <= rows["/ts/base/height/truth"] <= 101
+
+
+# -- robot meshes and FK ------------------------------------------------------------------
+def test_robot_meshes_load_from_the_installed_description(visual):
+    assert len(visual.meshes) > 10
+    assert len(visual.bodies) == 17 and visual.bodies[0] == "base"
+    for m in visual.meshes:
+        assert m.body in visual.bodies
+        assert m.vertices.ndim == 2 and m.vertices.shape[1] == 3 and len(m.vertices) >= 3
+        assert np.all(np.isfinite(m.vertices))
+        assert m.faces.max() < len(m.vertices)
+        assert m.colors.shape == (len(m.vertices), 4)
+        # every vertex within ~1 m of its body frame (a wrong unit or frame would not be)
+        assert np.abs(m.vertices).max() < 1.0, m.name
+    sources = {m.source for m in visual.meshes}
+    assert {"base.dae", "thigh.dae", "drive.dae", "tyre"} <= sources
+    for leg in LEGS:  # legs carry meshes on every moving body
+        for body in (f"{leg}_HIP", f"{leg}_THIGH", f"{leg}_SHANK", wheel_link_name(leg)):
+            assert visual.meshes_of(body), body
+
+
+def test_fk_of_wheel_links_matches_pinocchio():
+    poser = RobotPoser()
+    model = pin_model()
+    data = model.createData()
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        pos = rng.uniform(-1, 1, 3)
+        quat = rng.normal(size=4)
+        quat /= np.linalg.norm(quat)
+        qj = rng.uniform(-1, 1, 16)
+        T, R = poser.poses(pos, quat, qj)
+        q = pin.neutral(model)
+        q[:3] = pos
+        q[3:7] = [quat[1], quat[2], quat[3], quat[0]]
+        q[7:] = qj
+        pin.framesForwardKinematics(model, data, q)
+        for leg in LEGS:
+            b = poser.bodies.index(wheel_link_name(leg))
+            M = data.oMf[model.getFrameId(wheel_link_name(leg), pin.BODY)]
+            np.testing.assert_allclose(T[b], M.translation, atol=1e-9)
+            np.testing.assert_allclose(R[b], M.rotation, atol=1e-9)
+            qx = matrix_to_quat_xyzw(R[b])
+            ref = pin.Quaternion(M.rotation).coeffs()
+            assert min(np.abs(qx - ref).max(), np.abs(qx + ref).max()) < 1e-9
+
+
+def test_quaternion_conversion_round_trips():
+    rng = np.random.default_rng(1)
+    q = rng.normal(size=(200, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    R = c.quat_wxyz_to_matrix(q)
+    back = matrix_to_quat_xyzw(R)  # x, y, z, w
+    ref = q[:, [1, 2, 3, 0]] * np.sign(q[:, :1])
+    np.testing.assert_allclose(back, ref, atol=1e-9)
+
+
+# -- terrain ------------------------------------------------------------------------------
+def test_terrain_shapes_from_the_mission():
+    shapes = terrain_shapes(elements_from_mission(MISSION), plane_half_extent_m=10.0)
+    assert [s.path for s in shapes] == ["world/terrain/0_flat", "world/terrain/1_step",
+                                        "world/terrain/2_bumps"]
+    flat, step, bumps = shapes
+    assert flat.box_half_sizes[0][:2] == (10.0, 10.0)  # 200 m plane clamped
+    assert flat.box_centers[0][2] < 0.0  # slab under the surface
+    assert step.box_centers and max(c[2] + h[2] for c, h in zip(step.box_centers,
+                                                                step.box_half_sizes,
+                                                                strict=True)) == pytest.approx(0.1)
+    assert len(bumps.cyl_centers) >= 5 and not bumps.box_centers
+
+
+def test_blueprint_and_view_helpers(tmp_path):
+    dashboard_blueprint()  # builds
+    with pytest.raises(FileNotFoundError):
+        recording_path(tmp_path)
+    (tmp_path / "recording.rrd").write_bytes(b"")
+    assert recording_path(tmp_path) == tmp_path / "recording.rrd"
+    cmd = viewer_command(tmp_path / "recording.rrd")
+    assert cmd[-1].endswith("recording.rrd")
+
+
+# -- the node over real Zenoh -------------------------------------------------------------
+@contextlib.contextmanager
+def hub_session() -> Iterator[tuple[zenoh.Session, ZenohSettings]]:
+    endpoint = free_loopback_endpoint()
+    hub = open_session(ZenohSettings(listen=(endpoint,)))
+    try:
+        yield hub, ZenohSettings(connect=(endpoint,))
+    finally:
+        hub.close()
+
+
+def wait_for(cond: Callable[[], Any], timeout_s: float, what: str) -> Any:
+    deadline = time.monotonic() + timeout_s
+    while True:
+        v = cond()
+        if v:
+            return v
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+        time.sleep(0.01)
+
+
+def test_node_records_a_run_over_zenoh_and_stops_on_control(tmp_path):
+    from mission.dashboard.node import run
+    from rwlink.codec import Codec
+
+    run_id = "dashtest"
+    with hub_session() as (hub, child):
+        states: list[str] = []
+        hb_codec = Codec(Heartbeat)
+
+        def on_hb(sample: zenoh.Sample) -> None:
+            states.append(hb_codec.decode(sample.payload.to_bytes()).state)
+
+        sub = hub.declare_subscriber(key(run_id, "operator", "dashboard", "heartbeat"), on_hb)
+        ctx = NodeContext(run_id=run_id, run_dir=str(tmp_path), node="dashboard",
+                          host="operator", mode="lockstep", tick_s=TICK_S, duration_s=1.0,
+                          seed=0, zenoh=child, mission=MISSION,
+                          params={"meshes": False, "stats_period_s": 0.2, "viewer": "none"})
+        errors: list[BaseException] = []
+
+        def target() -> None:
+            try:
+                run(ctx)
+            except BaseException as e:  # surfaced by the assertion below
+                errors.append(e)
+
+        th = threading.Thread(target=target, name="dashboard-under-test")
+        th.start()
+        try:
+            wait_for(lambda: "running" in states, 15.0, "the dashboard to run")
+            pub_truth = hub.declare_publisher(truth_key(run_id, "state"))
+            pub_imu = hub.declare_publisher(key(run_id, "world", "plant", "imu"))
+            pub_hb = hub.declare_publisher(key(run_id, "world", "plant", "heartbeat"))
+            time.sleep(0.2)  # let the subscriptions meet
+            for k in range(240):
+                pub_truth.put(encode(truth(k)))
+                pub_imu.put(encode(ImuSample(k, k * TICK_S, [0.0, 0.0, 9.8], [0.0] * 3)))
+                if k % 40 == 0:
+                    pub_hb.put(encode(Heartbeat("plant", "running", k // 40 + 1, k, k * TICK_S)))
+                time.sleep(0.002)
+            pub_truth.put(b"\x93not a TruthState")  # malformed: counted, not logged
+
+            def dash_stats() -> dict | None:
+                for reply in hub.get(key(run_id, "operator", "dashboard", "stats"), timeout=1.0):
+                    if reply.ok is not None:
+                        return json.loads(reply.ok.payload.to_bytes())
+                return None
+
+            stats = wait_for(lambda: (s := dash_stats()) and s["decode_errors"] >= 1
+                             and s["messages"] >= 480 and s, 10.0, "the messages to arrive")
+            assert stats["deadline_misses"] == 0
+            assert {"rate_hz", "solve_ms_p50", "solve_ms_p99", "decode_errors"} <= set(stats)
+            hub.put(key(run_id, "operator", "mission", "control"),
+                    encode(Control("stop", "test over")))
+            th.join(timeout=10.0)
+            assert not th.is_alive(), "the dashboard did not stop on Control(stop)"
+        finally:
+            if th.is_alive():
+                from rwlink.session import request_stop_all
+
+                request_stop_all("test cleanup")
+                th.join(timeout=10.0)
+            sub.undeclare()
+        assert not errors, errors
+    rrd = tmp_path / "recording.rrd"
+    assert rrd.is_file()
+    rows = entity_rows(rrd_chunks(rrd))
+    assert rows["/ts/legs/LF/q"] == 240
+    assert {"/world/robot/base", "/ts/imu/accel", "/nodes/plant", "/gait/LH",
+            "/ts/nodes/dashboard/messages", f"/{c.MISSION_EVENTS}"} <= set(rows)
+    assert not any(p.startswith("/ts/command") for p in rows)  # no controller in this run
