@@ -4,7 +4,10 @@
 - plant physics steps per second (MuJoCo, contacts, ideal actuators) and the
   impedance controller's step time, in-process;
 - lockstep ticks per second of a full launch with N extra idle participants;
-- RTF of the ``stand`` mission (lockstep, ideal actuators).
+- CAN: frames per second per bus, CPU per frame (send, receive, encode, decode);
+- the ``stand`` mission side by side: ideal actuators vs the drive emulators on CAN,
+  each with and without the dashboard; the emulated tick broken down into plant
+  step, drive step and the locomotion loop's cycle (SYNC -> STATE -> COMMAND).
 
 Results are printed and written to ``runs/bench-<stamp>.json``.
 """
@@ -88,17 +91,65 @@ def plant_speed(ticks: int = 2000) -> dict[str, float]:
             "impedance_step_us_p50": float(np.percentile(np.asarray(ctrl_s) * 1e6, 50))}
 
 
-def launch_figures(idle: int, duration_s: float) -> dict[str, float]:
+def launch_figures(idle: int, duration_s: float, actuators: str = "ideal",
+                   dashboard: bool = False) -> dict[str, object]:
     from mission.config import load_mission, replace
     from mission.launcher import Launcher
     from mission.progress import Progress
 
-    cfg = replace(load_mission("stand"), duration_s=duration_s, idle_participants=idle)
+    cfg = replace(load_mission("stand"), duration_s=duration_s, idle_participants=idle,
+                  actuators=actuators, dashboard=dashboard)
     with tempfile.TemporaryDirectory() as tmp:
         rep, _ = Launcher(cfg, Path(tmp), Progress("bench", duration_s, enabled=False)).run()
-    ticks = rep["nodes"]["plant"].get("ticks") or 0
-    return {"ok": rep["ok"], "ticks_per_s": ticks / rep["loop_wall_time_s"], "rtf": rep["rtf"],
-            "controller_solve_ms_p50": rep["nodes"]["controller"]["solve_ms_p50"]}
+    n = rep["nodes"]
+    ticks = n["plant"].get("ticks") or 0
+    out: dict[str, object] = {
+        "ok": rep["ok"], "ticks_per_s": ticks / rep["loop_wall_time_s"], "rtf": rep["rtf"],
+        "wall_time_s": rep["wall_time_s"], "loop_wall_time_s": rep["loop_wall_time_s"],
+        "plant_step_ms_p50": n["plant"]["solve_ms_p50"],
+        "controller_solve_ms_p50": n["controller"]["solve_ms_p50"]}
+    if actuators == "emulated":
+        out["drive_step_ms_p50"] = n["drives_LF"]["solve_ms_p50"]
+        out["locomotion_cycle_ms_p50"] = n["drive_master"]["solve_ms_p50"]
+        out["locomotion_cycle_ms_p99"] = n["drive_master"]["solve_ms_p99"]
+        out["can"] = rep["can"]
+        sim = rep["sim_time_s"] or 1.0
+        out["can_frames_per_s_per_bus"] = {b: c["frames"] / sim for b, c in rep["can"].items()}
+    return out
+
+
+def can_costs(n: int = 2000) -> dict[str, float]:
+    """CPU per frame on one udp_multicast bus pair, and per DBC encode/decode, in µs."""
+    from actuator_emulator.protocol.buses import open_run_bus
+    from actuator_emulator.protocol.codec import CanCodec
+
+    codec = CanCodec()
+    fields = {"counter": 1, "mode": "JOINT_PD", "control": "NONE", "q_ref": 0.5, "dq_ref": 0.1,
+              "tau_ff": 3.0, "kp": 100.0, "kd": 2.0}
+    msg = codec.encode_command("LF", "HAA", fields)[0]
+    t0 = time.perf_counter()
+    for _ in range(n):
+        codec.encode_command("LF", "HAA", fields)
+    enc = (time.perf_counter() - t0) / n
+    t0 = time.perf_counter()
+    for _ in range(n):
+        codec.decode(msg)
+    dec = (time.perf_counter() - t0) / n
+    run = f"bench-{time.monotonic_ns()}"
+    with open_run_bus("udp_multicast", run, "LF", side="master") as m, \
+            open_run_bus("udp_multicast", run, "LF", side="drive") as d:
+        time.sleep(0.2)
+        ts = tr = 0.0
+        got = 0
+        for _ in range(n):
+            a = time.perf_counter()
+            m.send(msg)
+            b = time.perf_counter()
+            got += d.recv(timeout=0.5) is not None
+            tr += time.perf_counter() - b
+            ts += b - a
+    return {"send_us": ts / n * 1e6, "receive_us": tr / n * 1e6, "encode_us": enc * 1e6,
+            "decode_us": dec * 1e6, "delivered": got / n}
 
 
 def main() -> None:
@@ -115,9 +166,28 @@ def main() -> None:
         r = launch_figures(n, 4.0)
         results["lockstep"][f"idle_{n}"] = r  # type: ignore[index]
         print("  ", r)
-    print("stand mission, 10 s ...", flush=True)
-    results["stand"] = launch_figures(0, 10.0)
-    print("  ", results["stand"])
+    print("CAN per-frame costs ...", flush=True)
+    results["can_costs"] = can_costs()
+    print("  ", results["can_costs"])
+    stand: dict[str, object] = {}
+    for act, dur in (("ideal", 10.0), ("emulated", 4.0)):
+        for dash in (False, True):
+            name = f"{act}{'_dashboard' if dash else ''}"
+            print(f"stand mission, {act} actuators, dashboard {'on' if dash else 'off'}, "
+                  f"{dur:.0f} s ...", flush=True)
+            stand[name] = launch_figures(0, dur, act, dash)
+            print("  ", {k: v for k, v in stand[name].items() if k != "can"})
+    results["stand"] = stand
+    ideal, emu = stand["ideal"]["rtf"], stand["emulated"]["rtf"]  # type: ignore[index]
+    results["rtf_emulated_over_ideal"] = emu / ideal
+    for act in ("ideal", "emulated"):
+        on, off = stand[f"{act}_dashboard"], stand[act]
+        results[f"dashboard_loop_time_cost_{act}"] = (
+            on["loop_wall_time_s"] / off["loop_wall_time_s"] - 1.0)  # type: ignore[index,operator]
+    print("RTF emulated / ideal:", round(results["rtf_emulated_over_ideal"], 3))
+    print("dashboard cost (loop wall time, ideal / emulated): "
+          f"{results['dashboard_loop_time_cost_ideal']:+.0%} / "
+          f"{results['dashboard_loop_time_cost_emulated']:+.0%}")
     out = Path("runs")
     out.mkdir(exist_ok=True)
     path = out / f"bench-{datetime.now(UTC).strftime('%Y%m%d-%H%M%S')}.json"

@@ -88,6 +88,14 @@ def test_report_contract_and_run_folder(tmp_path: Path) -> None:
               "logs/lpc-locomotion.log"):
         assert (rdir / f).exists(), f
     zenoh.Config.from_file(str(rdir / "zenoh.json5"))  # outside tools can attach
+    # The recording: Rerun's own tooling reads it, and it holds the robot and the truth.
+    from test_dashboard import entity_rows, rrd_chunks
+
+    rows = {p.lstrip("/") for p in entity_rows(rrd_chunks(rdir / "recording.rrd"))}
+    assert any(p.startswith("world/robot/") for p in rows), sorted(rows)
+    assert "world/base/truth" in rows and {"gait/LF", "gait/RH"} <= rows
+    assert rep["nodes"]["dashboard"]["decode_errors"] == 0
+    assert rep["nodes"]["dashboard"]["messages"] > 400  # every tick's truth at least
 
 
 def test_garbage_on_an_input_key_is_counted_and_run_goes_on(tmp_path: Path) -> None:
