@@ -48,6 +48,7 @@ class DriveBusNode:
         self.tick = -1  # last tick advanced
         self.sim_time_s = 0.0
         self.answered: dict[int, BusDriveOutput] = {}
+        self._sync_answered = False
         self.bus_time_s = 0.0
         self.waits = 0
         self.step_ms: list[float] = []
@@ -84,7 +85,10 @@ class DriveBusNode:
         if mine in self.core.syncs or bring_up:
             counter = 255 if bring_up else mine
             self.core.syncs.discard(counter)
-            self._send(self.core.state_frames(counter, self.sim_time_s))
+            if counter == mine and not bring_up and not self._sync_answered:
+                self._sync_answered = True  # STATE(k) already went out with the tick
+                return
+            self._send(self.core.state_frames(counter, self.sim_time_s))  # a re-sent SYNC
 
     # -- the loop -----------------------------------------------------------------
     def run(self) -> None:
@@ -127,6 +131,11 @@ class DriveBusNode:
         if len(self.answered) > 64:
             del self.answered[min(self.answered)]
         self.tick = js.tick
+        # The drives sample at the tick (the SYNC instant) and transmit right away, so
+        # the master's SYNC(k) finds STATE(k) already on the bus instead of costing a
+        # round trip; a SYNC(k) repeated because STATE(k) got lost is answered again.
+        self._sync_answered = False
+        self._send(self.core.state_frames(self.tick & 0xFF, self.sim_time_s))
         self._answer_syncs()
 
     def _await_commands(self, counter: int, tick: int) -> bool:
