@@ -393,3 +393,25 @@ def test_node_records_a_run_over_zenoh_and_stops_on_control(tmp_path):
     assert {"/world/robot/base", "/ts/imu/accel", "/nodes/plant", "/gait/LH",
             "/ts/nodes/dashboard/messages", f"/{c.MISSION_EVENTS}"} <= set(rows)
     assert not any(p.startswith("/ts/command") for p in rows)  # no controller in this run
+
+
+def test_stats_feed_can_load_and_drive_health(tmp_path: Path) -> None:
+    rrd = tmp_path / "recording.rrd"
+    rec, core = make_core(rrd, None, DashboardConfig(meshes=False))
+    stats = {
+        "rate_hz": 400.0, "decode_errors": 0,
+        "can_bus": {"bus": "LF", "load_pct": 24.1, "frames": 100, "errors": 2, "dropped": 0},
+        "drives": {"LF_HAA": {"state": "OPERATIONAL", "errors": [], "temperature_c": 31.0},
+                   "LF_WHEEL": {"state": "FAULT", "errors": ["COMMAND_TIMEOUT"],
+                                "temperature_c": 30.0}},
+        "also": {"drive_master": {"rate_hz": 400.0, "solve_ms_p50": 1.5}},
+    }
+    core.on_stats("drives_LF", stats, t=0.5)
+    core.on_stats("drives_LF", {**stats, "drives": {"LF_HAA": {"state": "???"}}}, t=1.0)
+    core.flush()
+    close_recording(rec)
+    rows = {p.lstrip("/"): n for p, n in entity_rows(rrd_chunks(rrd)).items()}
+    assert rows["ts/can/LF/load_pct"] == 2
+    assert rows["ts/drive_health/LF_WHEEL/state"] == 1
+    assert rows["ts/drive_health/LF_HAA/state"] == 1  # an unknown state is not plotted
+    assert rows["ts/nodes/drive_master/solve_ms_p50"] == 2  # from "also", both times

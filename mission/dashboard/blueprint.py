@@ -80,6 +80,21 @@ def nodes_tab() -> rrb.Container:
         row_shares=[1, 2], name="nodes")
 
 
+def can_tab() -> rrb.Container:
+    """Bus load and drive health, from the drive emulators' stats (queried every 2 s)."""
+    return rrb.Grid(
+        rrb.TimeSeriesView(name="CAN bus load [%]", origin=f"/{c.TS_CAN}",
+                           contents=["+ $origin/*/load_pct"]),
+        rrb.TimeSeriesView(name="CAN malformed frames / late commands", origin=f"/{c.TS_CAN}",
+                           contents=["+ $origin/*/errors", "+ $origin/*/dropped"]),
+        rrb.TimeSeriesView(name="drive state (2 operational, -1 fault)",
+                           origin=f"/{c.TS_HEALTH}", contents=["+ $origin/*/state"]),
+        rrb.TimeSeriesView(name="drive errors / winding temperature [degC]",
+                           origin=f"/{c.TS_HEALTH}",
+                           contents=["+ $origin/*/errors", "+ $origin/*/temperature_c"]),
+        grid_columns=2, name="CAN + drives")
+
+
 def scene_view() -> rrb.Spatial3DView:
     return rrb.Spatial3DView(
         name="3D", origin=f"/{c.WORLD}",
@@ -94,7 +109,8 @@ def dashboard_blueprint() -> rrb.Blueprint:
         rrb.StateTimelineView(origin=f"/{c.GAIT}", name="gait: wheel contact (truth)"),
         row_shares=[3, 1])
     right = rrb.Vertical(
-        rrb.Tabs(base_tab(), legs_tab(), imu_tab(), drives_tab(), nodes_tab(), active_tab=0),
+        rrb.Tabs(base_tab(), legs_tab(), imu_tab(), drives_tab(), can_tab(), nodes_tab(),
+                 active_tab=0),
         rrb.Tabs(rrb.TextDocumentView(origin=f"/{c.MISSION_INFO}", name="mission"),
                  rrb.TextLogView(origin=f"/{c.MISSION_EVENTS}", name="events")),
         row_shares=[3, 1])

@@ -60,6 +60,10 @@ TS_COMMAND = "ts/command"  # /<LEG>/{q_des, wheel_speed_des, tau_ff, kp, kd}    
 TS_DRIVES = "ts/drives"    # /<BUS>/{q_des, wheel_speed_des, tau_ff, kp, kd}      (BusDriveOutput)
 TS_IMU = "ts/imu"          # accel, gyro                        (SensorFrame or ImuSample)
 TS_NODES = "ts/nodes"      # /<node>/<stat>        (stats: rate_hz, deadline_misses, ...)
+TS_CAN = "ts/can"          # /<BUS>/{load_pct, errors, dropped}  (drive nodes' stats)
+TS_HEALTH = "ts/drive_health"  # /<JOINT>/{state, errors, temperature_c} (drive nodes' stats)
+#: Drive firmware states as numbers for plotting (higher is better).
+DRIVE_STATE_CODE = {"FAULT": -1, "DISABLED": 0, "READY": 1, "OPERATIONAL": 2}
 # -- discrete and text -------------------------------------------------------------------
 GAIT = "gait"              # /<LEG> StateChange "stance" | "swing" (wheel contact, truth)
 NODES = "nodes"            # /<node> StateChange (heartbeat state)
@@ -359,6 +363,25 @@ class DashboardCore:
         if isinstance(by, dict):
             for producer, v in by.items():
                 put(f"{TS_NODES}/{producer}/deadline_misses_at_plant", v)
+        bus = stats.get("can_bus")
+        if isinstance(bus, dict) and isinstance(bus.get("bus"), str):
+            for k in ("load_pct", "errors", "dropped"):
+                put(f"{TS_CAN}/{bus['bus']}/{k}", bus.get(k))
+        drives = stats.get("drives")
+        if isinstance(drives, dict):
+            for joint, h in drives.items():
+                if not isinstance(h, dict):
+                    continue
+                put(f"{TS_HEALTH}/{joint}/state", DRIVE_STATE_CODE.get(str(h.get("state"))))
+                errors = h.get("errors")
+                put(f"{TS_HEALTH}/{joint}/errors", len(errors) if isinstance(errors, list)
+                    else None)
+                put(f"{TS_HEALTH}/{joint}/temperature_c", h.get("temperature_c"))
+        also = stats.get("also")
+        if isinstance(also, dict):  # nodes that share a loop (drive master + controller)
+            for other, sub in also.items():
+                if isinstance(sub, dict):
+                    self.on_stats(str(other), sub, t)
 
     # -- batching ------------------------------------------------------------------------
     def due(self) -> bool:
