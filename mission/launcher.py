@@ -161,6 +161,7 @@ class Launcher:
                     fault.recovered = True
                     del restart_pending[name]
             if plant.state == "done":
+                self._await_last_tick(sup, plant.tick)
                 return None
             if plant.state == "failed":
                 return f"plant failed: {plant.detail}"
@@ -202,6 +203,16 @@ class Launcher:
                 culprit.start()
                 continue
             return what
+
+    @staticmethod
+    def _await_last_tick(sup: Supervisor, last_tick: int, timeout_s: float = 1.0) -> None:
+        """Give the other nodes a moment to handle the final tick, so that their
+        statistics (queried next) cover the whole run."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if all(s.tick >= last_tick for n, s in sup.snapshot().items() if n != "plant"):
+                return
+            time.sleep(POLL_S / 5)
 
     def _process_problems(self) -> list[tuple[ManagedProcess, str]]:
         out = []

@@ -39,7 +39,7 @@ def test_stand_through_can_two_runs_at_once(tmp_path: Path) -> None:
             d = rep["nodes"][f"drives_{bus}"]
             assert d["rate_hz"] == pytest.approx(400.0, rel=0.01) and d["decode_errors"] == 0
         m = rep["nodes"]["drive_master"]
-        assert m["decode_errors"] == 0 and m["outputs"] == 601
+        assert m["decode_errors"] == 0 and m["outputs"] == 601, {k: m[k] for k in m if k != "drives"}
         assert all(v["state"] == "OPERATION_ENABLED" for v in m["drives"].values())
 
 
