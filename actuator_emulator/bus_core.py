@@ -188,7 +188,7 @@ class BusEmulator:
         if self.sea is None:
             self._banks(np.asarray(q, float))
             self.last_q = np.asarray(q, float).copy()
-            self.apply_control_words_now(0.0)
+            self.apply_control_words_now()
 
     @property
     def sim_ready(self) -> bool:
@@ -211,7 +211,7 @@ class BusEmulator:
             "temperature_c": float(f.temperature_c[i])}
             for name, (f, i) in zip(DRIVE_NAMES, fw, strict=True)}
 
-    def apply_control_words_now(self, t_s: float) -> None:
+    def apply_control_words_now(self) -> None:
         """Bring-up, before the clock runs: apply pending control words without physics."""
         if not self.pending_words.any() or self.sea is None or self.wheel is None:
             return

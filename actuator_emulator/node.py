@@ -29,7 +29,6 @@ from rwlink.node_context import NodeContext
 from rwlink.session import NodeIO
 
 log = logging.getLogger(__name__)
-RESEND_AFTER_S = 0.05
 
 
 class DriveBusNode:
@@ -69,7 +68,7 @@ class DriveBusNode:
         kind = self.core.on_frame(msg)
         if kind is FrameKind.COMMAND and self.tick < 0:
             # Bring-up runs before the clock: state transitions need no physics.
-            self.core.apply_control_words_now(self.sim_time_s)
+            self.core.apply_control_words_now()
         self._answer_syncs()
 
     def _answer_syncs(self) -> None:

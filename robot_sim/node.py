@@ -37,7 +37,10 @@ from rwlink.session import NodeIO
 
 log = logging.getLogger(__name__)
 BUS_ORDER = ("LF", "RF", "LH", "RH")  # joint order: leg by leg
-RESEND_AFTER_S = 0.1  # lockstep: re-publish an input whose output is this late
+RESEND_AFTER_S = 0.1
+#: ``truth/preview`` carries every 8th truth sample (50 Hz): enough for a dashboard, and
+#: each 400 Hz subscriber would cost the plant a delivery per tick.
+PREVIEW_EVERY_TICKS = 8  # lockstep: re-publish an input whose output is this late
 
 
 def _targets(cmd: JointCommand) -> JointTargets:
@@ -76,6 +79,7 @@ class PlantNode:
             pub_sensors = io.publisher("sensors")
             self.pub_inputs = lambda msgs: pub_sensors(msgs[0])
         self.pub_truth = io.publisher(truth_key(ctx.run_id, "state"))
+        self.pub_preview = io.publisher(truth_key(ctx.run_id, "preview"))
         io.serve_stats(self.stats)
 
     def _take_bus(self, out: BusDriveOutput) -> None:
@@ -102,10 +106,13 @@ class PlantNode:
         while len(self.history) > 256:
             self.history.popitem(last=False)
         self.pub_inputs(msgs)
-        self.pub_truth(TruthState(
+        truth = TruthState(
             k, p.sim_time_s, t.base_pos_m.tolist(), t.base_quat_wxyz.tolist(),
             t.base_linvel_mps.tolist(), t.base_angvel_radps.tolist(), t.joint_pos_rad.tolist(),
-            t.joint_vel_radps.tolist(), t.joint_tau_nm.tolist(), t.wheel_contact.tolist()))
+            t.joint_vel_radps.tolist(), t.joint_tau_nm.tolist(), t.wheel_contact.tolist())
+        self.pub_truth(truth)
+        if k % PREVIEW_EVERY_TICKS == 0:
+            self.pub_preview(truth)
         if k > 0:
             self.metrics.update(k, t.base_pos_m, t.base_quat_wxyz, t.base_linvel_mps,
                                 t.joint_tau_nm, t.joint_vel_radps, p.start_height_m,

@@ -14,7 +14,7 @@ from __future__ import annotations
 import queue
 import time
 from collections.abc import Callable
-from typing import Any, Generic, Protocol, TypeVar
+from typing import Any, Generic, TypeVar
 
 import msgspec
 import numpy as np
@@ -23,11 +23,6 @@ from rwlink.clock import Mode, Schedule
 from rwlink.session import NodeIO
 
 In = TypeVar("In", bound=msgspec.Struct)
-
-
-class Stamped(Protocol):
-    tick: int
-    sim_time_s: float
 
 
 class LoopStats:

@@ -41,7 +41,7 @@ def _bring_up(master: DriveMaster, emus: dict[str, BusEmulator]) -> int:
         for b, emu in emus.items():
             for fr in master.command_frames(b, 255, "FREEZE", Z, Z, Z, Z, Z, 0.0):
                 emu.on_frame(fr)
-            emu.apply_control_words_now(0.0)
+            emu.apply_control_words_now()
     raise AssertionError(master.not_operational())
 
 
@@ -65,7 +65,7 @@ def test_a_drive_that_stays_silent_is_named() -> None:
         for b, emu in emus.items():
             for fr in master.command_frames(b, 255, "FREEZE", Z, Z, Z, Z, Z, 0.0):
                 emu.on_frame(fr)
-            emu.apply_control_words_now(0.0)
+            emu.apply_control_words_now()
     names = master.not_operational()
     assert names == [f"RH_{d} (UNKNOWN)" for d in ("HAA", "HFE", "KFE", "WHEEL")]
 

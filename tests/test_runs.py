@@ -95,7 +95,8 @@ def test_report_contract_and_run_folder(tmp_path: Path) -> None:
     assert any(p.startswith("world/robot/") for p in rows), sorted(rows)
     assert "world/base/truth" in rows and {"gait/LF", "gait/RH"} <= rows
     assert rep["nodes"]["dashboard"]["decode_errors"] == 0
-    assert rep["nodes"]["dashboard"]["messages"] > 400  # every tick's truth at least
+    # every 8th tick of truth (truth/preview, 50 Hz) at least, plus heartbeats
+    assert rep["nodes"]["dashboard"]["messages_by_kind"]["truth"] == 400 // 8 + 1
 
 
 def test_garbage_on_an_input_key_is_counted_and_run_goes_on(tmp_path: Path) -> None:

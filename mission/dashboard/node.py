@@ -53,11 +53,11 @@ BUSES = ("LF", "RF", "LH", "RH")
 def topics(run: str, detail: bool = True) -> list[tuple[str, type, str]]:
     """(key, schema, kind) of everything the dashboard listens to.
 
-    ``detail`` False: ground truth and heartbeats only. Every 400 Hz topic the dashboard
-    subscribes to costs its publisher one more delivery per tick, which on a 2-core
-    machine shows in the run's real-time factor.
+    ``detail`` False: ground truth at 50 Hz (``truth/preview``) and heartbeats only.
+    Every 400 Hz topic the dashboard subscribes to costs its publisher one more
+    delivery per tick, which on a 2-core machine shows in the run's real-time factor.
     """
-    out = [(truth_key(run, "state"), TruthState, "truth")]
+    out = [(truth_key(run, "state" if detail else "preview"), TruthState, "truth")]
     if detail:
         out += [
             (key(run, "world", "plant", "sensors"), SensorFrame, "sensors"),
