@@ -69,8 +69,33 @@ class ThermalParams:
                               "temperature_limit_c")
 
 
+class _GearedMotor:
+    """What a motor behind a gearbox gives at the output (shared by both drive records)."""
+
+    rotor_inertia_kgm2: float
+    gear_ratio: float
+    torque_constant_nm_per_a: float
+    current_limit_a: float
+    torque_loop_rate_hz: float
+
+    @property
+    def reflected_inertia_kgm2(self) -> float:
+        """Motor-side inertia seen at the output, J_rotor N^2, kg m^2."""
+        return self.rotor_inertia_kgm2 * self.gear_ratio ** 2
+
+    @property
+    def motor_peak_torque_nm(self) -> float:
+        """Output-referred motor torque at the current limit, Nm."""
+        return self.torque_constant_nm_per_a * self.current_limit_a * self.gear_ratio
+
+    @property
+    def substep_s(self) -> float:
+        """Drive loop period, s."""
+        return 1.0 / self.torque_loop_rate_hz
+
+
 @dataclass(frozen=True)
-class SeaParams:
+class SeaParams(_GearedMotor):
     """Series-elastic leg drive (ANYdrive-like), output-referred unless said otherwise.
 
     Source: Hutter et al. 2016/2017 (ANYdrive), ANYmal C description for the limits;
@@ -127,20 +152,6 @@ class SeaParams:
                               "(w_n * dt > 0.2)")
 
     @property
-    def reflected_inertia_kgm2(self) -> float:
-        """Motor-side inertia seen at the output, J_rotor N^2, kg m^2."""
-        return self.rotor_inertia_kgm2 * self.gear_ratio ** 2
-
-    @property
-    def motor_peak_torque_nm(self) -> float:
-        """Output-referred motor torque at the current limit, Nm."""
-        return self.torque_constant_nm_per_a * self.current_limit_a * self.gear_ratio
-
-    @property
-    def substep_s(self) -> float:
-        return 1.0 / self.torque_loop_rate_hz
-
-    @property
     def natural_frequency_radps(self) -> float:
         """Closed-loop w_n giving the -3 dB bandwidth torque_bandwidth_hz, rad/s."""
         return 2 * math.pi * self.torque_bandwidth_hz / _bandwidth_over_natural(self.damping_ratio)
@@ -160,7 +171,7 @@ class SeaParams:
 
 
 @dataclass(frozen=True)
-class WheelDriveParams:
+class WheelDriveParams(_GearedMotor):
     """Wheel drive: motor + low-ratio gearbox, no spring (Bjelonic 2021, Sec. 1.5).
 
     Approximate. The rotor's reflected inertia is rigidly attached to the wheel, so it
@@ -197,18 +208,6 @@ class WheelDriveParams:
             raise ConfigError("WheelDriveParams: current limit cannot reach torque_limit_nm")
         if self.speed_limit_radps * self.wheel_radius_m < 4.0:
             raise ConfigError("WheelDriveParams: speed_limit_radps * wheel_radius_m < 4 m/s")
-
-    @property
-    def reflected_inertia_kgm2(self) -> float:
-        return self.rotor_inertia_kgm2 * self.gear_ratio ** 2
-
-    @property
-    def motor_peak_torque_nm(self) -> float:
-        return self.torque_constant_nm_per_a * self.current_limit_a * self.gear_ratio
-
-    @property
-    def substep_s(self) -> float:
-        return 1.0 / self.torque_loop_rate_hz
 
     @property
     def velocity_gain_nms_per_rad(self) -> float:
