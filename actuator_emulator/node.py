@@ -97,6 +97,9 @@ class DriveBusNode:
             io.heartbeat("running" if self.tick >= 0 else "ready", self.tick, self.sim_time_s)
             states: list[JointState] = []
             for ev in self.mux.poll(0.02):
+                # A flood of frames (realtime, behind the wall clock) must not silence us.
+                io.heartbeat("running" if self.tick >= 0 else "ready", self.tick,
+                             self.sim_time_s)
                 if ev[0] == "can":
                     self._on_can(ev[2])
                 elif ev[1].tick in self.answered:

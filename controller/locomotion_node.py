@@ -75,6 +75,9 @@ class LocomotionLoop:
         """Hand every CAN frame to the master; return the IMU samples that arrived."""
         samples = []
         for ev in self.mux.poll(timeout_s):
+            # A flood of frames (realtime, behind the wall clock) must not silence us.
+            self.io.heartbeat("running" if self.tick >= 0 else "starting", self.tick,
+                              self.sim_time_s)
             if ev[0] == "can":
                 self.master.on_frame(ev[1], ev[2])
             else:

@@ -204,3 +204,21 @@ def test_router_endpoint_option(tmp_path: Path) -> None:
     rep = report(tmp_path / "runs")
     assert rep["ok"] and rep["nodes"]["controller"]["outputs"] == 401
     assert json.loads((run_dir(tmp_path / "runs") / "zenoh.json5").read_text())["mode"] == "client"
+
+
+def test_realtime_paces_to_the_wall_clock_and_counts_late_outputs(tmp_path: Path) -> None:
+    path = tmp_path / "rt.yaml"
+    # One participant needs 4 ms of work per 2.5 ms tick: most of its outputs are late.
+    path.write_text("name: rt\nduration_s: 2.0\nmode: realtime\nactuators: ideal\n"
+                    "dashboard: false\nidle_participants: 1\nidle_work_ms: 4.0\n"
+                    # a saturated machine: supervision is not what this test is about
+                    "supervision: {stale_after_s: 2.0}\n")
+    rc, out = finish(launch(tmp_path / "runs", str(path)))
+    assert rc == 0, out
+    rep = report(tmp_path / "runs")
+    assert rep["mode"] == "realtime" and rep["falls"] == 0
+    assert 0.8 < rep["rtf"] <= 1.05, rep["rtf"]  # paced, never faster than the wall clock
+    misses = rep["nodes"]["plant"]["deadline_misses_by_producer"]
+    assert misses["idle0"] > 400, misses  # of 800 ticks
+    assert rep["nodes"]["idle0"]["deadline_misses"] == misses["idle0"]
+    assert isinstance(misses["controller"], int)

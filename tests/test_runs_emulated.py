@@ -77,3 +77,19 @@ def test_garbage_frames_on_a_bus_are_counted_and_the_run_goes_on(tmp_path: Path)
     assert rep["can"]["LF"]["errors"] >= 15, rep["can"]["LF"]  # udp may drop a few
     assert rep["can"]["RF"]["errors"] == 0
     assert rep["falls"] == 0
+
+
+def test_realtime_through_can_keeps_standing(tmp_path: Path) -> None:
+    path = tmp_path / "rt.yaml"
+    # A saturated machine (seven processes on two cores): supervision is not the subject.
+    path.write_text("name: rt_can\nduration_s: 2.0\nmode: realtime\ndashboard: false\n"
+                    "supervision: {stale_after_s: 2.0}\n")
+    rc, out = finish(launch(tmp_path / "runs", str(path)), 240)
+    assert rc == 0, out
+    rep = report(tmp_path / "runs")
+    assert rep["falls"] == 0 and rep["rtf"] <= 1.05
+    # Late drive outputs and STATE frames are counted, not fatal: the last values hold.
+    for bus in BUS_NAMES:
+        assert isinstance(rep["nodes"]["plant"]["deadline_misses_by_producer"][f"drives_{bus}"],
+                          int)
+    assert isinstance(rep["nodes"]["drive_master"]["deadline_misses"], int)
