@@ -151,6 +151,8 @@ class Launcher:
         started = False
         t_start = time.monotonic()
         restart_pending: dict[str, Fault] = {}
+        per_node = {n.name: max(p.stale_after_s, sv.stale_after_s) for p in self.launch.processes
+                    if p.stale_after_s is not None for n in p.nodes}
         while True:
             time.sleep(POLL_S)
             snap = sup.snapshot()
@@ -171,8 +173,6 @@ class Launcher:
                 elif time.monotonic() - t_start > sv.startup_timeout_s:
                     missing = [n for n, s in snap.items() if s.last_beat_wall is None]
                     return f"startup timeout: no heartbeat from {', '.join(missing)}"
-            per_node = {n.name: max(p.stale_after_s, sv.stale_after_s) for p in self.launch.processes
-                        if p.stale_after_s is not None for n in p.nodes}
             problems = self._process_problems() + [
                 (self._process_of(node), what)
                 for node, what in sup.problems(sv.stale_after_s, per_node)]
