@@ -47,8 +47,8 @@ def test_lockstep_same_seed_same_digest_concurrently_other_seed_differs(tmp_path
     a, b = tmp_path / "a", tmp_path / "b"
     hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     try:
-        pa, pb = launch(a, "stand", "--duration", "1.5", "--seed", "7", *IDEAL), \
-            launch(b, "stand", "--duration", "1.5", "--seed", "7", *IDEAL)
+        pa, pb = launch(a, "stand", "--duration", "1.5", "--seed", "7", *IDEAL, "--no-dashboard"), \
+            launch(b, "stand", "--duration", "1.5", "--seed", "7", *IDEAL, "--no-dashboard")
         (ra, oa), (rb, ob) = finish(pa), finish(pb)
     finally:
         hog.kill()
@@ -63,7 +63,7 @@ def test_lockstep_same_seed_same_digest_concurrently_other_seed_differs(tmp_path
         assert rep["nodes"]["controller"]["outputs"] == 601  # ticks 0..600
         assert rep["nodes"]["controller"]["decode_errors"] == 0
     c = tmp_path / "c"
-    rc, oc = finish(launch(c, "stand", "--duration", "1.5", "--seed", "8", *IDEAL))
+    rc, oc = finish(launch(c, "stand", "--duration", "1.5", "--seed", "8", *IDEAL, "--no-dashboard"))
     assert rc == 0, oc
     assert report(c)["ground_truth_digest"] != rep_a["ground_truth_digest"]
 
