@@ -113,13 +113,18 @@ def describe(m: MissionConfig, viewer: str = "none") -> LaunchDescription:
             restartable=False, critical=False, stale_after_s=2.0))  # a restart would
         # overwrite recording.rrd; its loop may pause for a flush, which must not count
         # as hung the way a stalled control loop would.
-    # The plant starts the clock once every other node is up.
-    others = [f"{n.host}/{n.name}" for p in processes for n in p.nodes if n.name != "plant"]
-    plant = processes[0]
-    processes[0] = ProcessSpec(plant.name, plant.host,
-                               (NodeSpec("plant", "world", "robot_sim.node:run",
-                                         params={"await_nodes": others}),),
-                               restartable=False)
+    # The plant starts the clock once every other node is up (non-critical ones: with a
+    # time limit, so that one failing at start-up cannot hold the run).
+    def others(critical: bool) -> list[str]:
+        return [f"{n.host}/{n.name}" for p in processes if p.critical == critical
+                for n in p.nodes if n.name != "plant"]
+
+    processes[0] = ProcessSpec(
+        processes[0].name, processes[0].host,
+        (NodeSpec("plant", "world", "robot_sim.node:run",
+                  params={"await_nodes": others(True), "await_optional": others(False),
+                          "optional_timeout_s": 30.0}),),
+        restartable=False)
     if viewer not in VIEWERS:
         raise ConfigError(f"viewer={viewer!r}; valid: {', '.join(VIEWERS)}")
     return LaunchDescription(tuple(processes), tuple(participants))

@@ -120,21 +120,31 @@ class PlantNode:
 
     # -- the clock ---------------------------------------------------------------
     def _wait_participants_alive(self) -> bool:
-        io = self.io
-        # Every other node of the launch, not only the clock's participants: a node that
-        # misses tick 0 (e.g. the locomotion loop with emulated drives) stalls the chain.
+        """Wait for the clock's participants and every other node of the launch.
+
+        A node that misses tick 0 (e.g. the locomotion loop with emulated drives) stalls
+        the chain, so the clock waits for all; optional nodes (the dashboard) are waited
+        for at most ``optional_timeout_s``, so that one failing at start-up cannot hold
+        the run forever.
+        """
+        io, run = self.io, self.ctx.run_id
         nodes = {f"{p.host}/{p.node}" for p in self.ctx.participants}
         nodes |= set(self.ctx.params.get("await_nodes", []))
-        want = {f"rw/{self.ctx.run_id}/{n}/alive" for n in nodes}
+        want = {f"rw/{run}/{n}/alive" for n in nodes}
+        optional = {f"rw/{run}/{n}/alive" for n in self.ctx.params.get("await_optional", [])}
+        t_end = time.monotonic() + float(self.ctx.params.get("optional_timeout_s", 30.0))
         while not io.stop_requested.is_set():
-            io.heartbeat("starting", -1, 0.0, "waiting for participants")
+            io.heartbeat("starting", -1, 0.0, "waiting for the other nodes")
             have = set()
-            for reply in io.session.liveliness().get(f"rw/{self.ctx.run_id}/*/*/alive",
-                                                      timeout=0.2):
+            for reply in io.session.liveliness().get(f"rw/{run}/*/*/alive", timeout=0.2):
                 if reply.ok is not None:
                     have.add(str(reply.ok.key_expr))
             if want <= have:
-                return True
+                if optional <= have:
+                    return True
+                if time.monotonic() > t_end:
+                    log.warning("starting without %s", ", ".join(sorted(optional - have)))
+                    return True
             time.sleep(0.05)
         return False
 
