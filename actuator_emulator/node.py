@@ -26,6 +26,7 @@ from robot_sim.description import load_description
 from rwlink.keys import key
 from rwlink.messages import BusDriveOutput, JointState
 from rwlink.node_context import NodeContext
+from rwlink.participant import solve_ms_percentiles
 from rwlink.session import NodeIO
 
 log = logging.getLogger(__name__)
@@ -164,12 +165,10 @@ class DriveBusNode:
     def stats(self) -> dict[str, Any]:
         c = self.core.counters
         span = self.sim_time_s + self.ctx.tick_s
-        ms = np.asarray(self.step_ms) if self.step_ms else None
         return {
             "rate_hz": len(self.step_ms) / span if self.step_ms else None,
             "deadline_misses": 0,
-            "solve_ms_p50": float(np.percentile(ms, 50)) if ms is not None else None,
-            "solve_ms_p99": float(np.percentile(ms, 99)) if ms is not None else None,
+            **solve_ms_percentiles(self.step_ms),
             "decode_errors": c.decode_errors + self.io.counters.decode_errors,
             "can_bus": {
                 "bus": self.bus,

@@ -33,6 +33,7 @@ from rwlink.messages import (
     TruthState,
 )
 from rwlink.node_context import NodeContext, Participant
+from rwlink.participant import solve_ms_percentiles
 from rwlink.session import NodeIO
 
 log = logging.getLogger(__name__)
@@ -209,12 +210,10 @@ class PlantNode:
         self.state = "done"
 
     def stats(self) -> dict[str, Any]:
-        ms = np.asarray(self.step_ms) if self.step_ms else None
         return {
             "rate_hz": 1.0 / self.cfg.tick_s if self.plant.tick else None,
             "deadline_misses": self.overruns,
-            "solve_ms_p50": float(np.percentile(ms, 50)) if ms is not None else None,
-            "solve_ms_p99": float(np.percentile(ms, 99)) if ms is not None else None,
+            **solve_ms_percentiles(self.step_ms),
             "decode_errors": self.io.counters.decode_errors,
             "ticks": self.plant.tick,
             "sim_time_s": self.plant.sim_time_s,

@@ -25,6 +25,14 @@ from rwlink.session import NodeIO
 In = TypeVar("In", bound=msgspec.Struct)
 
 
+def solve_ms_percentiles(solve_ms: list[float]) -> dict[str, float | None]:
+    """The report's ``solve_ms_p50`` and ``solve_ms_p99`` of step times in ms (None if none)."""
+    if not solve_ms:
+        return {"solve_ms_p50": None, "solve_ms_p99": None}
+    p50, p99 = np.percentile(np.asarray(solve_ms), (50, 99))
+    return {"solve_ms_p50": float(p50), "solve_ms_p99": float(p99)}
+
+
 class LoopStats:
     """Per-node figures of the report's ``nodes.<name>`` entry."""
 
@@ -43,12 +51,10 @@ class LoopStats:
 
     def summary(self, tick_s: float) -> dict[str, Any]:
         span = (self.last_sim_s - (self.first_sim_s or 0.0)) + tick_s
-        ms = np.asarray(self.solve_ms) if self.solve_ms else None
         return {
             "rate_hz": (self.outputs / span) if self.outputs else None,
             "outputs": self.outputs,
-            "solve_ms_p50": float(np.percentile(ms, 50)) if ms is not None else None,
-            "solve_ms_p99": float(np.percentile(ms, 99)) if ms is not None else None,
+            **solve_ms_percentiles(self.solve_ms),
         }
 
 

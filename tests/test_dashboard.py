@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import zenoh
+from test_node_io import wait_for
 
 from mission.dashboard import core as c
 from mission.dashboard.blueprint import dashboard_blueprint
@@ -312,15 +313,6 @@ def hub_session() -> Iterator[tuple[zenoh.Session, ZenohSettings]]:
         hub.close()
 
 
-def wait_for(cond: Callable[[], Any], timeout_s: float, what: str) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while True:
-        v = cond()
-        if v:
-            return v
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-        time.sleep(0.01)
 
 
 def test_node_records_a_run_over_zenoh_and_stops_on_control(tmp_path):
@@ -351,7 +343,7 @@ def test_node_records_a_run_over_zenoh_and_stops_on_control(tmp_path):
         th = threading.Thread(target=target, name="dashboard-under-test")
         th.start()
         try:
-            wait_for(lambda: "running" in states, 15.0, "the dashboard to run")
+            wait_for(lambda: "running" in states, 15.0, what="the dashboard to run")
             pub_truth = hub.declare_publisher(truth_key(run_id, "state"))
             pub_imu = hub.declare_publisher(key(run_id, "world", "plant", "imu"))
             pub_hb = hub.declare_publisher(key(run_id, "world", "plant", "heartbeat"))
@@ -371,7 +363,7 @@ def test_node_records_a_run_over_zenoh_and_stops_on_control(tmp_path):
                 return None
 
             stats = wait_for(lambda: (s := dash_stats()) and s["decode_errors"] >= 1
-                             and s["messages"] >= 480 and s, 10.0, "the messages to arrive")
+                             and s["messages"] >= 480 and s, 10.0, what="the messages to arrive")
             assert stats["deadline_misses"] == 0
             assert {"rate_hz", "solve_ms_p50", "solve_ms_p99", "decode_errors"} <= set(stats)
             hub.put(key(run_id, "operator", "mission", "control"),
