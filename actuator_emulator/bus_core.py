@@ -33,7 +33,7 @@ from actuator_emulator.drives import (
     WheelDriveBank,
     WheelDriveParams,
 )
-from actuator_emulator.protocol.codec import DRIVE_NAMES, CanCodec, FrameKind
+from actuator_emulator.protocol.codec import DRIVE_NAMES, CanCodec, FrameKind, clamp
 from robot_sim.sensors import EncoderModel, EncoderParams
 from rwlink.errors import DecodeError
 
@@ -235,9 +235,9 @@ class BusEmulator:
             q_wire = wrap_pi(float(q_m[i])) if name == "WHEEL" else float(q_m[i])
             fields = {
                 "counter": counter & 0xFF, "state": STATE_ON_WIRE[DriveState(int(states[i]))],
-                "mode": modes[i], "q": q_wire, "dq": float(np.clip(dq_m[i], -60.0, 60.0)),
-                "tau": float(np.clip(self.torque_nm[i], -100.0, 100.0)),
-                "temperature": float(np.clip(temps[i], -40.0, 215.0)),
+                "mode": modes[i], "q": q_wire, "dq": clamp(dq_m[i], -60.0, 60.0),
+                "tau": clamp(self.torque_nm[i], -100.0, 100.0),
+                "temperature": clamp(temps[i], -40.0, 215.0),
             }
             for code, sig in FLAG_SIGNALS.items():
                 fields[sig] = int(bool(int(errors[i]) & int(code)))

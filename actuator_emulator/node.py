@@ -24,7 +24,7 @@ from actuator_emulator.protocol.codec import BUS_NAMES, CanCodec, FrameKind
 from actuator_emulator.protocol.multiplex import Multiplexer
 from robot_sim.description import load_description
 from rwlink.keys import key
-from rwlink.messages import BusDriveOutput, JointState
+from rwlink.messages import BusDriveOutput, JointState, TickAck
 from rwlink.node_context import NodeContext
 from rwlink.participant import solve_ms_percentiles
 from rwlink.session import NodeIO
@@ -44,6 +44,11 @@ class DriveBusNode:
                                 desc.position_upper[self.joints], ctx.rng(0), ctx.tick_s)
         self.mux = Multiplexer({self.bus: canbus})
         io.subscribe(key(ctx.run_id, "world", "plant", "joint_state"), JointState, self.mux.post)
+        # Lockstep barrier: the master announces on Zenoh that its COMMAND frames of a
+        # tick are out, so the drives wait for one wake-up instead of one per frame.
+        master_host, _, master_node = str(ctx.params.get("master", "lpc/controller")).partition("/")
+        io.subscribe(key(ctx.run_id, master_host, master_node, "commands_sent"), TickAck,
+                     self.mux.post)
         self.publish = io.publisher("output")
         self.tick = -1  # last tick advanced
         self.sim_time_s = 0.0
@@ -97,12 +102,16 @@ class DriveBusNode:
         while not io.stop_requested.is_set():
             io.heartbeat("running" if self.tick >= 0 else "ready", self.tick, self.sim_time_s)
             states: list[JointState] = []
-            for ev in self.mux.poll(0.02):
+            # Once the clock runs, the next joint state starts the next step; the frames
+            # that arrive meanwhile (SYNC, COMMAND) are read then, without a wake-up each.
+            for ev in self.mux.poll(0.02, wake_on_can=self.tick < 0):
                 # A flood of frames (realtime, behind the wall clock) must not silence us.
                 io.heartbeat("running" if self.tick >= 0 else "ready", self.tick,
                              self.sim_time_s)
                 if ev[0] == "can":
                     self._on_can(ev[2])
+                elif isinstance(ev[1], TickAck):
+                    continue  # a wake-up only; the frames themselves are what count
                 elif ev[1].tick in self.answered:
                     self.publish(self.answered[ev[1].tick])  # the plant is still waiting
                 elif ev[1].tick > self.tick:
@@ -154,9 +163,12 @@ class DriveBusNode:
                 first = False
             io.heartbeat("waiting", tick, self.sim_time_s, f"commands {counter}")
             later = []
-            for ev in self.mux.poll(0.02):
+            # Woken by the master's barrier (or a joint state); CAN is drained then.
+            for ev in self.mux.poll(0.02, wake_on_can=False):
                 if ev[0] == "can":
                     self._on_can(ev[2])
+                elif isinstance(ev[1], TickAck):
+                    continue
                 else:
                     later.append(ev)  # a later joint state: for after this tick
             self.mux.deferred.extend(later)

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import can
 import numpy as np
 
-from actuator_emulator.protocol.codec import BUS_NAMES, DRIVE_NAMES, CanCodec, FrameKind
+from actuator_emulator.protocol.codec import BUS_NAMES, DRIVE_NAMES, CanCodec, FrameKind, clamp
 from rwlink.errors import DecodeError, RollerwalkError
 
 log = logging.getLogger(__name__)
@@ -144,11 +144,11 @@ class DriveMaster:
             fields = {
                 "counter": counter & 0xFF, "mode": mode,
                 "control": control or NEXT_WORD.get(self.health[j].state, "ENABLE"),
-                "q_ref": float(np.clip(q, -4 * math.pi, 4 * math.pi)),
-                "dq_ref": float(np.clip(dq_des[j], -60.0, 60.0)),
-                "tau_ff": float(np.clip(tau_ff[j], -100.0, 100.0)),
-                "kp": float(np.clip(kp[j], 0.0, 1000.0)),
-                "kd": float(np.clip(kd[j], 0.0, 50.0)),
+                "q_ref": clamp(q, -4 * math.pi, 4 * math.pi),
+                "dq_ref": clamp(dq_des[j], -60.0, 60.0),
+                "tau_ff": clamp(tau_ff[j], -100.0, 100.0),
+                "kp": clamp(kp[j], 0.0, 1000.0),
+                "kd": clamp(kd[j], 0.0, 50.0),
             }
             out.extend(self.codec.encode_command(bus, name, fields, timestamp=sim_time_s))
         self.counters.frames_tx += len(out)

@@ -31,7 +31,7 @@ from controller.impedance import ImpedanceController, ImpedanceGains
 from robot_sim.description import load_description
 from rwlink.config import from_dict
 from rwlink.keys import key
-from rwlink.messages import ImuSample
+from rwlink.messages import ImuSample, TickAck
 from rwlink.node_context import NodeContext
 from rwlink.participant import LoopStats
 from rwlink.session import NodeIO
@@ -54,6 +54,7 @@ class LocomotionLoop:
         self.ctrl = ImpedanceController(self.desc, gains)
         self.mux = Multiplexer(buses)
         io.subscribe(key(ctx.run_id, "world", "plant", "imu"), ImuSample, self.mux.post)
+        self.publish_sent = io.publisher("commands_sent")
         self.stats_ctrl = LoopStats()
         self.stats_master = LoopStats()
         self.last_frames: list[tuple[str, Any]] = []
@@ -71,10 +72,10 @@ class LocomotionLoop:
         for b in BUS_NAMES:
             self._send(b, [self.master.sync_frame(counter, self.sim_time_s)])
 
-    def _pump(self, timeout_s: float) -> list[ImuSample]:
+    def _pump(self, timeout_s: float, wake_on_can: bool = True) -> list[ImuSample]:
         """Hand every CAN frame to the master; return the IMU samples that arrived."""
         samples = []
-        for ev in self.mux.poll(timeout_s):
+        for ev in self.mux.poll(timeout_s, wake_on_can):
             # A flood of frames (realtime, behind the wall clock) must not silence us.
             self.io.heartbeat("running" if self.tick >= 0 else "starting", self.tick,
                               self.sim_time_s)
@@ -123,7 +124,10 @@ class LocomotionLoop:
         last_send = time.monotonic()
         while not io.stop_requested.is_set():
             io.heartbeat("running" if self.tick >= 0 else "ready", self.tick, self.sim_time_s)
-            samples = sorted((m for m in self._pump(0.02) if m.tick > self.tick),
+            # Between cycles only the IMU sample of the next tick matters: late frames
+            # (the drives' early STATE of it) wait in the socket, not in a wake-up.
+            samples = sorted((m for m in self._pump(0.02, wake_on_can=False)
+                              if m.tick > self.tick),
                              key=lambda m: m.tick)
             if not samples:
                 if lockstep and self.last_frames and time.monotonic() - last_send > RESEND_AFTER_S:
@@ -173,6 +177,8 @@ class LocomotionLoop:
                                                 out.tau_ff, out.kp, out.kd, self.sim_time_s)
             self._send(b, frames)
             self.last_frames.append((b, frames))
+        if lockstep:  # the drives' barrier: COMMAND(k) is in their sockets now
+            self.publish_sent(TickAck(k + 1, k))
         t3 = time.perf_counter()
         self.stats_ctrl.add(self.sim_time_s, (t2 - t1) * 1e3)
         self.stats_master.add(self.sim_time_s, ((t1 - t0) + (t3 - t2)) * 1e3)

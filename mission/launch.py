@@ -89,7 +89,7 @@ def describe(m: MissionConfig, viewer: str = "none") -> LaunchDescription:
             processes.append(ProcessSpec(
                 f"world-drives-{bus}", "world",
                 (NodeSpec(name, "world", "actuator_emulator.node:run", Schedule(1, 0),
-                          {"bus": bus}),), restartable=False))
+                          {"bus": bus, "master": "lpc/controller"}),), restartable=False))
             participants.append(Participant("world", name, "output", "BusDriveOutput",
                                             Schedule(1, 0), role="bus"))
         processes.append(ProcessSpec(

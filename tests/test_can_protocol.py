@@ -138,6 +138,40 @@ def test_round_trip_every_message(kind):
     check()
 
 
+@pytest.mark.parametrize("kind", ["SYNC", "COMMAND", "STATE", "HEARTBEAT"])
+def test_compiled_layout_matches_cantools(kind):
+    """The fast path gives cantools' bytes for any valid values and cantools' values for
+    any payload (or both reject it)."""
+    from actuator_emulator.protocol.layout import MessageLayout
+
+    @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(_frame_fields(kind), st.binary(min_size=16, max_size=16))
+    def check(node_fields, payload):
+        node, fields = node_fields
+        dbc = CODEC.message(kind, node or None)
+        layout = MessageLayout.compile(dbc)
+        assert layout is not None
+        assert layout.encode(fields) == dbc.encode(fields, scaling=True, padding=False, strict=True)
+        data = payload[: dbc.length]
+        ref = dbc.decode(data, decode_choices=True, scaling=True)
+        try:
+            got = layout.decode(data)
+        except DecodeError:  # only if cantools' values violate the table or the range
+            bad = [n for n, v in ref.items()
+                   if (dbc.get_signal_by_name(n).choices and isinstance(v, int))
+                   or (not isinstance(v, str) and not dbc.get_signal_by_name(n).choices
+                       and not (dbc.get_signal_by_name(n).minimum - 1e-9 <= v
+                                <= dbc.get_signal_by_name(n).maximum + 1e-9))]
+            assert bad
+            return
+        assert got.keys() == ref.keys()
+        for n, v in ref.items():
+            assert got[n] == (str(v.name) if hasattr(v, "name") else v), n
+            assert type(got[n]) is (str if hasattr(v, "name") else type(v)), n
+
+    check()
+
+
 def test_encode_rejects_bad_fields():
     good = dict(counter=1, mode="JOINT_PD", q_ref=0.0, dq_ref=0.0, tau_ff=0.0, kp=10.0, kd=1.0)
     CODEC.encode_command("LF", "HAA", good)

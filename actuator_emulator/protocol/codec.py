@@ -41,6 +41,8 @@ from cantools.database.namedsignalvalue import NamedSignalValue
 
 from rwlink.errors import DecodeError, RollerwalkError
 
+from .layout import LayoutEncodeError, MessageLayout
+
 log = logging.getLogger(__name__)
 
 BUS_NAMES: tuple[str, ...] = ("LF", "RF", "LH", "RH")
@@ -102,6 +104,11 @@ class DecodedFrame:
         return DRIVE_NAMES[self.node - 1] if self.node else None
 
 
+def clamp(x: float, lo: float, hi: float) -> float:
+    """``x`` limited to [lo, hi] as a Python float (NaN stays NaN, for the encoder to reject)."""
+    return min(max(float(x), lo), hi)
+
+
 def load_dbc_text() -> str:
     """The packaged DBC file's text."""
     return resources.files(__package__).joinpath(DBC_RESOURCE).read_text(encoding="utf-8")
@@ -137,6 +144,8 @@ class CanCodec:
         )
         self._by_id: dict[int, tuple[FrameKind, int, DbcMessage]] = {}
         self._by_key: dict[tuple[FrameKind, int], DbcMessage] = {}
+        self._layout: dict[int, MessageLayout | None] = {}
+        self._names: dict[int, frozenset[str]] = {}
         for msg in self.db.messages:
             kind_name, _, drive = msg.name.partition("_")
             kind = FrameKind(kind_name)
@@ -145,6 +154,8 @@ class CanCodec:
                 raise DecodeError(f"DBC message {msg.name} has id {msg.frame_id:#x}, id map says "
                                   f"{self.frame_id(kind, node):#x}")
             self._by_id[msg.frame_id] = (kind, node, msg)
+            self._layout[msg.frame_id] = MessageLayout.compile(msg)
+            self._names[msg.frame_id] = frozenset(s.name for s in msg.signals)
             self._by_key[(kind, node)] = msg
 
     # ---- id map -------------------------------------------------------------------------------
@@ -195,7 +206,7 @@ class CanCodec:
         ``bus`` becomes the message's channel; ``timestamp`` is in s.
         """
         dbc = self.message(kind, drive)
-        names = {s.name for s in dbc.signals}
+        names = self._names[dbc.frame_id]
         unknown = set(fields) - names
         if unknown:
             raise EncodeError(f"{dbc.name}: unknown fields {sorted(unknown)}; valid: {sorted(names)}")
@@ -203,8 +214,14 @@ class CanCodec:
         for k, v in values.items():
             if isinstance(v, float) and not math.isfinite(v):
                 raise EncodeError(f"{dbc.name}.{k} is not finite: {v}")
+        layout = self._layout[dbc.frame_id]
         try:
-            data = dbc.encode(values, scaling=True, padding=False, strict=True)
+            if layout is not None:
+                data = layout.encode(values)
+            else:
+                data = dbc.encode(values, scaling=True, padding=False, strict=True)
+        except LayoutEncodeError as exc:
+            raise EncodeError(str(exc)) from exc
         except Exception as exc:  # cantools raises EncodeError, KeyError, ValueError, TypeError
             raise EncodeError(f"{dbc.name}: {exc}") from exc
         return can.Message(
@@ -264,6 +281,10 @@ class CanCodec:
             data = bytes(msg.data)
             if len(data) != dbc.length:
                 raise DecodeError(f"{dbc.name}: payload of {len(data)} B, expected {dbc.length} B")
+            layout = self._layout[msg.arbitration_id]
+            if layout is not None:
+                return DecodedFrame(kind, node, MappingProxyType(layout.decode(data)),
+                                    float(msg.timestamp or 0.0))
             try:
                 raw = dbc.decode(data, decode_choices=True, scaling=True, allow_truncated=False)
             except Exception as exc:  # cantools DecodeError, bad multiplexer, ...

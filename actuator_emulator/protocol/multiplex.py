@@ -50,14 +50,24 @@ class Multiplexer:
         except (BlockingIOError, OSError):
             pass
 
-    def poll(self, timeout_s: float) -> Iterator[Any]:
-        """Events available now, or within ``timeout_s`` (deferred ones first)."""
+    def poll(self, timeout_s: float, wake_on_can: bool = True) -> Iterator[Any]:
+        """Events available now, or within ``timeout_s`` (deferred ones first).
+
+        ``wake_on_can=False`` blocks on Zenoh deliveries only and then drains the CAN
+        sockets without blocking: frames that are not needed yet queue in the kernel
+        instead of waking this process once per frame. On two cores every such wake-up
+        preempts the sender in the middle of its ``sendto``; a lockstep tick carries 36
+        frames, and waking per frame made the CAN path several times slower.
+        """
         while self.deferred:
             yield self.deferred.popleft()
-        if not self._posted:
+        if self._posted:
+            ready, _, _ = select.select(list(self._by_fd), [], [], 0.0)
+        elif wake_on_can:
             ready, _, _ = select.select([self._r, *self._by_fd], [], [], max(timeout_s, 0.0))
         else:
-            ready, _, _ = select.select(list(self._by_fd), [], [], 0.0)
+            ready, _, _ = select.select([self._r], [], [], max(timeout_s, 0.0))
+            ready += select.select(list(self._by_fd), [], [], 0.0)[0]
         for fd in ready:
             if fd == self._r:
                 self._drain_pipe()
