@@ -196,5 +196,55 @@ class BusDriveOutput(_Msg, tag="rw.BusDriveOutput/1"):
             raise ValueError("BusDriveOutput gains must be >= 0")
 
 
-SCHEMAS = (*SCHEMAS, TickAck, ImuSample, JointState, BusDriveOutput)
+class VelocityCommand(_Msg, tag="rw.VelocityCommand/1"):
+    """A live driving command (teleop): forward speed along the base heading [m/s] and
+    yaw rate [rad/s]. It overrides the mission's scripted command while fresh."""
+
+    forward_mps: Annotated[float, msgspec.Meta(ge=-4.5, le=4.5)]
+    yaw_rate_radps: Annotated[float, msgspec.Meta(ge=-1.5, le=1.5)]
+
+    def __post_init__(self) -> None:
+        _finite(self, "forward_mps", "yaw_rate_radps")
+
+
+ControllerMode = Literal["stand", "wbc", "fallback"]
+Forces4x3 = Annotated[list[float], msgspec.Meta(min_length=12, max_length=12)]
+
+
+class LocomotionState(_Msg, tag="rw.LocomotionState/1"):
+    """What the locomotion loop believes and wants at one tick (its own estimate only).
+
+    est_*: the EKF's base position (3,) W [m], orientation quat wxyz B->W, linear
+    velocity (3,) W [m/s], angular velocity (3,) B [rad/s]; contact (4,) detected;
+    contact_force_n (12,) = (4, 3) W [N] row-major per leg; terrain_normal (3,) W.
+    cmd_*: the velocity command in force (scripted or teleop) [m/s, rad/s];
+    ref_linvel_mps (3,) W and ref_yaw_rate_radps: the reference the WBC tracks.
+    mode: stand (start-up hold), wbc, fallback (safe controller after a failed QP).
+    """
+
+    tick: Tick
+    sim_time_s: float
+    est_pos_m: Vec3
+    est_quat_wxyz: Quat
+    est_linvel_mps: Vec3
+    est_angvel_radps: Vec3
+    contact: Flags4
+    contact_force_n: Forces4x3
+    terrain_normal: Vec3
+    cmd_forward_mps: float
+    cmd_yaw_rate_radps: float
+    ref_linvel_mps: Vec3
+    ref_yaw_rate_radps: float
+    mode: ControllerMode
+    qp_failures: Annotated[int, msgspec.Meta(ge=0)]
+    solve_ms: float
+
+    def __post_init__(self) -> None:
+        _finite(self, "sim_time_s", "est_pos_m", "est_quat_wxyz", "est_linvel_mps",
+                "est_angvel_radps", "contact_force_n", "terrain_normal", "cmd_forward_mps",
+                "cmd_yaw_rate_radps", "ref_linvel_mps", "ref_yaw_rate_radps", "solve_ms")
+
+
+SCHEMAS = (*SCHEMAS, TickAck, ImuSample, JointState, BusDriveOutput, VelocityCommand,
+           LocomotionState)
 SCHEMA_BY_NAME: dict[str, type[_Msg]] = {s.__name__: s for s in SCHEMAS}

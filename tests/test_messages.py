@@ -25,9 +25,11 @@ from rwlink.messages import (
     ImuSample,
     JointCommand,
     JointState,
+    LocomotionState,
     SensorFrame,
     TickAck,
     TruthState,
+    VelocityCommand,
 )
 
 FUZZ = settings(max_examples=2000, deadline=None,
@@ -86,6 +88,12 @@ STRATEGIES: dict[type, st.SearchStrategy] = {
     ImuSample: st.builds(ImuSample, ticks, finite, vec(3), vec(3)),
     JointState: st.builds(JointState, ticks, finite, joints, joints),
     BusDriveOutput: bus_outputs(),
+    VelocityCommand: st.builds(VelocityCommand, st.floats(-4.5, 4.5), st.floats(-1.5, 1.5)),
+    LocomotionState: st.builds(
+        LocomotionState, ticks, finite, vec(3), vec(4), vec(3), vec(3),
+        st.lists(st.booleans(), min_size=4, max_size=4), vec(12), vec(3), finite, finite,
+        vec(3), finite, st.sampled_from(["stand", "wbc", "fallback"]),
+        st.integers(min_value=0, max_value=2**62), finite),
 }
 
 any_message = st.one_of(*(STRATEGIES[s] for s in SCHEMAS))
@@ -105,6 +113,11 @@ EXAMPLES: dict[type, msgspec.Struct] = {
     JointState: JointState(7, 0.0175, [0.3] * 16, [0.0] * 16),
     BusDriveOutput: BusDriveOutput(7, 7, "LF", [0.1] * 4, [0.0] * 4, [0.0] * 4, [3000.0] * 4,
                                    [2.0] * 4),
+    VelocityCommand: VelocityCommand(1.5, 0.1),
+    LocomotionState: LocomotionState(7, 0.0175, [0.0, 0.0, 0.6], [1.0, 0.0, 0.0, 0.0],
+                                     [1.0, 0.0, 0.0], [0.0] * 3, [True] * 4,
+                                     [0.0, 0.0, 137.0] * 4, [0.0, 0.0, 1.0], 1.0, 0.0,
+                                     [1.0, 0.0, 0.0], 0.0, "wbc", 0, 0.8),
 }
 
 

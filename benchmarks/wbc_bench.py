@@ -1,0 +1,77 @@
+"""Timing of the whole-body controller step (model update + task build + cascade).
+
+``bench()`` drives the in-process plant at 2 m/s with the WBC in the loop (ground-truth
+state) and times ``WholeBodyController.step`` only, once with the exact closed-form
+fast path enabled (the default) and once forcing the QP cascade on every step.
+Run: ``python -m benchmarks.wbc_bench``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from controller.wbc import (
+    DriveLimits,
+    PlanState,
+    StanceGeometry,
+    VelocityCommand,
+    WbcInput,
+    WbcParams,
+    WholeBodyController,
+    drive_reference,
+)
+from robot_sim.config import PlantConfig
+from robot_sim.description import load_description, pin_model, q_pin_from_mj, v_pin_from_mj
+from robot_sim.plant import JointTargets, Plant
+
+DT = 0.0025
+
+
+def _state(tr) -> tuple[np.ndarray, np.ndarray]:
+    qpos = np.concatenate([tr.base_pos_m, tr.base_quat_wxyz, tr.joint_pos_rad])
+    qvel = np.concatenate([tr.base_linvel_mps, tr.base_angvel_radps, tr.joint_vel_radps])
+    return q_pin_from_mj(qpos), v_pin_from_mj(qpos, qvel)
+
+
+def _run(params: WbcParams, steps: int, warmup: int) -> dict:
+    desc = load_description()
+    plant = Plant(PlantConfig(), np.random.default_rng(0))
+    wbc = WholeBodyController(params, desc)
+    geo = StanceGeometry.from_description(desc, pin_model())
+    q, _ = _state(plant.truth())
+    plan = PlanState(np.array([q[0], q[1], 0.0]), 0.0)
+    limits = DriveLimits(max_accel_mps2=2.0)
+    times, qp_steps, not_ok = [], 0, 0
+    for k in range(warmup + steps):
+        plan, ref = drive_reference(plan, VelocityCommand(2.0, 0.0), limits, geo, DT)
+        q, v = _state(plant.truth())
+        inp = WbcInput(q, v, np.ones(4, bool), np.array([0.0, 0.0, 1.0]), ref)
+        t0 = time.perf_counter()
+        cmd = wbc.step(inp)
+        t1 = time.perf_counter()
+        plant.step(JointTargets(cmd.q_des, cmd.dq_des, cmd.tau_ff, cmd.kp, cmd.kd))
+        if k >= warmup:
+            times.append((t1 - t0) * 1e3)
+            qp_steps += cmd.path == "qp"
+            not_ok += not cmd.ok
+    t = np.array(times)
+    return {"p50_ms": float(np.percentile(t, 50)), "p99_ms": float(np.percentile(t, 99)),
+            "max_ms": float(t.max()), "steps": steps, "qp_path_steps": qp_steps,
+            "not_ok_steps": not_ok}
+
+
+def bench(steps: int = 1000, warmup: int = 200) -> dict:
+    """p50/p99 [ms] of the full WBC step on a 2 m/s driving state.
+
+    Returns {"wbc_step": {...}, "wbc_step_qp_only": {...}}, each with p50_ms, p99_ms,
+    max_ms, steps, qp_path_steps, not_ok_steps.
+    """
+    return {"wbc_step": _run(WbcParams(), steps, warmup),
+            "wbc_step_qp_only": _run(WbcParams(fast_path=False), steps, warmup)}
+
+
+if __name__ == "__main__":
+    print(json.dumps(bench(), indent=2))

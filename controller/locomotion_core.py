@@ -1,0 +1,198 @@
+"""The 400 Hz locomotion loop's computation, shared by both actuator paths.
+
+Per tick: the EKF (``estimator``) turns the IMU sample and the drives' joint states
+into a base state; the velocity command in force (the mission's script, or a fresh
+teleop command) advances the plan frame; the contact scheduler says which legs are
+on the ground; the hierarchical WBC turns that into joint torques, sent as
+feed-forward with low joint gains. Pure: no clock, no I/O; the process shells
+(``node.py`` for ideal actuators, ``locomotion_node.py`` through CAN) feed it.
+
+Modes: ``stand`` for the first ``stand_s`` (the joint impedance hold while the
+filter settles), then ``wbc``; a WBC step that is not usable (failed, invalid
+input, infeasible priority 1) is replaced by the impedance hold for that tick, and
+``max_consecutive_failures`` in a row latch ``fallback`` for the rest of the run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controller.command_profile import CommandProfile
+from controller.gait import ContactScheduler, gait_by_name, swing_height
+from controller.impedance import ImpedanceController, ImpedanceGains
+from controller.wbc import (
+    DriveLimits,
+    PlanState,
+    StanceGeometry,
+    VelocityCommand,
+    WbcInput,
+    WbcParams,
+    WholeBodyController,
+    drive_reference,
+)
+from controller.wbc.references import WbcReference
+from estimator import EstimatorOutput, StateEstimator
+from robot_sim.description import RobotDescription, pin_model
+from rwlink.errors import ConfigError
+
+#: WBC statuses whose torques may be sent (see WbcCommand).
+USABLE = ("ok", "degraded")
+
+
+@dataclass(frozen=True)
+class LocomotionParams:
+    """stand_s: impedance hold at start [s]; gait: contact schedule (controller.gait
+    names); swing_apex_m: swing height [m]; max_consecutive_failures: unusable WBC
+    steps in a row that latch the fallback; limits: rate limits of the command."""
+
+    stand_s: float = 0.5
+    gait: str = "drive"
+    swing_apex_m: float = 0.08
+    max_consecutive_failures: int = 10
+    limits: DriveLimits = field(default_factory=DriveLimits)
+
+    def __post_init__(self) -> None:
+        if not self.stand_s >= 0.0:
+            raise ConfigError(f"stand_s={self.stand_s!r}: must be >= 0")
+        if not self.max_consecutive_failures >= 1:
+            raise ConfigError("max_consecutive_failures: must be >= 1")
+        gait_by_name(self.gait)  # raises naming the valid choices
+
+
+@dataclass(frozen=True)
+class StartPose2D:
+    """Where the operator says the robot starts: x, y [m], yaw [rad] (the EKF's origin)."""
+
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_rad: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class LocomotionOutput:
+    """One tick's joint command (16,) each and what the loop believed and wanted."""
+
+    q_des: np.ndarray
+    dq_des: np.ndarray
+    tau_ff: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    mode: str
+    estimate: EstimatorOutput
+    command: tuple[float, float]  # (forward m/s, yaw rate rad/s) in force
+    reference: WbcReference | None
+    contact_plan: np.ndarray  # (4,) bool
+    wbc_status: str
+
+
+def pin_state(est: EstimatorOutput, q_joints: np.ndarray,
+              dq_joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pinocchio (q (23,), v (22,)) from an estimate and the joint states (16,)."""
+    w, x, y, z = est.base_quat_wxyz
+    q = np.concatenate([est.base_pos_m, [x, y, z, w], q_joints])
+    R = _rot_wxyz(est.base_quat_wxyz)
+    v = np.concatenate([R.T @ est.base_linvel_mps, est.base_angvel_radps, dq_joints])
+    return q, v
+
+
+def _rot_wxyz(qw: np.ndarray) -> np.ndarray:
+    w, x, y, z = np.asarray(qw, dtype=float) / np.linalg.norm(qw)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+class LocomotionCore:
+    """Estimator + plan + contact schedule + WBC, with the impedance hold as the safe path.
+
+    Args:
+        desc: robot description.
+        gains: joint gains of the impedance hold (stand and fallback).
+        profile: the mission's scripted velocity command.
+        params: loop parameters; wbc: WBC parameters; start: the EKF's initial pose.
+        use_wbc: False keeps the impedance hold throughout (the ``impedance`` controller).
+    """
+
+    def __init__(self, desc: RobotDescription, gains: ImpedanceGains,
+                 profile: CommandProfile | None = None,
+                 params: LocomotionParams | None = None, wbc: WbcParams | None = None,
+                 start: StartPose2D | None = None, use_wbc: bool = True) -> None:
+        self.desc = desc
+        self.params = params or LocomotionParams()
+        self.profile = profile or CommandProfile()
+        self.start = start or StartPose2D()
+        self.use_wbc = use_wbc
+        self.hold = ImpedanceController(desc, gains)
+        self.estimator = StateEstimator(desc=desc)
+        self.wbc = WholeBodyController(wbc, desc) if use_wbc else None
+        self.geometry = StanceGeometry.from_description(desc, pin_model(desc.wheel))
+        self.plan: PlanState | None = None
+        self.scheduler: ContactScheduler | None = None
+        self.mode = "stand"
+        self.consecutive_failures = 0
+        self.unusable_steps = 0
+        self._initialized = False
+
+    def step(self, t_s: float, dt_s: float, accel: np.ndarray | None, gyro: np.ndarray | None,
+             q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
+             teleop: tuple[float, float] | None = None) -> LocomotionOutput:
+        """One tick. accel, gyro (3,) IMU frame (None/NaN: dropped sample); q, dq, tau (16,)
+        from the drives; teleop: a fresh live command (forward m/s, yaw rate rad/s)."""
+        q = np.asarray(q, dtype=float)
+        if not self._initialized:
+            s = self.start
+            est = self.estimator.initialize(q, accel, (s.x_m, s.y_m), s.yaw_rad, 0.0, t_s)
+            self._initialized = True
+        else:
+            est = self.estimator.step(t_s, dt_s, accel, gyro, q, dq, tau)
+        command = teleop if teleop is not None else self.profile.at(t_s)
+        if not self.use_wbc or self.mode == "fallback" or t_s < self.params.stand_s:
+            return self._hold(q, est, command, "fallback" if self.mode == "fallback" else "stand")
+        qp, vp = pin_state(est, q, np.asarray(dq, dtype=float))
+        if self.plan is None:  # the plan frame starts under the estimated base
+            self.plan = PlanState.from_base(qp, self.geometry.base_height_m)
+            self.scheduler = ContactScheduler(gait_by_name(self.params.gait), t_s)
+        normal = est.terrain_normal
+        self.plan, ref = drive_reference(self.plan, VelocityCommand(*command), self.params.limits,
+                                         self.geometry, dt_s, normal)
+        plan = self.scheduler.at(t_s)
+        ref = self._with_swing(ref, plan, normal)
+        cmd = self.wbc.step(WbcInput(qp, vp, np.asarray(plan.contact), normal, ref))
+        if cmd.status not in USABLE:
+            self.unusable_steps += 1
+            self.consecutive_failures += 1
+            if self.consecutive_failures >= self.params.max_consecutive_failures:
+                self.mode = "fallback"
+            out = self._hold(q, est, command, "fallback")
+            return dataclasses.replace(out, reference=ref, contact_plan=np.asarray(plan.contact),
+                                       wbc_status=cmd.status)
+        self.consecutive_failures = 0
+        self.mode = "wbc"
+        return LocomotionOutput(cmd.q_des, cmd.dq_des, cmd.tau_ff, cmd.kp, cmd.kd, "wbc", est,
+                                command, ref, np.asarray(plan.contact), cmd.status)
+
+    def _hold(self, q: np.ndarray, est: EstimatorOutput, command: tuple[float, float],
+              mode: str) -> LocomotionOutput:
+        o = self.hold.step(q)
+        return LocomotionOutput(o.q_des, o.dq_des, o.tau_ff, o.kp, o.kd, mode, est, command,
+                                None, np.ones(4, dtype=bool), "")
+
+    def _with_swing(self, ref: WbcReference, plan, normal: np.ndarray) -> WbcReference:
+        """Swing legs: the wheel-centre reference lifted along the normal by the profile."""
+        swing = ~np.asarray(plan.contact)
+        if not swing.any():
+            return ref
+        n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+        gait = self.scheduler.segment_at(plan.t_s).gait
+        pos, vel, acc = ref.wheel_pos_W.copy(), ref.wheel_vel_W.copy(), ref.wheel_acc_W.copy()
+        for i in np.nonzero(swing)[0]:
+            s = swing_height(float(plan.phase[i]), float(gait.swing_duration_s[i]),
+                             self.params.swing_apex_m)
+            pos[i] += s.pos_m * n
+            vel[i] += s.vel_mps * n
+            acc[i] += s.acc_mps2 * n
+        return dataclasses.replace(ref, wheel_pos_W=pos, wheel_vel_W=vel, wheel_acc_W=acc)

@@ -1,0 +1,46 @@
+"""Hierarchical whole-body controller (thesis chapter 3): pure library.
+
+Public API: :class:`WholeBodyController` (``step(WbcInput) -> WbcCommand``),
+:class:`WbcParams`, :class:`WbcReference` and the driving reference generator
+(:func:`drive_reference`, :class:`PlanState`, :class:`VelocityCommand`,
+:class:`DriveLimits`, :class:`StanceGeometry`), the task builders (:mod:`.tasks`), the
+cascade solver (:class:`HierarchicalSolver`, :class:`Level`) and the rigid-body terms
+(:class:`DynamicsModel`).
+"""
+
+from .controller import WbcCommand, WbcInput, WholeBodyController, build_levels
+from .dynamics import Dynamics, DynamicsModel, WheelTerms
+from .hierarchy import HierarchicalSolver, HierarchySolution, Level
+from .params import JointGains, TaskGains, WbcParams
+from .references import (
+    DriveLimits,
+    PlanState,
+    StanceGeometry,
+    VelocityCommand,
+    WbcReference,
+    drive_reference,
+    hold_reference,
+)
+
+__all__ = [
+    "DriveLimits",
+    "Dynamics",
+    "DynamicsModel",
+    "HierarchicalSolver",
+    "HierarchySolution",
+    "JointGains",
+    "Level",
+    "PlanState",
+    "StanceGeometry",
+    "TaskGains",
+    "VelocityCommand",
+    "WbcCommand",
+    "WbcInput",
+    "WbcParams",
+    "WbcReference",
+    "WheelTerms",
+    "WholeBodyController",
+    "build_levels",
+    "drive_reference",
+    "hold_reference",
+]

@@ -1,0 +1,312 @@
+"""Hierarchical optimisation: a cascade of QPs in strict priority (Bellicoso et al. 2016).
+
+Level p solves
+
+    min_{x, w}  |A_p x - b_p|^2 + |w|^2
+    s.t.        D_p x - f_p <= w,
+                x in the optimal set of levels 1..p-1,
+
+where the optimal set of the levels above is kept exactly by a null-space
+parametrisation ``x = x*_{p-1} + Z_{p-1} z`` (so every higher equality keeps its optimal
+residual) plus the higher inequalities with their optimal slacks,
+``D_k x <= f_k + w*_k``. After level p, ``Z_p = Z_{p-1} null(A_p Z_{p-1})``: the optimal
+``A_p x`` is unique (strictly convex in it) whatever inequalities were active.
+
+Two exact shortcuts keep the cascade small (both measured in benchmarks/wbc_bench.py):
+
+* fast path: run the cascade with every inequality dropped (closed-form null-space
+  least squares, no QP). If the result meets every inequality with zero slack, it is
+  also the constrained optimum of every level (each level then reaches its
+  unconstrained lower bound), so it is accepted.
+* an inequality-only level (the priority-1 limits) is first imposed as hard
+  constraints (its optimal slacks are zero whenever it is feasible) inside the next
+  QP; only if that QP is primal infeasible is the slack QP of the level solved.
+
+QPs are solved with piqp's dense interior-point solver; one solver object per level
+and problem shape is set up once and updated afterwards.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import piqp
+from scipy.linalg import solve_triangular
+
+from .tasks import EqualityTask, InequalityTask
+
+Status = Literal["solved", "degraded", "infeasible", "failed"]
+
+
+@dataclass(frozen=True, eq=False)
+class Level:
+    """One priority level: equality tasks (least squares) and inequality tasks (slacks)."""
+
+    name: str
+    equalities: tuple[EqualityTask, ...] = ()
+    inequalities: tuple[InequalityTask, ...] = ()
+
+
+@dataclass(frozen=True, eq=False)
+class HierarchySolution:
+    """Result of :meth:`HierarchicalSolver.solve`.
+
+    x (n,): the solution. status: "solved"; "degraded" (a QP below the first
+    inequality level did not converge: x is the solution of the levels above it, which
+    it meets, and the levels from there on are dropped); "infeasible" (some level's inequalities
+    needed a slack above ``slack_tol``: x is the least-violating solution); "failed"
+    (non-finite input, solver failure: x is not to be used). eq_residual, max_slack:
+    |A_p x - b_p| and max(D_p x - f_p, 0) per level. n_qp: QPs solved. path: "fast"
+    (closed form) or "qp". message: detail of a failure.
+    """
+
+    x: np.ndarray
+    status: Status
+    eq_residual: tuple[float, ...]
+    max_slack: tuple[float, ...]
+    n_qp: int
+    path: Literal["fast", "qp"]
+    message: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "solved"
+
+
+class _QpFailure(Exception):
+    pass
+
+
+@dataclass
+class _Stack:
+    A: np.ndarray
+    b: np.ndarray
+    D: np.ndarray
+    f: np.ndarray
+
+
+def _stack(level: Level, n: int) -> _Stack:
+    eq, ineq = level.equalities, level.inequalities
+    A = np.vstack([t.A for t in eq]) if eq else np.zeros((0, n))
+    b = np.concatenate([t.b for t in eq]) if eq else np.zeros(0)
+    D = np.vstack([t.D for t in ineq]) if ineq else np.zeros((0, n))
+    f = np.concatenate([t.f for t in ineq]) if ineq else np.zeros(0)
+    return _Stack(A, b, D, f)
+
+
+@dataclass
+class _Constraints:
+    D: list = field(default_factory=list)
+    f: list = field(default_factory=list)
+
+    def matrices(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        if not self.D:
+            return np.zeros((0, n)), np.zeros(0)
+        return np.vstack(self.D), np.concatenate(self.f)
+
+
+class HierarchicalSolver:
+    """Solves a list of :class:`Level` (highest priority first) over x in R^n.
+
+    Args:
+        n: number of decision variables.
+        rank_tol: relative singular-value threshold defining the null spaces.
+        slack_tol: largest inequality slack still reported as "solved".
+        carry_tol: margin added to inequalities carried to lower levels, so that the
+            interior-point tolerance of one level never makes the next infeasible.
+        fast_path: try the closed-form cascade first (exact when accepted).
+    """
+
+    def __init__(self, n: int, rank_tol: float = 1e-9, slack_tol: float = 1e-6,
+                 carry_tol: float = 1e-7, fast_path: bool = True) -> None:
+        self.n = n
+        self.rank_tol = rank_tol
+        self.slack_tol = slack_tol
+        self.carry_tol = carry_tol
+        self.fast_path = fast_path
+        self._solvers: dict[tuple, piqp.DenseSolver] = {}
+
+    # --- linear algebra -------------------------------------------------------------
+    def _lsq_null(self, AZ: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Minimum-norm least-squares z of AZ z = r and a basis of null(AZ).
+
+        QR (about half the cost of an SVD at this size) when AZ has full row or column
+        rank by its triangular factor's diagonal; the SVD otherwise.
+        """
+        m, nz = AZ.shape
+        if m == 0:
+            return np.zeros(nz), np.eye(nz)
+        if m <= nz:  # wide: AZ^T = Q R, z = Q1 R1^-T r, null = Q2
+            Q, R = np.linalg.qr(AZ.T, mode="complete")
+            d = np.abs(np.diag(R))
+            if d.min() > self.rank_tol * 1e3 * max(d.max(), 1.0):
+                z = Q[:, :m] @ solve_triangular(R[:m], r, trans="T", check_finite=False)
+                return z, Q[:, m:]
+        else:  # tall: AZ = Q R, z = R^-1 Q^T r, null(AZ) = {0}
+            Q, R = np.linalg.qr(AZ, mode="reduced")
+            d = np.abs(np.diag(R))
+            if d.min() > self.rank_tol * 1e3 * max(d.max(), 1.0):
+                z = solve_triangular(R, Q.T @ r, check_finite=False)
+                return z, np.zeros((nz, 0))
+        U, s, Vt = np.linalg.svd(AZ, full_matrices=True)
+        rank = int(np.sum(s > self.rank_tol * max(s[0], 1.0))) if s.size else 0
+        z = Vt[:rank].T @ ((U[:, :rank].T @ r) / s[:rank])
+        return z, Vt[rank:].T
+
+    def _null(self, AZ: np.ndarray) -> np.ndarray:
+        return self._lsq_null(AZ, np.zeros(AZ.shape[0]))[1]
+
+    # --- QP -------------------------------------------------------------------------
+    def _qp(self, key: int, P: np.ndarray, c: np.ndarray, G: np.ndarray,
+            h: np.ndarray) -> tuple[np.ndarray, int]:
+        """min 1/2 y'Py + c'y s.t. G y <= h; returns (y, piqp status)."""
+        shape = (key, P.shape[0], G.shape[0])
+        P = np.asfortranarray(P)
+        G = np.asfortranarray(G) if G.shape[0] else None
+        h = h if G is not None else None
+        solver = self._solvers.get(shape)
+        if solver is None:
+            solver = piqp.DenseSolver()
+            solver.settings.verbose = False
+            solver.setup(P, c, None, None, G, None, h)
+            self._solvers[shape] = solver
+        else:
+            solver.update(P=P, c=c, G=G, h_u=h)
+        status = solver.solve()
+        y = np.array(solver.result.x, copy=True)
+        return y, status
+
+    def _level_qp(self, key: int, x: np.ndarray, Z: np.ndarray, A: np.ndarray,
+                  b: np.ndarray, D: np.ndarray, f: np.ndarray, Dh: np.ndarray,
+                  fh: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """Level QP over (z, w): |A(x+Zz) - b|^2 + |w|^2, D(x+Zz) - f <= w, Dh(x+Zz) <= fh."""
+        nz, k = Z.shape[1], D.shape[0]
+        AZ = A @ Z
+        r = b - A @ x
+        P = np.zeros((nz + k, nz + k))
+        P[:nz, :nz] = AZ.T @ AZ
+        P[nz:, nz:] = np.eye(k)
+        c = np.concatenate([-(AZ.T @ r), np.zeros(k)])
+        G = np.zeros((Dh.shape[0] + k, nz + k))
+        G[:Dh.shape[0], :nz] = Dh @ Z
+        G[Dh.shape[0]:, :nz] = D @ Z
+        G[Dh.shape[0]:, nz:] = -np.eye(k)
+        h = np.concatenate([fh - Dh @ x, f - D @ x])
+        y, status = self._qp(key, P, c, G, h)
+        return y[:nz], y[nz:], status
+
+    # --- cascade --------------------------------------------------------------------
+    def solve(self, levels: list[Level] | tuple[Level, ...]) -> HierarchySolution:
+        """Solve the cascade; never raises for numerical reasons (see ``status``)."""
+        n = self.n
+        stacks = [_stack(lv, n) for lv in levels]
+        for s in stacks:
+            if not (np.isfinite(s.A).all() and np.isfinite(s.b).all()
+                    and np.isfinite(s.D).all() and np.isfinite(s.f).all()):
+                return self._failure(stacks, "non-finite task matrices")
+        try:
+            if self.fast_path:
+                x = self._cascade_closed_form(stacks)
+                if all(s.D.shape[0] == 0 or np.all(s.D @ x - s.f <= self.slack_tol * 1e-2)
+                       for s in stacks):
+                    return self._report(stacks, x, 0, "fast")
+            x, n_qp, dropped = self._cascade_qp(stacks)
+        except (_QpFailure, np.linalg.LinAlgError) as e:
+            return self._failure(stacks, str(e))
+        return self._report(stacks, x, n_qp, "qp", dropped)
+
+    def _cascade_closed_form(self, stacks: list[_Stack]) -> np.ndarray:
+        x, Z = np.zeros(self.n), np.eye(self.n)
+        for s in stacks:
+            if s.A.shape[0] == 0 or Z.shape[1] == 0:
+                continue
+            AZ = s.A @ Z
+            z, N = self._lsq_null(AZ, s.b - s.A @ x)
+            x = x + Z @ z
+            Z = Z @ N
+        return x
+
+    def _cascade_qp(self, stacks: list[_Stack]) -> tuple[np.ndarray, int, str]:
+        n = self.n
+        x, Z = np.zeros(n), np.eye(n)
+        hard = _Constraints()
+        pending: _Stack | None = None  # inequality-only level, imposed hard for now
+        n_qp = 0
+
+        def resolve_pending(x: np.ndarray, Z: np.ndarray, key: int) -> np.ndarray:
+            # Slack QP of the deferred level: its optimal slacks relax its rows.
+            nonlocal n_qp
+            Dh, fh = hard.matrices(n)
+            z, w, status = self._level_qp(key, x, Z, np.zeros((0, n)), np.zeros(0),
+                                          pending.D, pending.f, Dh, fh)
+            n_qp += 1
+            if status != piqp.PIQP_SOLVED:
+                raise _QpFailure(f"slack QP status {status}")
+            x = x + Z @ z
+            hard.D.append(pending.D)
+            hard.f.append(pending.f + np.maximum(w, 0.0) + self.carry_tol)
+            return x
+
+        for p, s in enumerate(stacks):
+            if Z.shape[1] == 0:
+                break
+            if s.A.shape[0] == 0:
+                if s.D.shape[0] == 0:
+                    continue
+                if pending is not None:
+                    x = resolve_pending(x, Z, 1000 + p)
+                pending = s
+                continue
+            if s.D.shape[0] == 0 and not hard.D and pending is None:
+                z, N = self._lsq_null(s.A @ Z, s.b - s.A @ x)
+                x, Z = x + Z @ z, Z @ N
+                continue
+            for attempt in range(2):
+                Dh, fh = hard.matrices(n)
+                if pending is not None:
+                    Dh = np.vstack([Dh, pending.D])
+                    fh = np.concatenate([fh, pending.f + self.carry_tol])
+                z, w, status = self._level_qp(p, x, Z, s.A, s.b, s.D, s.f, Dh, fh)
+                n_qp += 1
+                if status == piqp.PIQP_SOLVED:
+                    break
+                if attempt == 0 and pending is not None and status in (
+                        piqp.PIQP_PRIMAL_INFEASIBLE, piqp.PIQP_MAX_ITER_REACHED,
+                        piqp.PIQP_NUMERICS):
+                    x = resolve_pending(x, Z, 1000 + p)
+                    pending = None
+                    continue
+                if pending is None and hard.D:
+                    # x meets every level above (and their inequalities): keep it.
+                    return x, n_qp, f"levels {p}.. dropped: QP status {status}"
+                raise _QpFailure(f"level {p} QP status {status}")
+            if pending is not None:
+                hard.D.append(pending.D)
+                hard.f.append(pending.f + self.carry_tol)
+                pending = None
+            x = x + Z @ z
+            if s.D.shape[0]:
+                hard.D.append(s.D)
+                hard.f.append(s.f + np.maximum(w, 0.0) + self.carry_tol)
+            Z = Z @ self._null(s.A @ Z)
+        if pending is not None and Z.shape[1] > 0:
+            if np.any(pending.D @ x - pending.f > 0.0):
+                x = resolve_pending(x, Z, 2000)
+        return x, n_qp, ""
+
+    def _report(self, stacks: list[_Stack], x: np.ndarray, n_qp: int,
+                path: Literal["fast", "qp"], dropped: str = "") -> HierarchySolution:
+        res = tuple(float(np.linalg.norm(s.A @ x - s.b)) for s in stacks)
+        slack = tuple(float(np.max(s.D @ x - s.f, initial=0.0)) for s in stacks)
+        if not np.isfinite(x).all():
+            return HierarchySolution(x, "failed", res, slack, n_qp, path, "non-finite x")
+        status: Status = "infeasible" if max(slack, default=0.0) > self.slack_tol else "solved"
+        if dropped and status == "solved":
+            status = "degraded"
+        return HierarchySolution(x, status, res, slack, n_qp, path, dropped)
+
+    def _failure(self, stacks: list[_Stack], message: str) -> HierarchySolution:
+        nan = tuple(float("nan") for _ in stacks)
+        return HierarchySolution(np.full(self.n, np.nan), "failed", nan, nan, 0, "qp", message)

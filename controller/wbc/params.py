@@ -1,0 +1,107 @@
+"""Frozen parameter records of the whole-body controller (gains, limits, weights).
+
+All gains act on task-space errors and give accelerations: ``kp`` [1/s^2], ``kd`` [1/s].
+Joint gains of the command sent to the drives are in N m/rad and N m s/rad.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from rwlink.errors import ConfigError
+
+
+def _positive(owner: str, name: str, value: float, allow_zero: bool = True) -> None:
+    if not (value >= 0.0 if allow_zero else value > 0.0):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ConfigError(f"{owner}.{name}={value} must be {bound}")
+
+
+@dataclass(frozen=True)
+class TaskGains:
+    """PD gains of the operational-space tasks (accelerations from errors).
+
+    base_*: base position [m] / orientation [rad] errors in world, priority 2.
+    swing_*: wheel-centre tracking of swing legs (eq 3.11), priority 2.
+    swing_wheel_kd: swing-wheel rotation damping (eq 3.12) [1/s], priority 2.
+    ground_*: leg-fixed contact point tracking along the rolling direction (eq 3.13),
+        priority 3.
+    max_pos_error_m, max_rot_error_rad: PD errors are saturated at these values so a
+        plan that ran away from the robot gives a bounded acceleration demand.
+    """
+
+    base_kp_lin: float = 60.0
+    base_kd_lin: float = 16.0
+    base_kp_ang: float = 100.0
+    base_kd_ang: float = 20.0
+    swing_kp: float = 200.0
+    swing_kd: float = 28.0
+    swing_wheel_kd: float = 5.0
+    ground_kp: float = 25.0
+    ground_kd: float = 10.0
+    max_pos_error_m: float = 0.15
+    max_rot_error_rad: float = 0.3
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            _positive("TaskGains", name, value)
+
+
+@dataclass(frozen=True)
+class JointGains:
+    """Low joint PD gains sent with the feed-forward torque (the WBC torque does the work).
+
+    The wheels get no position gain: a wheel angle target is meaningless while rolling.
+    """
+
+    kp_leg_nm_per_rad: float = 15.0
+    kd_leg_nms_per_rad: float = 0.8
+    kp_wheel_nm_per_rad: float = 0.0
+    kd_wheel_nms_per_rad: float = 0.3
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            _positive("JointGains", name, value)
+
+
+@dataclass(frozen=True)
+class WbcParams:
+    """Whole-body controller parameters.
+
+    Attributes:
+        dt_s: control period [s] (integrates the joint targets sent with the torque).
+        friction_mu: friction coefficient of the pyramid; its faces touch the cone of
+            the same mu, its edges lie outside it (by sqrt 2): pick a conservative
+            value (the plant's ground has 1.0).
+        min_normal_force_n: lower bound of every contact's normal force [N].
+        torque_margin: fraction of each drive's effort limit the WBC may command.
+        force_weight: weight of the contact-force minimisation relative to the
+            ground-leg tracking at priority 3 (small: it only picks internal forces).
+        ground_weight: weight of the ground-leg rolling-direction tracking.
+        fast_path: first solve the cascade without inequalities (closed-form
+            null-space least squares) and accept it when it meets every inequality;
+            this is exact (see :mod:`controller.wbc.hierarchy`). False: always QPs.
+        rank_tol: relative singular-value threshold of the null-space bases.
+        gains, joint_gains: see :class:`TaskGains`, :class:`JointGains`.
+    """
+
+    dt_s: float = 0.0025
+    friction_mu: float = 0.6
+    min_normal_force_n: float = 0.0
+    torque_margin: float = 1.0
+    force_weight: float = 1e-3
+    ground_weight: float = 1.0
+    fast_path: bool = True
+    rank_tol: float = 1e-9
+    gains: TaskGains = TaskGains()
+    joint_gains: JointGains = JointGains()
+
+    def __post_init__(self) -> None:
+        _positive("WbcParams", "dt_s", self.dt_s, allow_zero=False)
+        _positive("WbcParams", "friction_mu", self.friction_mu, allow_zero=False)
+        _positive("WbcParams", "min_normal_force_n", self.min_normal_force_n)
+        _positive("WbcParams", "force_weight", self.force_weight, allow_zero=False)
+        _positive("WbcParams", "ground_weight", self.ground_weight, allow_zero=False)
+        _positive("WbcParams", "rank_tol", self.rank_tol, allow_zero=False)
+        if not 0.0 < self.torque_margin <= 1.0:
+            raise ConfigError(f"WbcParams.torque_margin={self.torque_margin} must be in (0, 1]")

@@ -1,0 +1,204 @@
+"""WBC references and the driving reference generator (a plan frame integrated from a
+velocity command).
+
+With non-steerable wheels the robot turns by yawing its base; the lateral wheel
+velocity is constrained to zero, so only small curvatures (yaw rate / speed) are
+drivable without the wheels skidding.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from robot_sim.description import RobotDescription, wheel_contacts_pin, wheel_site_name
+
+
+def quat_xyzw_from_matrix(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion (4,) xyzw of a rotation matrix (3, 3)."""
+    return pin.Quaternion(np.asarray(R, dtype=float)).coeffs().copy()
+
+
+def matrix_from_quat_xyzw(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrix (3, 3) of a quaternion (4,) xyzw (normalised first)."""
+    x, y, z, w = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
+    return pin.Quaternion(w, x, y, z).toRotationMatrix()
+
+
+@dataclass(frozen=True, eq=False)
+class WbcReference:
+    """Operational-space references of one control step (world frame W, SI units).
+
+    base_pos_W (3,) [m]; base_quat_xyzw (4,) base orientation; base_linvel_W (3,) [m/s];
+    base_angvel_W (3,) [rad/s]; base_linacc_W (3,) [m/s^2]; base_angacc_W (3,)
+    [rad/s^2] (feed-forward).
+    wheel_pos_W, wheel_vel_W, wheel_acc_W (4, 3): wheel-centre references, used for
+        swing legs (eq 3.11).
+    contact_pos_W, contact_vel_W, contact_acc_W (4, 3): leg-fixed contact point
+        references, used along the rolling direction for ground legs (eq 3.13).
+    """
+
+    base_pos_W: np.ndarray
+    base_quat_xyzw: np.ndarray
+    base_linvel_W: np.ndarray
+    base_angvel_W: np.ndarray
+    base_linacc_W: np.ndarray
+    base_angacc_W: np.ndarray
+    wheel_pos_W: np.ndarray
+    wheel_vel_W: np.ndarray
+    wheel_acc_W: np.ndarray
+    contact_pos_W: np.ndarray
+    contact_vel_W: np.ndarray
+    contact_acc_W: np.ndarray
+
+
+@dataclass(frozen=True)
+class StanceGeometry:
+    """Nominal stance, relative to the base in the plan frame (x heading, z normal).
+
+    contact_offsets_P, wheel_offsets_P (4, 3) [m]: contact point and wheel centre minus
+    base position. base_height_m: base height above the terrain plane [m].
+    """
+
+    contact_offsets_P: np.ndarray
+    wheel_offsets_P: np.ndarray
+    base_height_m: float
+
+    @staticmethod
+    def from_description(desc: RobotDescription, model: pin.Model) -> StanceGeometry:
+        """The stance of ``desc.q_stand_pin()`` (base level at the stand height)."""
+        data = model.createData()
+        q = desc.q_stand_pin()
+        pin.framesForwardKinematics(model, data, q)
+        base = q[:3]
+        contacts = wheel_contacts_pin(model, data, desc) - base
+        centres = np.array([data.oMf[model.getFrameId(wheel_site_name(leg))].translation
+                            for leg in desc.leg_names]) - base
+        return StanceGeometry(contacts, centres, float(desc.stand_base_height_m))
+
+
+@dataclass(frozen=True)
+class VelocityCommand:
+    """Driving command: forward speed [m/s] along the heading, yaw rate [rad/s]."""
+
+    forward_mps: float = 0.0
+    yaw_rate_radps: float = 0.0
+
+
+@dataclass(frozen=True)
+class DriveLimits:
+    """Rate and magnitude limits applied to :class:`VelocityCommand`."""
+
+    max_accel_mps2: float = 1.0
+    max_yaw_accel_radps2: float = 1.0
+    max_speed_mps: float = 4.0
+    max_yaw_rate_radps: float = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class PlanState:
+    """The integrated plan frame: a point on the terrain under the base [m] (3,),
+    heading yaw [rad], speed [m/s], yaw rate [rad/s]."""
+
+    pos_W: np.ndarray
+    yaw_rad: float
+    speed_mps: float = 0.0
+    yaw_rate_radps: float = 0.0
+
+    @staticmethod
+    def from_base(q: np.ndarray, base_height_m: float) -> PlanState:
+        """Plan frame under the base pose of q (23,) (Pinocchio), at rest."""
+        R = matrix_from_quat_xyzw(q[3:7])
+        yaw = float(np.arctan2(R[1, 0], R[0, 0]))
+        return PlanState(np.array([q[0], q[1], q[2] - base_height_m]), yaw)
+
+
+def plan_rotation(yaw_rad: float, normal: np.ndarray) -> np.ndarray:
+    """Plan frame R_WP (3, 3): z along the terrain normal, x the heading projected on
+    the terrain plane."""
+    n = np.asarray(normal, dtype=float)
+    n = n / np.linalg.norm(n)
+    h = np.array([np.cos(yaw_rad), np.sin(yaw_rad), 0.0])
+    x = h - (h @ n) * n
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(n, x), n])
+
+
+def _rate_limit(value: float, target: float, max_rate: float, dt: float) -> tuple[float, float]:
+    rate = float(np.clip((target - value) / dt, -max_rate, max_rate))
+    return value + rate * dt, rate
+
+
+def hold_reference(plan: PlanState, geometry: StanceGeometry,
+                   normal: np.ndarray = (0.0, 0.0, 1.0)) -> WbcReference:
+    """Reference of the stance at rest over ``plan`` (no motion)."""
+    return _reference(plan, 0.0, 0.0, geometry, normal)
+
+
+def _reference(plan: PlanState, accel: float, yaw_accel: float, geometry: StanceGeometry,
+               normal) -> WbcReference:
+    n = np.asarray(normal, dtype=float)
+    n = n / np.linalg.norm(n)
+    R = plan_rotation(plan.yaw_rad, n)
+    x = R[:, 0]
+    base = plan.pos_W + geometry.base_height_m * n
+    vel = plan.speed_mps * x
+    omega = plan.yaw_rate_radps * n
+    acc = accel * x + plan.speed_mps * plan.yaw_rate_radps * np.cross(n, x)
+    alpha = yaw_accel * n
+
+    def points(offsets_P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r = offsets_P @ R.T
+        w = np.broadcast_to(omega, r.shape)
+        v = vel + np.cross(w, r)
+        a = acc + np.cross(np.broadcast_to(alpha, r.shape), r) + np.cross(w, np.cross(w, r))
+        return base + r, v, a
+
+    wp, wv, wa = points(geometry.wheel_offsets_P)
+    cp, cv, ca = points(geometry.contact_offsets_P)
+    return WbcReference(base, quat_xyzw_from_matrix(R), vel, omega, acc, alpha,
+                        wp, wv, wa, cp, cv, ca)
+
+
+def drive_reference(plan: PlanState, cmd: VelocityCommand, limits: DriveLimits,
+                    geometry: StanceGeometry, dt_s: float,
+                    normal: np.ndarray = (0.0, 0.0, 1.0)) -> tuple[PlanState, WbcReference]:
+    """Advance the plan frame by dt_s under the rate-limited command; the reference.
+
+    The base follows the plan pose at the stand height along the terrain normal; each
+    ground wheel's contact-point reference follows the plan twist at its nominal
+    contact point (v + omega x r), so its rolling-direction velocity is the base
+    twist there. Returns (new plan state, reference at the new state).
+    """
+    target_v = float(np.clip(cmd.forward_mps, -limits.max_speed_mps, limits.max_speed_mps))
+    target_w = float(np.clip(cmd.yaw_rate_radps, -limits.max_yaw_rate_radps,
+                             limits.max_yaw_rate_radps))
+    speed, accel = _rate_limit(plan.speed_mps, target_v, limits.max_accel_mps2, dt_s)
+    yaw_rate, yaw_accel = _rate_limit(plan.yaw_rate_radps, target_w,
+                                      limits.max_yaw_accel_radps2, dt_s)
+    n = np.asarray(normal, dtype=float)
+    n = n / np.linalg.norm(n)
+    x = plan_rotation(plan.yaw_rad, n)[:, 0]
+    # Midpoint rule: the plan advances with the mean speed and heading of the step.
+    x_mid = plan_rotation(plan.yaw_rad + 0.5 * (plan.yaw_rate_radps + yaw_rate) * 0.5 * dt_s,
+                          n)[:, 0] if yaw_rate or plan.yaw_rate_radps else x
+    new = PlanState(plan.pos_W + 0.5 * (plan.speed_mps + speed) * dt_s * x_mid,
+                    plan.yaw_rad + 0.5 * (plan.yaw_rate_radps + yaw_rate) * dt_s,
+                    speed, yaw_rate)
+    return new, _reference(new, accel, yaw_accel, geometry, n)
+
+
+__all__ = [
+    "DriveLimits",
+    "PlanState",
+    "StanceGeometry",
+    "VelocityCommand",
+    "WbcReference",
+    "drive_reference",
+    "hold_reference",
+    "matrix_from_quat_xyzw",
+    "plan_rotation",
+    "quat_xyzw_from_matrix",
+]

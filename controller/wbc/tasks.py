@@ -1,0 +1,200 @@
+"""Task builders of table 3.2: pure functions from :class:`Dynamics` to task matrices.
+
+Decision vector xi = [udot (22), lambda (12)] (n = 34): generalized accelerations in
+Pinocchio's convention and the contact force of every leg (world frame, LEGS order;
+swing legs have theirs pinned to zero). Equality tasks are ``A xi = b``
+(:class:`EqualityTask`), inequality tasks ``D xi <= f`` (:class:`InequalityTask`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .dynamics import N_LEGS, NJ, NV, Dynamics
+
+NX = NV + 3 * N_LEGS
+_LAM = slice(NV, NX)
+
+
+@dataclass(frozen=True, eq=False)
+class EqualityTask:
+    """``A xi = b``: A (m, 34), b (m,); ``name`` for reports."""
+
+    name: str
+    A: np.ndarray
+    b: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class InequalityTask:
+    """``D xi <= f``: D (k, 34), f (k,); ``name`` for reports."""
+
+    name: str
+    D: np.ndarray
+    f: np.ndarray
+
+
+def _clip_norm(e: np.ndarray, limit: float) -> np.ndarray:
+    n = float(np.linalg.norm(e))
+    return e if n <= limit else e * (limit / n)
+
+
+def stacked_contact_jacobian(dyn: Dynamics) -> np.ndarray:
+    """Support Jacobian J_S (12, 22) of the wheel-fixed contact points, all legs."""
+    return dyn.wheels.J_C.reshape(3 * N_LEGS, NV)
+
+
+def floating_base_eom(dyn: Dynamics) -> EqualityTask:
+    """The 6 unactuated rows of M udot + h = S^T tau + J_S^T lambda (eq 3.2)."""
+    A = np.empty((6, NX))
+    A[:, :NV] = dyn.M[:6]
+    A[:, _LAM] = -stacked_contact_jacobian(dyn)[:, :6].T
+    return EqualityTask("floating_base_eom", A, -dyn.h[:6])
+
+
+def swing_force_zero(contact: np.ndarray) -> EqualityTask:
+    """lambda_i = 0 for every leg not in contact (3 rows per swing leg)."""
+    legs = np.flatnonzero(~np.asarray(contact, dtype=bool))
+    A = np.zeros((3 * len(legs), NX))
+    for row, i in enumerate(legs):
+        A[3 * row:3 * row + 3, NV + 3 * i:NV + 3 * i + 3] = np.eye(3)
+    return EqualityTask("swing_force_zero", A, np.zeros(3 * len(legs)))
+
+
+def rolling_constraint(dyn: Dynamics, contact: np.ndarray) -> EqualityTask:
+    """Nonholonomic rolling constraint (eq 3.10) of the legs in contact.
+
+    J_C udot = -Jdot_C u + a_roll with a_roll = -omega x pdot (see
+    :mod:`controller.wbc.dynamics`): the material contact point keeps its velocity in
+    all three directions while the wheel rolls, so the leg-fixed contact point may
+    only accelerate along the rolling direction (by spinning the wheel).
+    """
+    legs = np.flatnonzero(np.asarray(contact, dtype=bool))
+    w = dyn.wheels
+    A = np.zeros((3 * len(legs), NX))
+    A[:, :NV] = w.J_C[legs].reshape(-1, NV)
+    b = (w.a_roll[legs] - w.dJv_C[legs]).reshape(-1)
+    return EqualityTask("rolling_constraint", A, b)
+
+
+def torque_limits(dyn: Dynamics, tau_max: np.ndarray) -> InequalityTask:
+    """-tau_max <= M_j udot + h_j - J_Sj^T lambda <= tau_max (eq 3.14 rows), 32 rows."""
+    T = np.empty((NJ, NX))
+    T[:, :NV] = dyn.M[6:]
+    T[:, _LAM] = -stacked_contact_jacobian(dyn)[:, 6:].T
+    hj = dyn.h[6:]
+    return InequalityTask("torque_limits", np.vstack([T, -T]),
+                          np.concatenate([tau_max - hj, tau_max + hj]))
+
+
+def friction_pyramid(dyn: Dynamics, contact: np.ndarray, mu: float,
+                     min_normal_n: float = 0.0) -> InequalityTask:
+    """Friction pyramid aligned with the terrain normal n and the rolling direction.
+
+    Per contact leg (5 rows): |lambda.c_x| <= mu lambda.n, |lambda.c_y| <= mu lambda.n,
+    lambda.n >= min_normal_n (unilateral).
+    """
+    legs = np.flatnonzero(np.asarray(contact, dtype=bool))
+    w, n = dyn.wheels, dyn.normal
+    D = np.zeros((5 * len(legs), NX))
+    f = np.zeros(5 * len(legs))
+    for row, i in enumerate(legs):
+        cols = slice(NV + 3 * i, NV + 3 * i + 3)
+        r0 = 5 * row
+        D[r0 + 0, cols] = w.cx[i] - mu * n
+        D[r0 + 1, cols] = -w.cx[i] - mu * n
+        D[r0 + 2, cols] = w.cy[i] - mu * n
+        D[r0 + 3, cols] = -w.cy[i] - mu * n
+        D[r0 + 4, cols] = -n
+        f[r0 + 4] = -min_normal_n
+    return InequalityTask("friction_pyramid", D, f)
+
+
+def orientation_error(R_des: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Rotation vector (3,) [rad] in world taking R to R_des: log(R_des R^T)."""
+    Re = R_des @ R.T
+    cos = np.clip((np.trace(Re) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(cos)
+    axis = np.array([Re[2, 1] - Re[1, 2], Re[0, 2] - Re[2, 0], Re[1, 0] - Re[0, 1]])
+    if angle < 1e-6:
+        return 0.5 * axis
+    return angle / (2.0 * np.sin(angle)) * axis
+
+
+def base_motion(dyn: Dynamics, pos_W, R_des, vel_W, omega_W, acc_W, alpha_W,
+                gains) -> EqualityTask:
+    """Base linear and angular acceleration tracking (priority 2), 6 rows.
+
+    World base-origin acceleration R (vdot_B + omega_B x v_B) and angular acceleration
+    R omegadot_B equal feed-forward + PD (errors saturated, see :class:`TaskGains`).
+    """
+    g = gains
+    e_p = _clip_norm(np.asarray(pos_W) - dyn.base_pos, g.max_pos_error_m)
+    e_r = _clip_norm(orientation_error(np.asarray(R_des), dyn.R_WB), g.max_rot_error_rad)
+    a_lin = np.asarray(acc_W) + g.base_kp_lin * e_p + g.base_kd_lin * (vel_W - dyn.base_vel)
+    a_ang = (np.asarray(alpha_W) + g.base_kp_ang * e_r
+             + g.base_kd_ang * (np.asarray(omega_W) - dyn.base_omega))
+    A = np.zeros((6, NX))
+    A[0:3, 0:3] = dyn.R_WB
+    A[3:6, 3:6] = dyn.R_WB
+    b = np.concatenate([a_lin - dyn.base_acc_drift, a_ang])
+    return EqualityTask("base_motion", A, b)
+
+
+def swing_leg_motion(dyn: Dynamics, contact: np.ndarray, pos_W: np.ndarray,
+                     vel_W: np.ndarray, acc_W: np.ndarray, gains) -> EqualityTask:
+    """Wheel-centre tracking of the swing legs (eq 3.11 on the wheel centre), 3 rows each.
+
+    pos_W, vel_W, acc_W (4, 3): references of every leg (rows of contact legs unused).
+    """
+    legs = np.flatnonzero(~np.asarray(contact, dtype=bool))
+    w, g = dyn.wheels, gains
+    A = np.zeros((3 * len(legs), NX))
+    A[:, :NV] = w.J_center[legs].reshape(-1, NV)
+    e = np.asarray(pos_W)[legs] - w.center[legs]
+    ed = np.asarray(vel_W)[legs] - w.center_vel[legs]
+    a = np.asarray(acc_W)[legs] + g.swing_kp * e + g.swing_kd * ed - w.dJv_center[legs]
+    return EqualityTask("swing_leg_motion", A, a.reshape(-1))
+
+
+def swing_wheel_damping(dyn: Dynamics, contact: np.ndarray, kd: float) -> EqualityTask:
+    """theta_ddot_i = -kd theta_dot_i for each swing wheel (eq 3.12), 1 row each."""
+    legs = np.flatnonzero(~np.asarray(contact, dtype=bool))
+    A = np.zeros((len(legs), NX))
+    cols = 6 + 4 * legs + 3
+    A[np.arange(len(legs)), cols] = 1.0
+    return EqualityTask("swing_wheel_damping", A, -kd * dyn.v[cols])
+
+
+def ground_leg_motion(dyn: Dynamics, contact: np.ndarray, pos_W: np.ndarray,
+                      vel_W: np.ndarray, acc_W: np.ndarray, gains,
+                      weight: float = 1.0) -> EqualityTask:
+    """Leg-fixed contact point tracking along the rolling direction (eq 3.13), 1 row each.
+
+    c_x^T (J_C' udot) = c_x^T (acc + kp (pos - p) + kd (vel - pdot) - Jdot_C' u).
+    pos_W, vel_W, acc_W (4, 3): leg-fixed contact-point references (world).
+    """
+    legs = np.flatnonzero(np.asarray(contact, dtype=bool))
+    w, g = dyn.wheels, gains
+    cx = w.cx[legs]
+    A = np.zeros((len(legs), NX))
+    A[:, :NV] = np.einsum("ki,kij->kj", cx, w.J_Cp[legs])
+    e = np.asarray(pos_W)[legs] - w.contact[legs]
+    ed = np.asarray(vel_W)[legs] - w.contact_vel[legs]
+    a = np.asarray(acc_W)[legs] + g.ground_kp * e + g.ground_kd * ed - w.dJv_Cp[legs]
+    return EqualityTask("ground_leg_motion", weight * A, weight * (cx * a).sum(axis=1))
+
+
+def contact_force_minimization(weight: float) -> EqualityTask:
+    """weight * lambda = 0 (12 rows): picks the internal forces, reduces slippage."""
+    A = np.zeros((3 * N_LEGS, NX))
+    A[:, _LAM] = weight * np.eye(3 * N_LEGS)
+    return EqualityTask("contact_force_minimization", A, np.zeros(3 * N_LEGS))
+
+
+def joint_torques(dyn: Dynamics, xi: np.ndarray) -> np.ndarray:
+    """tau_d (16,) [N m] = M_j udot + h_j - J_Sj^T lambda (eq 3.14)."""
+    return (dyn.M[6:] @ xi[:NV] + dyn.h[6:]
+            - stacked_contact_jacobian(dyn)[:, 6:].T @ xi[_LAM])

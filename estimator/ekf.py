@@ -1,0 +1,158 @@
+"""Error-state EKF for a wheeled-legged robot (after Bloesch et al., RSS 2012 / 2013).
+
+State (nominal), all in world W unless noted:
+    p (3,) base position [m], v (3,) base velocity [m/s], R (3, 3) base orientation
+    (body -> world), b_a (3,) accelerometer bias [m/s^2], b_g (3,) gyro bias [rad/s]
+    (both in the IMU = base frame), c (4, 3) wheel contact points [m].
+Error state (27,): ``[dp, dv, dtheta, db_a, db_g, dc_LF, dc_RF, dc_LH, dc_RH]`` with the
+orientation error on the left, in world: ``R = exp(dtheta) R_hat``.
+
+Process model (one Euler step of length dt with the IMU sample held over it)::
+
+    a = R (f_m - b_a) + g          f_m: specific force, IMU frame
+    p+ = p + v dt + a dt^2 / 2
+    v+ = v + a dt
+    R+ = R exp((w_m - b_g) dt)     w_m: angular rate, IMU frame
+    c+ = c + u dt                  u (4, 3): rolling velocity of each contact point
+
+Unlike a legged robot's stationary foot, a wheel's contact point moves: ``u`` is the
+velocity of the geometric contact point, ``r * omega_wheel * rolling_direction``
+(see :mod:`estimator.kinematics`); it enters as a known input, and slip is process noise
+(larger along the rolling direction). Legs not in contact get large process noise.
+Measurement: ``s_i = R^T (c_i - p)``, the base->contact vector in the base frame that the
+joint encoders give through the leg kinematics.
+
+The covariance arithmetic (``F P F^T + Q``; the Joseph-form update
+``(I - K H) P (I - K H)^T + K R K^T``) is filterpy's functional ``predict``/``update``
+applied to the error state (mean zero before each step); everything on the manifold
+(the nominal propagation, the Jacobians, injecting the correction) is here in numpy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.kalman import predict as kf_predict
+from filterpy.kalman import update as kf_update
+
+from . import so3
+
+N_LEGS = 4
+DIM = 15 + 3 * N_LEGS  # 27
+P_, V_, TH_, BA_, BG_ = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), slice(12, 15)
+
+
+def c_slice(i: int) -> slice:
+    """Error-state indices of contact point ``i``."""
+    return slice(15 + 3 * i, 18 + 3 * i)
+
+
+@dataclass(frozen=True)
+class NominalState:
+    """Nominal EKF state (see module doc): p, v (3,), R (3, 3), b_a, b_g (3,), c (4, 3)."""
+
+    p: np.ndarray
+    v: np.ndarray
+    R: np.ndarray
+    b_a: np.ndarray
+    b_g: np.ndarray
+    c: np.ndarray
+
+    def boxplus(self, dx: np.ndarray) -> NominalState:
+        """``x [+] dx`` for an error state dx (27,)."""
+        return NominalState(
+            self.p + dx[P_], self.v + dx[V_], so3.exp(dx[TH_]) @ self.R,
+            self.b_a + dx[BA_], self.b_g + dx[BG_], self.c + dx[15:].reshape(N_LEGS, 3))
+
+    def boxminus(self, other: NominalState) -> np.ndarray:
+        """Error state (27,) ``dx`` with ``other [+] dx == self``."""
+        return np.concatenate([
+            self.p - other.p, self.v - other.v, so3.log(self.R @ other.R.T),
+            self.b_a - other.b_a, self.b_g - other.b_g, (self.c - other.c).ravel()])
+
+
+def propagate(x: NominalState, accel: np.ndarray, gyro: np.ndarray, u: np.ndarray,
+              dt: float, gravity: np.ndarray) -> NominalState:
+    """Nominal process model (module doc). accel, gyro (3,) IMU frame; u (4, 3) W; dt [s]."""
+    a = x.R @ (accel - x.b_a) + gravity
+    R1 = x.R @ so3.exp((gyro - x.b_g) * dt)
+    return NominalState(x.p + x.v * dt + 0.5 * dt * dt * a, x.v + a * dt, R1,
+                        x.b_a.copy(), x.b_g.copy(), x.c + u * dt)
+
+
+def process_jacobian(x: NominalState, accel: np.ndarray, gyro: np.ndarray,
+                     dt: float) -> np.ndarray:
+    """Error-state transition F (27, 27) of :func:`propagate` at ``x`` (first order, exact
+    in the sense of ``f(x [+] d) [-] f(x) = F d + O(|d|^2)``; u is an input)."""
+    F = np.eye(DIM)
+    Ra = x.R @ (accel - x.b_a)
+    phi = (gyro - x.b_g) * dt
+    S = so3.skew(Ra)
+    F[P_, V_] = dt * np.eye(3)
+    F[P_, TH_] = -0.5 * dt * dt * S
+    F[P_, BA_] = -0.5 * dt * dt * x.R
+    F[V_, TH_] = -dt * S
+    F[V_, BA_] = -dt * x.R
+    F[TH_, BG_] = -dt * (x.R @ so3.exp(phi)) @ so3.right_jacobian(phi)
+    return F
+
+
+def kinematic_measurement(x: NominalState) -> np.ndarray:
+    """Predicted base->contact vectors (4, 3) in the base frame: ``R^T (c_i - p)``."""
+    return (x.c - x.p) @ x.R  # row i: (c_i - p)^T R = (R^T (c_i - p))^T
+
+
+def kinematic_jacobian(x: NominalState, legs: np.ndarray) -> np.ndarray:
+    """H (3 k, 27) of :func:`kinematic_measurement` for the k leg indices ``legs``."""
+    H = np.zeros((3 * len(legs), DIM))
+    Rt = x.R.T
+    for row, i in enumerate(legs):
+        r = slice(3 * row, 3 * row + 3)
+        H[r, P_] = -Rt
+        H[r, TH_] = Rt @ so3.skew(x.c[i] - x.p)
+        H[r, c_slice(int(i))] = Rt
+    return H
+
+
+class ErrorStateEkf:
+    """The filter: nominal state ``x`` and error covariance ``P`` (27, 27).
+
+    Args:
+        x0: initial nominal state.
+        P0: initial error covariance (27, 27), symmetric positive definite.
+    """
+
+    def __init__(self, x0: NominalState, P0: np.ndarray) -> None:
+        self.x = x0
+        self.P = np.array(P0, dtype=float)
+        self._zero = np.zeros(DIM)
+
+    def predict(self, accel: np.ndarray, gyro: np.ndarray, u: np.ndarray, dt: float,
+                gravity: np.ndarray, Q: np.ndarray) -> None:
+        """Propagate by dt [s] with the IMU sample (3,) each, contact velocities u (4, 3) W
+        and the discrete process noise Q (27, 27)."""
+        F = process_jacobian(self.x, accel, gyro, dt)
+        self.x = propagate(self.x, accel, gyro, u, dt, gravity)
+        _, P = kf_predict(self._zero, self.P, F, Q)
+        self.P = 0.5 * (P + P.T)
+
+    def update(self, residual: np.ndarray, H: np.ndarray, Rn: np.ndarray) -> np.ndarray:
+        """Update with the residual z - h(x) (m,), H (m, 27), noise Rn (m, m); returns dx."""
+        dx, P = kf_update(self._zero, self.P, residual, Rn, H)
+        self.P = 0.5 * (P + P.T)
+        x = self.x.boxplus(dx)
+        self.x = NominalState(x.p, x.v, so3.orthonormalize(x.R) if abs(
+            np.linalg.det(x.R) - 1.0) > 1e-9 else x.R, x.b_a, x.b_g, x.c)
+        return dx
+
+    def reset_contact(self, i: int, point: np.ndarray, std_m: float) -> None:
+        """Re-initialize contact point i at ``point`` (3,) W: drop its correlations and
+        give it the variance ``std_m**2`` per axis (touch-down, or a leg in the air)."""
+        c = self.x.c.copy()
+        c[i] = point
+        self.x = NominalState(self.x.p, self.x.v, self.x.R, self.x.b_a, self.x.b_g, c)
+        s = c_slice(i)
+        self.P[s, :] = 0.0
+        self.P[:, s] = 0.0
+        self.P[s, s] = std_m * std_m * np.eye(3)

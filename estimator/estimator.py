@@ -1,0 +1,339 @@
+"""The state estimator: one :meth:`StateEstimator.step` per 2.5 ms tick.
+
+Composes the error-state EKF (:mod:`.ekf`), the leg kinematics and dynamics terms
+(:mod:`.kinematics`), the momentum observer and per-leg contact forces
+(:mod:`.momentum_observer`), contact detection (:mod:`.contact`) and the terrain plane
+(:mod:`.terrain_plane`). Pure library: time comes in with the inputs, no wall clock, no
+middleware, and never ground truth.
+
+Per tick:
+ 1. validate the IMU sample (None, wrong shape or non-finite -> rejected and counted;
+    the propagation then holds the last accepted sample) and the joint readings;
+ 2. kinematics and dynamics terms at the current estimate (one Pinocchio pass);
+ 3. momentum observer -> contact forces -> contact flags (hysteresis);
+ 4. EKF prediction with the rolling velocities of the legs in contact;
+ 5. touch-down legs: contact point re-initialized at its kinematic position;
+ 6. EKF update with the kinematic base->contact vectors of the legs in contact;
+ 7. terrain plane through recent contact points; control frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from robot_sim.description import RobotDescription, load_description, pin_model
+
+from . import so3
+from .contact import ContactDetector, SlipDetector
+from .ekf import (
+    BA_,
+    BG_,
+    DIM,
+    P_,
+    TH_,
+    V_,
+    ErrorStateEkf,
+    NominalState,
+    c_slice,
+    kinematic_jacobian,
+)
+from .kinematics import LegKinematics
+from .momentum_observer import MomentumObserver, leg_contact_forces
+from .params import EstimatorParams
+from .terrain_plane import Plane, TerrainPlaneEstimator, control_frame, fit_plane
+
+N_JOINTS = 16
+_EYE3 = np.eye(3)
+
+
+@dataclass(frozen=True)
+class EstimatorOutput:
+    """The estimate after one tick (arrays are fresh copies).
+
+    time_s: sim time of the inputs [s].
+    base_pos_m: (3,) W. base_quat_wxyz: (4,) body -> world. base_linvel_mps: (3,) W.
+    base_angvel_radps: (3,) base frame (gyro minus estimated bias).
+    accel_bias_mps2, gyro_bias_radps: (3,) IMU frame.
+    covariance: (27, 27) error-state covariance (order: p, v, theta (world, left),
+        b_a, b_g, c_LF, c_RF, c_LH, c_RH), symmetric.
+    contact: (4,) bool (momentum observer). slipping: (4,) bool, legs in contact whose
+        wheel slips (not used by the filter meanwhile).
+    contact_force_n: (4, 3) W, the ground's force on each wheel.
+    contact_points_m: (4, 3) W: the filter's contact points for legs it uses, the
+        kinematic ones for legs in the air or slipping.
+    terrain_normal: (3,) W unit. terrain_height_m: plane height under the base [m].
+    control_frame_rot: (3, 3) control frame C in W (columns x, y, z; thesis 3.3.2).
+    control_frame_origin_m: (3,) footprint centre projected onto the plane.
+    rejected_imu_samples, rejected_joint_samples: counters since initialization.
+    """
+
+    time_s: float
+    base_pos_m: np.ndarray
+    base_quat_wxyz: np.ndarray
+    base_linvel_mps: np.ndarray
+    base_angvel_radps: np.ndarray
+    accel_bias_mps2: np.ndarray
+    gyro_bias_radps: np.ndarray
+    covariance: np.ndarray
+    contact: np.ndarray
+    slipping: np.ndarray
+    contact_force_n: np.ndarray
+    contact_points_m: np.ndarray
+    terrain_normal: np.ndarray
+    terrain_height_m: float
+    control_frame_rot: np.ndarray
+    control_frame_origin_m: np.ndarray
+    rejected_imu_samples: int
+    rejected_joint_samples: int
+
+
+def level_from_accel(accel: np.ndarray | None, yaw_rad: float = 0.0) -> np.ndarray:
+    """Base orientation R_WB (3, 3) at rest from the accelerometer (3,) [m/s^2]: at rest
+    the specific force points along body-frame "up"; yaw (unobservable) is given.
+    ``accel`` None or degenerate: level."""
+    a = None if accel is None else np.asarray(accel, dtype=float)
+    if a is None or a.shape != (3,) or not np.isfinite(a).all() or np.linalg.norm(a) < 1.0:
+        return so3.rot_z(yaw_rad)
+    u = a / np.linalg.norm(a)
+    roll = math.atan2(u[1], u[2])
+    pitch = math.atan2(-u[0], math.hypot(u[1], u[2]))
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    Rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    Ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    return so3.rot_z(yaw_rad) @ Ry @ Rx
+
+
+def rest_pose_state(contact_B: np.ndarray, R: np.ndarray, position_xy: tuple[float, float],
+                    ground_height_m: float) -> NominalState:
+    """Nominal state of a robot standing at rest (pure).
+
+    Args:
+        contact_B: (4, 3) kinematic base->contact vectors [m], base frame.
+        R: (3, 3) base orientation.
+        position_xy: base (x, y) [m] W.
+        ground_height_m: terrain height [m] the wheels stand on (their mean height).
+    """
+    rel_W = contact_B @ R.T
+    p = np.array([position_xy[0], position_xy[1], ground_height_m - rel_W[:, 2].mean()])
+    return NominalState(p, np.zeros(3), R, np.zeros(3), np.zeros(3), p + rel_W)
+
+
+class StateEstimator:
+    """EKF state estimator of the wheeled ANYmal (module doc).
+
+    Args:
+        params: tuning (default: :meth:`EstimatorParams.from_imu` with the default IMU).
+        desc: robot description (default: :func:`load_description`).
+    """
+
+    def __init__(self, params: EstimatorParams | None = None,
+                 desc: RobotDescription | None = None) -> None:
+        self.params = params or EstimatorParams.from_imu()
+        self.desc = desc or load_description()
+        self.kin = LegKinematics(self.desc, pin_model(self.desc.wheel))
+        self.gravity_W = np.array([0.0, 0.0, -self.params.gravity_mps2])
+        self.ekf: ErrorStateEkf | None = None
+        n = self.params.noise
+        q = np.zeros(DIM)
+        q[P_] = n.position_noise ** 2
+        q[V_] = n.accel_noise ** 2
+        q[TH_] = n.gyro_noise ** 2
+        q[BA_] = n.accel_bias_walk ** 2
+        q[BG_] = n.gyro_bias_walk ** 2
+        self._q_rate = np.diag(q)  # process noise per second, contact blocks excluded
+
+    # ------------------------------------------------------------------ initialization
+    def initialize(self, q_joints: np.ndarray, accel: np.ndarray | None = None,
+                   position_xy: tuple[float, float] = (0.0, 0.0), yaw_rad: float = 0.0,
+                   ground_height_m: float = 0.0, time_s: float = 0.0) -> EstimatorOutput:
+        """(Re)start from a standing rest pose: level from the accelerometer, base at the
+        kinematic height above the wheels, all legs in contact, biases zero.
+
+        Args:
+            q_joints: (16,) joint positions [rad].
+            accel: (3,) accelerometer sample [m/s^2] (None: assume level).
+            position_xy: base (x, y) [m]; yaw_rad: heading [rad]; ground_height_m: [m].
+            time_s: sim time [s].
+        """
+        p = self.params
+        q = np.asarray(q_joints, dtype=float)
+        if q.shape != (N_JOINTS,) or not np.isfinite(q).all():
+            raise ValueError(f"q_joints must be finite with shape (16,), got {q!r}")
+        R = level_from_accel(accel, yaw_rad)
+        up_B = R.T @ np.array([0.0, 0.0, 1.0])
+        kin = self.kin.compute(q, np.zeros(22), -p.gravity_mps2 * up_B, up_B)
+        x0 = rest_pose_state(kin.contact_B, R, position_xy, ground_height_m)
+        s = p.initial
+        diag = np.concatenate([
+            np.full(3, s.position_m ** 2), np.full(3, s.velocity_mps ** 2),
+            [s.tilt_rad ** 2, s.tilt_rad ** 2, s.yaw_rad ** 2],
+            np.full(3, s.accel_bias_mps2 ** 2), np.full(3, s.gyro_bias_radps ** 2),
+            np.full(12, s.contact_m ** 2)])
+        self.ekf = ErrorStateEkf(x0, np.diag(diag))
+        self.observer = MomentumObserver(p.momentum.gain_1ps)
+        self.detector = ContactDetector(p.contact, np.ones(4, dtype=bool))
+        self.slip = SlipDetector(p.slip)
+        self._used = np.ones(4, dtype=bool)
+        plane = fit_plane(x0.c, 1e-3) or Plane(np.array([0.0, 0.0, 1.0]), ground_height_m)
+        self.terrain = TerrainPlaneEstimator(p.terrain, plane)
+        self.terrain.reset(x0.c, plane)
+        self._last_imu: tuple[np.ndarray, np.ndarray] | None = None
+        self._forces_W = np.zeros((4, 3))
+        self._forces_W[:, 2] = self.desc.total_mass_kg * p.gravity_mps2 / 4.0
+        self._contact_pts = x0.c.copy()
+        self._omega_B = np.zeros(3)
+        self.rejected_imu = 0
+        self._ticks = 0
+        self.rejected_joints = 0
+        self._q_last = q.copy()
+        self._dq_last = np.zeros(N_JOINTS)
+        self._tau_last = np.zeros(N_JOINTS)
+        return self._output(time_s)
+
+    # ------------------------------------------------------------------ one tick
+    def step(self, time_s: float, dt_s: float, accel: np.ndarray | None,
+             gyro: np.ndarray | None, q: np.ndarray, dq: np.ndarray,
+             tau: np.ndarray) -> EstimatorOutput:
+        """One tick.
+
+        Args:
+            time_s: sim time of the samples [s]; dt_s: time since the previous tick [s].
+            accel: (3,) specific force [m/s^2], IMU frame, or None (dropped).
+            gyro: (3,) angular rate [rad/s], IMU frame, or None (dropped).
+            q, dq, tau: (16,) joint positions [rad], rates [rad/s], drive torques [N m].
+
+        Returns:
+            the estimate after this tick.
+        """
+        if self.ekf is None:
+            raise RuntimeError("call initialize() before step()")
+        p = self.params
+        dt = float(dt_s)
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt_s must be finite and > 0, got {dt_s!r}")
+        dt = min(dt, p.max_dt_s)
+        imu = _valid_imu(accel, gyro)
+        if imu is None:
+            self.rejected_imu += 1
+            imu = self._last_imu  # zero-order hold of the last accepted sample
+        else:
+            self._last_imu = imu
+        joints = _valid_joints(q, dq, tau)
+        if joints is None:
+            self.rejected_joints += 1
+            joints = (self._q_last, self._dq_last, self._tau_last)
+            joints_fresh = False
+        else:
+            self._q_last, self._dq_last, self._tau_last = joints
+            joints_fresh = True
+        qj, dqj, tauj = joints
+
+        ekf = self.ekf
+        x = ekf.x
+        R = x.R
+        omega_B = (imu[1] - x.b_g) if imu is not None else self._omega_B
+        self._omega_B = omega_B
+        n_W = self.terrain.plane.normal
+        v_pin = np.concatenate([R.T @ x.v, omega_B, dqj])
+        kin = self.kin.compute(qj, v_pin, R.T @ self.gravity_W, R.T @ n_W)
+
+        # Contact forces and flags from the momentum observer.
+        residual = self.observer.step(kin.M, kin.C, kin.nle, v_pin, tauj, dt)
+        f_W = leg_contact_forces(residual, kin.contact_jac_B) @ R.T
+        # tau_ext = J^T f_ext with f_ext the ground's force on the robot.
+        self._forces_W = f_W
+        fn = f_W @ n_W
+        if self._ticks * dt < p.momentum.settle_s:
+            fn = np.full(4, np.nan)  # observer still converging: keep the flags
+        self._ticks += 1
+        flags, _ = self.detector.update(fn)
+        # A slipping wheel's contact point does not follow the rolling model: the filter
+        # treats it like a leg in the air until it rolls again (then re-initializes it).
+        slip_speed = np.linalg.norm(kin.contact_jac_B @ v_pin, axis=1)
+        slipping = self.slip.update(slip_speed, flags)
+        used = flags & ~slipping
+        touchdown = used & ~self._used
+        self._used = used
+
+        # Prediction.
+        if imu is not None:
+            u_W = np.where(used[:, None], kin.rolling_vel_B @ R.T, 0.0)
+            Q = self._process_noise(dt, used, kin.rolling_dir_B @ R.T)
+            ekf.predict(imu[0], imu[1], u_W, dt, self.gravity_W, Q)
+
+        # Touch-down: the contact point restarts at its kinematic position.
+        x = ekf.x
+        kin_W = x.p + kin.contact_B @ x.R.T
+        for i in np.flatnonzero(touchdown):
+            ekf.reset_contact(int(i), kin_W[i], p.noise.touchdown_std_m)
+
+        # Kinematic update with the legs in contact.
+        legs = np.flatnonzero(used)
+        if joints_fresh and legs.size:
+            x = ekf.x
+            pred = (x.c[legs] - x.p) @ x.R
+            res = (kin.contact_B[legs] - pred).ravel()
+            H = kinematic_jacobian(x, legs)
+            Rn = (p.noise.kinematics_std_m ** 2) * np.eye(3 * legs.size)
+            ekf.update(res, H, Rn)
+
+        x = ekf.x
+        kin_W = x.p + kin.contact_B @ x.R.T
+        self._contact_pts = np.where(used[:, None], x.c, kin_W)
+        self.terrain.update(x.c, used)
+        return self._output(time_s)
+
+    # ------------------------------------------------------------------ helpers
+    def _process_noise(self, dt: float, flags: np.ndarray, roll_dir_W: np.ndarray) -> np.ndarray:
+        n = self.params.noise
+        Q = self._q_rate * dt  # base and bias part, contact blocks zero
+        lat = n.contact_slip_lateral ** 2 * dt
+        extra = (n.contact_slip_rolling ** 2 - n.contact_slip_lateral ** 2) * dt
+        swing = n.contact_swing ** 2 * dt
+        blocks = np.where(flags[:, None, None],
+                          lat * _EYE3 + extra * roll_dir_W[:, :, None] * roll_dir_W[:, None, :],
+                          swing * _EYE3)
+        for i in range(4):
+            s = c_slice(i)
+            Q[s, s] = blocks[i]
+        return Q
+
+    def _output(self, time_s: float) -> EstimatorOutput:
+        x = self.ekf.x
+        plane = self.terrain.plane
+        flags = self.detector.flags.copy()
+        slipping = self.slip.flags.copy()
+        pts = self._contact_pts
+        centre = pts.mean(axis=0)
+        origin = centre - (plane.normal @ centre - plane.offset) * plane.normal
+        return EstimatorOutput(
+            time_s=float(time_s), base_pos_m=x.p.copy(),
+            base_quat_wxyz=so3.quat_wxyz_from_rot(x.R), base_linvel_mps=x.v.copy(),
+            base_angvel_radps=self._omega_B.copy(), accel_bias_mps2=x.b_a.copy(),
+            gyro_bias_radps=x.b_g.copy(), covariance=self.ekf.P.copy(), contact=flags, slipping=slipping,
+            contact_force_n=self._forces_W.copy(), contact_points_m=pts.copy(),
+            terrain_normal=plane.normal.copy(),
+            terrain_height_m=plane.height_at(x.p[0], x.p[1]),
+            control_frame_rot=control_frame(plane.normal, x.R),
+            control_frame_origin_m=origin, rejected_imu_samples=self.rejected_imu,
+            rejected_joint_samples=self.rejected_joints)
+
+
+def _valid_imu(accel, gyro) -> tuple[np.ndarray, np.ndarray] | None:
+    if accel is None or gyro is None:
+        return None
+    a = np.asarray(accel, dtype=float)
+    g = np.asarray(gyro, dtype=float)
+    if a.shape != (3,) or g.shape != (3,) or not (np.isfinite(a).all() and np.isfinite(g).all()):
+        return None
+    return a, g
+
+
+def _valid_joints(q, dq, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    arrs = [np.asarray(v, dtype=float) for v in (q, dq, tau)]
+    if any(a.shape != (N_JOINTS,) or not np.isfinite(a).all() for a in arrs):
+        return None
+    return arrs[0], arrs[1], arrs[2]

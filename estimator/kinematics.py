@@ -1,0 +1,116 @@
+"""Leg kinematics and rigid-body dynamics terms from Pinocchio, once per tick.
+
+Everything is evaluated with the floating base at the identity pose, so "world" in
+Pinocchio is the base frame B here: the mass matrix and the Coriolis matrix of a
+free-flyer (with Pinocchio's body-frame base velocity) do not depend on the base pose,
+and the only pose-dependent term, gravity, is handled by setting the model's gravity to
+the base-frame gravity vector ``R^T g`` before the call. One ``pin.Data`` is reused.
+
+Wheel contact point (thesis section 3.3.2): the rim point furthest along the terrain
+normal's opposite, ``c = w - r d``, ``d = normalize(n - (n.a) a)``, with w the wheel
+centre, a the wheel axis and n the terrain normal (base frame). Its Jacobian is the one
+of the wheel-body material point at c, ``J_c = J_v - [c - w]x J_w``.
+
+Rolling velocity of the (geometric) contact point: the material point of the wheel at c
+has zero velocity without slip, ``0 = v_w + omega x (c - w)``, hence the wheel centre
+moves with ``r (a . omega) (a x d)``; the contact point moves with the centre (up to the
+change of d, small, left to the slip noise). ``a . omega`` is the wheel's absolute spin
+rate: its joint rate plus the shank's rotation about the axis (a pitching leg rolls the
+wheel too), taken from the wheel frame's angular velocity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from robot_sim.description import LEGS, RobotDescription, wheel_site_name
+
+N_JOINTS = 16
+_I1, _I2 = np.array([1, 2, 0]), np.array([2, 0, 1])  # cross product index cycles
+
+
+@dataclass(frozen=True)
+class KinematicsResult:
+    """One tick's kinematics and dynamics terms, base frame B.
+
+    contact_B: (4, 3) base->contact vectors [m].
+    contact_jac_B: (4, 3, 22) contact-point Jacobians (Pinocchio v order).
+    axis_B: (4, 3) unit wheel axes.
+    rolling_vel_B: (4, 3) contact-point rolling velocities [m/s] (base frame axes,
+        relative to the ground, not to the base).
+    rolling_dir_B: (4, 3) unit rolling directions.
+    M: (22, 22) mass matrix; C: (22, 22) Coriolis matrix; nle: (22,) C v + g.
+    """
+
+    contact_B: np.ndarray
+    contact_jac_B: np.ndarray
+    axis_B: np.ndarray
+    rolling_vel_B: np.ndarray
+    rolling_dir_B: np.ndarray
+    M: np.ndarray
+    C: np.ndarray
+    nle: np.ndarray
+
+
+class LegKinematics:
+    """Pinocchio evaluation for the estimator (one model, one data).
+
+    Args:
+        desc: robot description (wheel radius and axes).
+        model: the Pinocchio model (a copy is taken: its gravity is set per call).
+    """
+
+    def __init__(self, desc: RobotDescription, model: pin.Model) -> None:
+        self.model = pin.Model(model)
+        self.data = self.model.createData()
+        self.radius_m = float(desc.wheel.radius_m)
+        self.axes_local = np.array(desc.wheel_axes_local, dtype=float)
+        self._fids = [self.model.getFrameId(wheel_site_name(leg)) for leg in LEGS]
+        self._q = pin.neutral(self.model)
+        self._jac = np.zeros((4, 6, self.model.nv))
+        # Some Pinocchio versions fill only the upper triangle of M: check once.
+        q = pin.randomConfiguration(self.model, -np.ones(self.model.nq), np.ones(self.model.nq))
+        q[3:7] = (0.0, 0.0, 0.0, 1.0)
+        M = pin.crba(self.model, self.data, q)
+        self._full_M = bool(np.allclose(M, M.T))
+
+    def compute(self, q_joints: np.ndarray, v: np.ndarray, gravity_B: np.ndarray,
+                normal_B: np.ndarray) -> KinematicsResult:
+        """Evaluate at joint positions q_joints (16,) [rad], generalized velocity v (22,)
+        ``[v_B, omega_B, dq]``, gravity in the base frame (3,) [m/s^2] and the terrain
+        normal in the base frame (3,) (unit)."""
+        model, data = self.model, self.data
+        q = self._q
+        q[7:] = q_joints
+        model.gravity = pin.Motion(np.asarray(gravity_B, dtype=float), np.zeros(3))
+        pin.computeAllTerms(model, data, q, v)
+        pin.computeCoriolisMatrix(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        centers = np.empty((4, 3))
+        rots = np.empty((4, 3, 3))
+        for i, fid in enumerate(self._fids):
+            oMf = data.oMf[fid]
+            centers[i] = oMf.translation
+            rots[i] = oMf.rotation
+            self._jac[i] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        axis = np.einsum("kij,kj->ki", rots, self.axes_local)
+        axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+        n = np.asarray(normal_B, dtype=float)
+        d = n[None, :] - (axis @ n)[:, None] * axis
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        contact = centers - self.radius_m * d
+        lever = contact - centers  # (4, 3)
+        Jv, Jw = self._jac[:, :3, :], self._jac[:, 3:, :]
+        # J_c = J_v - [lever]x J_w = J_v + (J_w columns) x lever
+        lv = lever[:, :, None]
+        Jc = Jv + Jw[:, _I1] * lv[:, _I2] - Jw[:, _I2] * lv[:, _I1]
+        omega = Jw @ v  # (4, 3) wheel angular velocities
+        spin = np.einsum("ki,ki->k", axis, omega)
+        roll_dir = axis[:, _I1] * d[:, _I2] - axis[:, _I2] * d[:, _I1]  # axis x d
+        roll_dir /= np.linalg.norm(roll_dir, axis=1, keepdims=True)
+        M = data.M if self._full_M else np.triu(data.M) + np.triu(data.M, 1).T
+        return KinematicsResult(contact, Jc, axis, self.radius_m * spin[:, None] * roll_dir,
+                                roll_dir, M, data.C.copy(), data.nle.copy())

@@ -1,0 +1,75 @@
+"""Generalized-momentum observer (De Luca & Mattone 2005) and per-leg contact forces.
+
+With the generalized momentum ``p = M(q) v``, the rigid-body dynamics
+``M dv + C v + g = S^T tau + tau_ext`` give ``dp = S^T tau + C^T v - g + tau_ext``
+(using ``dM = C + C^T``). The residual
+
+    r(t) = K ( p(t) - p(0) - int_0^t (S^T tau + C^T v - g + r) ds )
+
+obeys ``dr = K (tau_ext - r)``: a first-order filtered estimate of the external
+generalized force, with no joint accelerations needed. Discretized at the tick with the
+integral updated by the rectangle rule (stable for ``K dt < 1``).
+
+Per leg, the contact force f_i (3,) follows from the leg's rows of ``tau_ext = sum_i
+J_ci^T f_i``: its four joints (HAA, HFE, KFE, WHEEL) give four equations
+``J_ci,leg^T f_i = r_leg`` in three unknowns, solved in the least-squares sense. The
+wheel row carries the traction force; the base rows are not used (they would tie every
+leg to the base velocity estimate).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+NV = 22
+
+
+class MomentumObserver:
+    """Discrete generalized-momentum observer.
+
+    Args:
+        gain_1ps: observer gain K [1/s] (same on every coordinate).
+    """
+
+    def __init__(self, gain_1ps: float) -> None:
+        self.gain = float(gain_1ps)
+        self.residual = np.zeros(NV)
+        self._integral = np.zeros(NV)
+        self._p0: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Forget the history: the next :meth:`step` starts from zero residual."""
+        self.residual = np.zeros(NV)
+        self._integral = np.zeros(NV)
+        self._p0 = None
+
+    def step(self, M: np.ndarray, C: np.ndarray, nle: np.ndarray, v: np.ndarray,
+             tau_joints: np.ndarray, dt: float) -> np.ndarray:
+        """Update with M (22, 22), C (22, 22), nle = C v + g (22,), v (22,), the measured
+        joint torques (16,) [N m] and dt [s]; returns the residual r (22,) ~ tau_ext."""
+        p = M @ v
+        if self._p0 is None:
+            self._p0 = p.copy()
+            return self.residual
+        g = nle - C @ v
+        drive = -g + C.T @ v
+        drive[6:] += tau_joints
+        self._integral += (drive + self.residual) * dt
+        self.residual = self.gain * (p - self._p0 - self._integral)
+        return self.residual
+
+
+def leg_contact_forces(residual: np.ndarray, contact_jac: np.ndarray) -> np.ndarray:
+    """Contact forces (4, 3) from the observer residual (22,) and the contact Jacobians
+    (4, 3, 22), in the frame the Jacobians are expressed in.
+
+    Per leg i: least squares of ``J_i[:, leg joints]^T f = residual[leg joints]``.
+    """
+    legs = np.arange(4)
+    # (4, 3, 4): leg i's Jacobian columns of its own joints 6 + 4 i ... 9 + 4 i
+    A = contact_jac[:, :, 6:].reshape(4, 3, 4, 4)[legs, :, legs, :]
+    b = residual[6:].reshape(4, 4)
+    # Normal equations of J_leg^T f = b: (J J^T) f = J b, batched.
+    AAt = A @ np.transpose(A, (0, 2, 1))
+    Ab = np.einsum("kij,kj->ki", A, b)
+    return np.linalg.solve(AAt, Ab[:, :, None])[:, :, 0]

@@ -1,0 +1,99 @@
+"""Small SO(3) helpers on numpy arrays (rotation matrices, quaternions wxyz).
+
+Conventions: ``R`` (3, 3) maps body to world; quaternions are (4,) ``[w, x, y, z]``;
+``exp``/``log`` map between rotation vectors (3,) [rad] and rotation matrices.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+_SMALL = 1e-9
+
+
+def skew(w: np.ndarray) -> np.ndarray:
+    """Cross-product matrix (3, 3) of ``w`` (3,): ``skew(w) @ x == cross(w, x)``."""
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def exp(phi: np.ndarray) -> np.ndarray:
+    """Rotation matrix (3, 3) of the rotation vector ``phi`` (3,) [rad] (Rodrigues)."""
+    th = math.sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
+    K = skew(phi)
+    if th < _SMALL:
+        return np.eye(3) + K + 0.5 * K @ K
+    return np.eye(3) + (math.sin(th) / th) * K + ((1.0 - math.cos(th)) / (th * th)) * K @ K
+
+
+def log(R: np.ndarray) -> np.ndarray:
+    """Rotation vector (3,) [rad] of ``R`` (3, 3), angle in [0, pi]."""
+    c = max(-1.0, min(1.0, 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)))
+    th = math.acos(c)
+    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if th < 1e-6:
+        return 0.5 * v
+    if math.pi - th < 1e-6:
+        # Near pi the antisymmetric part vanishes: take the axis from the symmetric part.
+        k = int(np.argmax(np.diag(R)))
+        axis = (R[:, k] + np.eye(3)[k]) / math.sqrt(2.0 * (1.0 + R[k, k]))
+        return th * axis
+    return th / (2.0 * math.sin(th)) * v
+
+
+def right_jacobian(phi: np.ndarray) -> np.ndarray:
+    """Right Jacobian (3, 3) of exp: ``exp(phi + d) ~= exp(phi) exp(Jr(phi) d)``."""
+    th = math.sqrt(float(phi @ phi))
+    K = skew(phi)
+    if th < 1e-6:
+        return np.eye(3) - 0.5 * K + K @ K / 6.0
+    return (np.eye(3) - ((1.0 - math.cos(th)) / (th * th)) * K
+            + ((th - math.sin(th)) / (th ** 3)) * K @ K)
+
+
+def quat_wxyz_from_rot(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion (4,) wxyz of ``R`` (3, 3), with w >= 0."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = np.array([0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s,
+                      (R[1, 0] - R[0, 1]) / s])
+    else:
+        i = int(np.argmax([R[0, 0], R[1, 1], R[2, 2]]))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(max(1.0 + R[i, i] - R[j, j] - R[k, k], 1e-300))
+        q = np.empty(4)
+        q[0] = (R[k, j] - R[j, k]) / s
+        q[1 + i] = 0.25 * s
+        q[1 + j] = (R[j, i] + R[i, j]) / s
+        q[1 + k] = (R[k, i] + R[i, k]) / s
+    q /= np.linalg.norm(q)
+    return q if q[0] >= 0.0 else -q
+
+
+def rot_from_quat_wxyz(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix (3, 3) of the quaternion ``q`` (4,) wxyz (normalized first)."""
+    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def yaw_of(R: np.ndarray) -> float:
+    """Heading [rad] of the body x axis in the world xy plane (ZYX yaw)."""
+    return math.atan2(R[1, 0], R[0, 0])
+
+
+def rot_z(yaw_rad: float) -> np.ndarray:
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def orthonormalize(R: np.ndarray) -> np.ndarray:
+    """Nearest rotation (3, 3) to ``R`` (SVD), to remove round-off drift."""
+    U, _, Vt = np.linalg.svd(R)
+    D = np.diag([1.0, 1.0, np.linalg.det(U @ Vt)])
+    return U @ D @ Vt

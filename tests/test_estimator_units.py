@@ -1,0 +1,234 @@
+"""Unit tests of the estimator parts: Jacobians by finite differences, plane fit,
+hysteresis, accuracy figures, input rejection. No plant."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from estimator import EstimatorParams, StateEstimator, accuracy, so3
+from estimator.contact import ContactDetector
+from estimator.ekf import (
+    DIM,
+    NominalState,
+    kinematic_jacobian,
+    kinematic_measurement,
+    process_jacobian,
+    propagate,
+)
+from estimator.kinematics import LegKinematics
+from estimator.params import ContactDetectionParams, TerrainParams
+from estimator.terrain_plane import TerrainPlaneEstimator, control_frame, fit_plane
+from robot_sim.description import load_description, pin_model
+from rwlink.errors import ConfigError
+
+DESC = load_description()
+G = np.array([0.0, 0.0, -9.81])
+
+
+def random_state(rng: np.random.Generator) -> NominalState:
+    return NominalState(rng.normal(size=3), rng.normal(size=3), so3.exp(rng.normal(size=3)),
+                        0.1 * rng.normal(size=3), 0.01 * rng.normal(size=3),
+                        rng.normal(size=(4, 3)))
+
+
+def test_process_jacobian_matches_finite_differences() -> None:
+    rng = np.random.default_rng(0)
+    x = random_state(rng)
+    acc, gyro = np.array([0.3, -0.2, 9.9]), np.array([0.4, -0.3, 0.8])
+    u, dt = rng.normal(size=(4, 3)), 0.01
+    F = process_jacobian(x, acc, gyro, dt)
+    f0 = propagate(x, acc, gyro, u, dt, G)
+    eps = 1e-6
+    F_fd = np.empty((DIM, DIM))
+    for j in range(DIM):
+        d = np.zeros(DIM)
+        d[j] = eps
+        fp = propagate(x.boxplus(d), acc, gyro, u, dt, G).boxminus(f0)
+        fm = propagate(x.boxplus(-d), acc, gyro, u, dt, G).boxminus(f0)
+        F_fd[:, j] = (fp - fm) / (2 * eps)
+    np.testing.assert_allclose(F, F_fd, atol=1e-7)
+
+
+def test_kinematic_jacobian_matches_finite_differences() -> None:
+    rng = np.random.default_rng(1)
+    x = random_state(rng)
+    legs = np.array([0, 2, 3])
+    H = kinematic_jacobian(x, legs)
+    eps = 1e-6
+    H_fd = np.empty_like(H)
+    for j in range(DIM):
+        d = np.zeros(DIM)
+        d[j] = eps
+        hp = kinematic_measurement(x.boxplus(d))[legs].ravel()
+        hm = kinematic_measurement(x.boxplus(-d))[legs].ravel()
+        H_fd[:, j] = (hp - hm) / (2 * eps)
+    np.testing.assert_allclose(H, H_fd, atol=1e-7)
+
+
+def test_so3_round_trips() -> None:
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        phi = rng.normal(size=3)
+        phi *= min(1.0, 3.0 / np.linalg.norm(phi))
+        R = so3.exp(phi)
+        np.testing.assert_allclose(so3.log(R), phi, atol=1e-9)
+        q = so3.quat_wxyz_from_rot(R)
+        np.testing.assert_allclose(so3.rot_from_quat_wxyz(q), R, atol=1e-12)
+        d = 1e-6 * rng.normal(size=3)
+        np.testing.assert_allclose(so3.exp(phi + d),
+                                   R @ so3.exp(so3.right_jacobian(phi) @ d), atol=1e-11)
+
+
+@pytest.fixture(scope="module")
+def kin() -> LegKinematics:
+    return LegKinematics(DESC, pin_model(DESC.wheel))
+
+
+def test_contact_jacobian_matches_finite_differences(kin: LegKinematics) -> None:
+    """J_c is the Jacobian of the wheel-body material point at the contact: finite
+    differences of that body-fixed point over every joint (wheels included) match it."""
+    rng = np.random.default_rng(3)
+    q = DESC.q_stand_joints + 0.1 * rng.normal(size=16)
+    n = np.array([0.05, -0.1, 1.0])
+    n /= np.linalg.norm(n)
+    g = -9.81 * n
+    res = kin.compute(q, np.zeros(22), g, n)
+    fids = kin._fids
+    local = [kin.data.oMf[f].actInv(res.contact_B[i]) for i, f in enumerate(fids)]
+
+    def body_points(qj: np.ndarray) -> np.ndarray:
+        kin.compute(qj, np.zeros(22), g, n)
+        return np.array([kin.data.oMf[f].act(local[i]) for i, f in enumerate(fids)])
+
+    eps = 1e-6
+    for j in range(16):
+        dq = np.zeros(16)
+        dq[j] = eps
+        fd = (body_points(q + dq) - body_points(q - dq)) / (2 * eps)
+        np.testing.assert_allclose(fd, res.contact_jac_B[:, :, 6 + j], atol=1e-7)
+
+
+def test_rolling_velocity_without_slip_is_centre_velocity(kin: LegKinematics) -> None:
+    """With a spinning wheel and a pitching base, the material contact point velocity
+    J_c v minus the rolling velocity equals what the rest of the body adds; for a pure
+    wheel spin on a fixed base it is exactly -(rolling velocity) (rim point moves back)."""
+    q = DESC.q_stand_joints.copy()
+    v = np.zeros(22)
+    v[6 + 3::4] = 5.0  # every wheel spins at 5 rad/s, base and legs still
+    up = np.array([0.0, 0.0, 1.0])
+    res = kin.compute(q, v, -9.81 * up, up)
+    slip = np.einsum("kij,j->ki", res.contact_jac_B, v)
+    np.testing.assert_allclose(slip, -res.rolling_vel_B, atol=1e-9)
+    np.testing.assert_allclose(res.rolling_vel_B[:, 0], 5.0 * DESC.wheel.radius_m, atol=1e-3)
+
+
+def test_plane_fit_and_control_frame() -> None:
+    rng = np.random.default_rng(4)
+    n_true = np.array([math.sin(0.2), 0.0, math.cos(0.2)])
+    xy = rng.uniform(-1, 1, size=(20, 2))
+    z = (0.3 - n_true[0] * xy[:, 0]) / n_true[2]
+    pts = np.column_stack([xy, z]) + 1e-4 * rng.normal(size=(20, 3))
+    plane = fit_plane(pts, 0.05)
+    assert plane is not None
+    assert np.degrees(np.arccos(plane.normal @ n_true)) < 0.05
+    assert abs(plane.height_at(0.0, 0.0) - 0.3 / n_true[2]) < 1e-3
+    assert fit_plane(pts[:2], 0.05) is None
+    line = np.column_stack([np.linspace(0, 1, 10), np.zeros(10), np.zeros(10)])
+    assert fit_plane(line, 0.05) is None
+    R = so3.rot_z(0.7) @ so3.exp(np.array([0.05, -0.02, 0.0]))
+    C = control_frame(plane.normal, R)
+    np.testing.assert_allclose(C.T @ C, np.eye(3), atol=1e-12)
+    assert np.linalg.det(C) > 0
+    np.testing.assert_allclose(C[:, 2], plane.normal)
+    assert abs(C[:, 1] @ R[:, 0]) < 1e-12 or C[:, 0] @ R[:, 0] > 0.9  # heading kept
+    est = TerrainPlaneEstimator(TerrainParams(buffer_size=8, push_every_ticks=1))
+    for k in range(10):
+        est.update(pts[(4 * k) % 20:(4 * k) % 20 + 4], np.ones(4, dtype=bool))
+    assert np.degrees(np.arccos(est.plane.normal @ n_true)) < 0.1
+
+
+def test_contact_hysteresis() -> None:
+    det = ContactDetector(ContactDetectionParams(on_threshold_n=30, off_threshold_n=10),
+                          np.ones(4, dtype=bool))
+    flags, td = det.update(np.array([100.0, 20.0, 5.0, np.nan]))
+    assert flags.tolist() == [True, True, False, True] and not td.any()
+    flags, td = det.update(np.array([100.0, 20.0, 20.0, 0.0]))
+    assert flags.tolist() == [True, True, False, False]
+    flags, td = det.update(np.array([100.0, 20.0, 31.0, 0.0]))
+    assert flags.tolist() == [True, True, True, False] and td.tolist() == [0, 0, 1, 0]
+    with pytest.raises(ConfigError, match="off_threshold_n"):
+        ContactDetectionParams(on_threshold_n=10, off_threshold_n=20)
+
+
+def test_accuracy_figures() -> None:
+    T = 101
+    t = np.linspace(0.0, 10.0, T)
+    true_pos = np.column_stack([t, np.zeros(T), np.full(T, 0.6)])
+    true_vel = np.tile([1.0, 0.0, 0.0], (T, 1))
+    true_q = np.tile([1.0, 0.0, 0.0, 0.0], (T, 1))
+    est_pos = true_pos + np.column_stack([0.01 * t, np.zeros(T), np.zeros(T)])
+    est_vel = true_vel + [0.0, 0.03, 0.04]
+    yaw = np.radians(0.1) * t  # 1 deg drift at the end
+    roll = np.radians(0.2)
+    est_q = np.column_stack([np.cos(yaw / 2), np.zeros(T), np.zeros(T), np.sin(yaw / 2)])
+    # a constant roll of 0.2 deg on top (body frame): q = q_yaw * q_roll
+    qr = np.array([math.cos(roll / 2), math.sin(roll / 2), 0.0, 0.0])
+    w1, x1, y1, z1 = est_q.T
+    w2, x2, y2, z2 = qr
+    est_q = np.column_stack([w1 * w2 - z1 * z2 * 0 - x1 * x2, w1 * x2 + x1 * w2,
+                             w1 * y2 + z1 * x2, z1 * w2 + w1 * z2 * 0 + 0 * x2])
+    acc = accuracy(est_pos, est_q, est_vel, true_pos, true_q, true_vel)
+    assert acc["velocity_rmse_mps"] == pytest.approx(0.05, rel=1e-9)
+    assert acc["position_drift_pct"] == pytest.approx(1.0, rel=1e-6)
+    assert acc["yaw_drift_deg"] == pytest.approx(1.0, rel=1e-3)
+    assert acc["roll_pitch_rmse_deg"] == pytest.approx(0.2, rel=1e-2)
+    with pytest.raises(ValueError, match="shape"):
+        accuracy(est_pos[:, :2], est_q, est_vel, true_pos, true_q, true_vel)
+
+
+def stand_inputs() -> tuple[np.ndarray, np.ndarray]:
+    """Joint positions and the static weight-carrying torques of the nominal stance."""
+    from controller.impedance import ImpedanceController, ImpedanceGains
+
+    ctl = ImpedanceController(DESC, ImpedanceGains())
+    return DESC.q_stand_joints.copy(), ctl.tau_ff.copy()
+
+
+def test_dropped_and_nan_imu_rejected_and_counted() -> None:
+    rng = np.random.default_rng(5)
+    q, tau = stand_inputs()
+    est = StateEstimator(EstimatorParams.from_imu())
+    acc0 = np.array([0.0, 0.0, 9.81])
+    est.initialize(q, acc0)
+    dq = np.zeros(16)
+    bad = {50: (None, None), 51: (np.array([np.nan, 0, 9.81]), np.zeros(3)),
+           52: (acc0, np.array([0.0, np.inf, 0.0])), 53: (np.zeros(2), np.zeros(3))}
+    for k in range(400):
+        a, g = bad.get(k, (acc0 + 0.01 * rng.normal(size=3), 1e-3 * rng.normal(size=3)))
+        out = est.step(k * 0.0025, 0.0025, a, g, q, dq, tau)
+        assert np.isfinite(out.base_pos_m).all() and np.isfinite(out.covariance).all()
+    assert out.rejected_imu_samples == 4
+    assert out.rejected_joint_samples == 0
+    assert np.linalg.norm(out.base_linvel_mps) < 0.05
+    assert np.linalg.eigvalsh(out.covariance).min() > 0
+    out = est.step(1.0, 0.0025, acc0, np.zeros(3), np.full(16, np.nan), dq, tau)
+    assert out.rejected_joint_samples == 1 and np.isfinite(out.base_pos_m).all()
+
+
+def test_initialize_rest_pose_from_tilted_accel() -> None:
+    q, _ = stand_inputs()
+    est = StateEstimator()
+    R_true = so3.exp(np.array([0.05, -0.03, 0.0]))
+    out = est.initialize(q, R_true.T @ np.array([0.0, 0.0, 9.81]), yaw_rad=0.4,
+                         position_xy=(1.0, 2.0), ground_height_m=0.5)
+    R = so3.rot_from_quat_wxyz(out.base_quat_wxyz)
+    np.testing.assert_allclose(R.T @ [0, 0, 1], R_true.T @ [0, 0, 1], atol=1e-12)
+    assert so3.yaw_of(R) == pytest.approx(0.4, abs=1e-9)
+    np.testing.assert_allclose(out.base_pos_m[:2], [1.0, 2.0])
+    assert out.contact_points_m[:, 2].mean() == pytest.approx(0.5, abs=1e-9)
+    assert out.contact.all()
+    with pytest.raises(ValueError, match="q_joints"):
+        est.initialize(np.zeros(15))
