@@ -16,6 +16,7 @@ input, infeasible priority 1) is replaced by the impedance hold for that tick, a
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,8 +39,10 @@ from estimator import EstimatorOutput, StateEstimator
 from robot_sim.description import RobotDescription, pin_model
 from rwlink.errors import ConfigError
 
-#: WBC statuses whose torques may be sent (see WbcCommand).
-USABLE = ("ok", "degraded")
+#: WBC statuses whose torques may be sent (see WbcCommand): "infeasible" torques are
+#: the best effort clipped to the limits, which beats switching controllers mid-motion
+#: (measured: on the 0.20 m step down, falling back on it made the robot fall).
+USABLE = ("ok", "degraded", "infeasible")
 
 
 @dataclass(frozen=True)
@@ -115,12 +118,16 @@ class LocomotionCore:
         profile: the mission's scripted velocity command.
         params: loop parameters; wbc: WBC parameters; start: the EKF's initial pose.
         use_wbc: False keeps the impedance hold throughout (the ``impedance`` controller).
+        timer: a clock in seconds the shell lends for profiling (e.g. time.perf_counter);
+            with it, ``last_ms`` holds (estimator ms, controller ms) of the last step.
+            It never changes a result.
     """
 
     def __init__(self, desc: RobotDescription, gains: ImpedanceGains,
                  profile: CommandProfile | None = None,
                  params: LocomotionParams | None = None, wbc: WbcParams | None = None,
-                 start: StartPose2D | None = None, use_wbc: bool = True) -> None:
+                 start: StartPose2D | None = None, use_wbc: bool = True,
+                 timer: Callable[[], float] | None = None) -> None:
         self.desc = desc
         self.params = params or LocomotionParams()
         self.profile = profile or CommandProfile()
@@ -136,6 +143,8 @@ class LocomotionCore:
         self.consecutive_failures = 0
         self.unusable_steps = 0
         self._initialized = False
+        self.timer = timer
+        self.last_ms = (0.0, 0.0)
 
     def step(self, t_s: float, dt_s: float, accel: np.ndarray | None, gyro: np.ndarray | None,
              q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
@@ -143,12 +152,22 @@ class LocomotionCore:
         """One tick. accel, gyro (3,) IMU frame (None/NaN: dropped sample); q, dq, tau (16,)
         from the drives; teleop: a fresh live command (forward m/s, yaw rate rad/s)."""
         q = np.asarray(q, dtype=float)
+        clock = self.timer or (lambda: 0.0)
+        t0 = clock()
         if not self._initialized:
             s = self.start
             est = self.estimator.initialize(q, accel, (s.x_m, s.y_m), s.yaw_rad, 0.0, t_s)
             self._initialized = True
         else:
             est = self.estimator.step(t_s, dt_s, accel, gyro, q, dq, tau)
+        t1 = clock()
+        try:
+            return self._control(t_s, dt_s, q, dq, est, teleop)
+        finally:
+            self.last_ms = ((t1 - t0) * 1e3, (clock() - t1) * 1e3)
+
+    def _control(self, t_s: float, dt_s: float, q: np.ndarray, dq: np.ndarray,
+                 est: EstimatorOutput, teleop: tuple[float, float] | None) -> LocomotionOutput:
         command = teleop if teleop is not None else self.profile.at(t_s)
         if not self.use_wbc or self.mode == "fallback" or t_s < self.params.stand_s:
             return self._hold(q, est, command, "fallback" if self.mode == "fallback" else "stand")
@@ -161,19 +180,22 @@ class LocomotionCore:
                                          self.geometry, dt_s, normal)
         plan = self.scheduler.at(t_s)
         ref = self._with_swing(ref, plan, normal)
-        cmd = self.wbc.step(WbcInput(qp, vp, np.asarray(plan.contact), normal, ref))
+        # A leg planned on the ground that the estimator feels in the air (a wheel over
+        # an edge) is treated as swinging: no rolling constraint, no force asked of it.
+        contact = np.asarray(plan.contact) & np.asarray(est.contact)
+        cmd = self.wbc.step(WbcInput(qp, vp, contact, normal, ref))
         if cmd.status not in USABLE:
             self.unusable_steps += 1
             self.consecutive_failures += 1
             if self.consecutive_failures >= self.params.max_consecutive_failures:
                 self.mode = "fallback"
             out = self._hold(q, est, command, "fallback")
-            return dataclasses.replace(out, reference=ref, contact_plan=np.asarray(plan.contact),
+            return dataclasses.replace(out, reference=ref, contact_plan=contact,
                                        wbc_status=cmd.status)
         self.consecutive_failures = 0
         self.mode = "wbc"
         return LocomotionOutput(cmd.q_des, cmd.dq_des, cmd.tau_ff, cmd.kp, cmd.kd, "wbc", est,
-                                command, ref, np.asarray(plan.contact), cmd.status)
+                                command, ref, contact, cmd.status)
 
     def _hold(self, q: np.ndarray, est: EstimatorOutput, command: tuple[float, float],
               mode: str) -> LocomotionOutput:

@@ -1,4 +1,4 @@
-"""The locomotion loop on the LPC with emulated drives: CAN drive master + controller.
+"""The locomotion loop on the LPC with emulated drives: CAN drive master + EKF + controller.
 
 Per tick k: the IMU sample of tick k arrives (Zenoh, wired to this PC); the
 master sends SYNC(k) on the four buses, collects the sixteen STATE(k) frames,
@@ -27,9 +27,8 @@ from actuator_emulator.protocol.buses import open_mission_bus
 from actuator_emulator.protocol.codec import BUS_NAMES, CanCodec
 from actuator_emulator.protocol.multiplex import Multiplexer
 from controller.drive_master import BringUpError, DriveMaster, joint_name
-from controller.impedance import ImpedanceController, ImpedanceGains
+from controller.loop_shell import CoreStats, TeleopInbox, core_from_mission, state_message
 from robot_sim.description import load_description
-from rwlink.config import from_dict
 from rwlink.keys import key
 from rwlink.messages import ImuSample, TickAck
 from rwlink.node_context import NodeContext
@@ -48,14 +47,14 @@ class LocomotionLoop:
     def __init__(self, ctx: NodeContext, io: NodeIO, buses: dict[str, Any]) -> None:
         self.ctx, self.io, self.buses = ctx, io, buses
         self.master = DriveMaster(CanCodec())
-        gains = from_dict(ImpedanceGains, ctx.mission.get("controller", {}).get("gains"),
-                          "$.controller.gains")
         self.desc = load_description()
-        self.ctrl = ImpedanceController(self.desc, gains)
+        self.core, self.cfg = core_from_mission(ctx.mission)
+        self.parts = CoreStats(self.core)
+        self.teleop = TeleopInbox(io, ctx.run_id, self.cfg.teleop_timeout_s)
+        self.publish_state = io.publisher("state")
         self.mux = Multiplexer(buses)
         io.subscribe(key(ctx.run_id, "world", "plant", "imu"), ImuSample, self.mux.post)
         self.publish_sent = io.publisher("commands_sent")
-        self.stats_ctrl = LoopStats()
         self.stats_master = LoopStats()
         self.last_frames: list[tuple[str, Any]] = []
         self.tick = -1
@@ -168,8 +167,9 @@ class LocomotionLoop:
                     self.timeouts += len(missing)
                     break
         t1 = time.perf_counter()
-        q, _, _ = self.master.joint_state()
-        out = self.ctrl.step(q)
+        q, dq, tau = self.master.joint_state()
+        out = self.core.step(imu.sim_time_s, self.ctx.tick_s, np.asarray(imu.accel_mps2),
+                             np.asarray(imu.gyro_radps), q, dq, tau, self.teleop.current())
         t2 = time.perf_counter()
         self.last_frames = []
         for b in BUS_NAMES:
@@ -180,18 +180,23 @@ class LocomotionLoop:
         if lockstep:  # the drives' barrier: COMMAND(k) is in their sockets now
             self.publish_sent(TickAck(k + 1, k))
         t3 = time.perf_counter()
-        self.stats_ctrl.add(self.sim_time_s, (t2 - t1) * 1e3)
+        self.parts.add(self.sim_time_s)
         self.stats_master.add(self.sim_time_s, ((t1 - t0) + (t3 - t2)) * 1e3)
+        if k % self.cfg.state_every_ticks == 0:
+            self.publish_state(state_message(out, k, self.sim_time_s, self.core.unusable_steps,
+                                             (t2 - t1) * 1e3))
         self.tick = k
         return True
 
     def stats(self) -> dict[str, Any]:
-        ctrl = self.stats_ctrl.summary(self.ctx.tick_s)
+        ctrl = self.parts.controller(self.ctx.tick_s)
         ctrl["decode_errors"] = self.io.counters.decode_errors
+        ctrl["teleop_commands"] = self.teleop.received
         master = self.stats_master.summary(self.ctx.tick_s)
         master.update(self.master.summary())
         master["deadline_misses"] = self.timeouts
-        return {**ctrl, "also": {"drive_master": master}}
+        return {**ctrl, "also": {"drive_master": master,
+                                 "estimator": self.parts.estimator(self.ctx.tick_s)}}
 
 
 def run(ctx: NodeContext) -> None:

@@ -1,12 +1,16 @@
-"""Process shell of the impedance controller: sensors in, joint commands out."""
+"""Process shell of the locomotion loop with ideal actuators: sensors in, joint commands out.
+
+The same :class:`controller.locomotion_core.LocomotionCore` as through CAN (EKF, then
+the impedance hold or the WBC), fed from the plant's SensorFrame instead of drives.
+"""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
-from controller.impedance import ImpedanceController, ImpedanceGains
-from robot_sim.description import load_description
-from rwlink.config import from_dict
+from controller.loop_shell import CoreStats, TeleopInbox, core_from_mission, state_message
 from rwlink.keys import key
 from rwlink.messages import JointCommand, SensorFrame
 from rwlink.node_context import NodeContext
@@ -16,18 +20,38 @@ from rwlink.session import NodeIO
 
 def run(ctx: NodeContext) -> None:
     assert ctx.schedule is not None, "the controller is a clocked node"
-    gains = from_dict(ImpedanceGains, ctx.mission.get("controller", {}).get("gains"),
-                      "$.controller.gains")
-    core = ImpedanceController(load_description(), gains)
-
-    def step(msg: SensorFrame, due_tick: int) -> JointCommand:
-        out = core.step(np.asarray(msg.joint_pos_rad))
-        return JointCommand(due_tick, msg.tick, out.q_des.tolist(), out.dq_des.tolist(),
-                            out.tau_ff.tolist(), out.kp.tolist(), out.kd.tolist())
+    core, cfg = core_from_mission(ctx.mission)
+    dt = ctx.tick_s * ctx.schedule.period_ticks
+    parts = CoreStats(core)
 
     with NodeIO(ctx.zenoh, ctx.run_id, ctx.host, ctx.node) as io:
+        teleop = TeleopInbox(io, ctx.run_id, cfg.teleop_timeout_s)
+        publish_state = io.publisher("state")
+
+        def step(msg: SensorFrame, due_tick: int) -> JointCommand:
+            t0 = time.perf_counter()
+            out = core.step(msg.sim_time_s, dt, np.asarray(msg.imu_accel_mps2),
+                            np.asarray(msg.imu_gyro_radps), np.asarray(msg.joint_pos_rad),
+                            np.asarray(msg.joint_vel_radps), np.asarray(msg.joint_tau_nm),
+                            teleop.current())
+            parts.add(msg.sim_time_s)
+            if msg.tick % cfg.state_every_ticks == 0:
+                publish_state(state_message(out, msg.tick, msg.sim_time_s, core.unusable_steps,
+                                            (time.perf_counter() - t0) * 1e3))
+            return JointCommand(due_tick, msg.tick, out.q_des.tolist(), out.dq_des.tolist(),
+                                out.tau_ff.tolist(), out.kp.tolist(), out.kd.tolist())
+
         node = ClockedNode(io, ctx.mode, ctx.schedule, ctx.tick_s,
                            key(ctx.run_id, "world", "plant", "sensors"), SensorFrame,
                            "joint_command", step)
-        io.serve_stats(node.summary)
+
+        def stats() -> dict:
+            s = node.summary()  # the whole step, as the clock sees it
+            s.update(parts.controller(ctx.tick_s))
+            s["teleop_commands"] = teleop.received
+            s["also"] = {"estimator": parts.estimator(ctx.tick_s)}
+            return s
+
+        io.serve_stats(stats)
         node.run()
+

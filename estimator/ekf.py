@@ -22,10 +22,14 @@ velocity of the geometric contact point, ``r * omega_wheel * rolling_direction``
 Measurement: ``s_i = R^T (c_i - p)``, the base->contact vector in the base frame that the
 joint encoders give through the leg kinematics.
 
-The covariance arithmetic (``F P F^T + Q``; the Joseph-form update
-``(I - K H) P (I - K H)^T + K R K^T``) is filterpy's functional ``predict``/``update``
-applied to the error state (mean zero before each step); everything on the manifold
-(the nominal propagation, the Jacobians, injecting the correction) is here in numpy.
+The covariance arithmetic is the one of filterpy's functional ``predict``/``update``
+applied to the error state (mean zero before each step): ``P = F P F^T + Q``, and the
+Joseph-form update ``K = P H^T S^-1``, ``S = H P H^T + R``,
+``P = (I - K H) P (I - K H)^T + K R K^T``, ``dx = K r``. It is written out here (same
+formulas, in numpy) because filterpy's generic versions cost more in Python overhead
+than the 27-dimensional arithmetic itself; ``S^-1`` is applied by a Cholesky solve
+(LAPACK dposv) instead of an explicit inverse. Everything on the manifold (the nominal propagation,
+the Jacobians, injecting the correction) is here in numpy too.
 """
 
 from __future__ import annotations
@@ -33,8 +37,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.kalman import predict as kf_predict
-from filterpy.kalman import update as kf_update
+from scipy.linalg.lapack import dposv
 
 from . import so3
 
@@ -46,6 +49,10 @@ P_, V_, TH_, BA_, BG_ = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), sli
 def c_slice(i: int) -> slice:
     """Error-state indices of contact point ``i``."""
     return slice(15 + 3 * i, 18 + 3 * i)
+
+
+_EYE3 = np.eye(3)
+_EYE = np.eye(DIM)
 
 
 @dataclass(frozen=True)
@@ -85,16 +92,16 @@ def process_jacobian(x: NominalState, accel: np.ndarray, gyro: np.ndarray,
                      dt: float) -> np.ndarray:
     """Error-state transition F (27, 27) of :func:`propagate` at ``x`` (first order, exact
     in the sense of ``f(x [+] d) [-] f(x) = F d + O(|d|^2)``; u is an input)."""
-    F = np.eye(DIM)
+    F = _EYE.copy()
     Ra = x.R @ (accel - x.b_a)
     phi = (gyro - x.b_g) * dt
     S = so3.skew(Ra)
-    F[P_, V_] = dt * np.eye(3)
-    F[P_, TH_] = -0.5 * dt * dt * S
-    F[P_, BA_] = -0.5 * dt * dt * x.R
+    F[P_, V_] = dt * _EYE3
+    F[P_, TH_] = (-0.5 * dt * dt) * S
+    F[P_, BA_] = (-0.5 * dt * dt) * x.R
     F[V_, TH_] = -dt * S
     F[V_, BA_] = -dt * x.R
-    F[TH_, BG_] = -dt * (x.R @ so3.exp(phi)) @ so3.right_jacobian(phi)
+    F[TH_, BG_] = -dt * ((x.R @ so3.exp(phi)) @ so3.right_jacobian(phi))
     return F
 
 
@@ -105,14 +112,23 @@ def kinematic_measurement(x: NominalState) -> np.ndarray:
 
 def kinematic_jacobian(x: NominalState, legs: np.ndarray) -> np.ndarray:
     """H (3 k, 27) of :func:`kinematic_measurement` for the k leg indices ``legs``."""
-    H = np.zeros((3 * len(legs), DIM))
+    k = len(legs)
+    H = np.zeros((k, 3, DIM))
     Rt = x.R.T
-    for row, i in enumerate(legs):
-        r = slice(3 * row, 3 * row + 3)
-        H[r, P_] = -Rt
-        H[r, TH_] = Rt @ so3.skew(x.c[i] - x.p)
-        H[r, c_slice(int(i))] = Rt
-    return H
+    H[:, :, P_] = -Rt
+    w = x.c[legs] - x.p  # (k, 3)
+    W = np.zeros((k, 9))  # [c_i - p]x, all legs at once
+    W[:, 1], W[:, 2], W[:, 5] = -w[:, 2], w[:, 1], -w[:, 0]
+    W[:, 3], W[:, 6], W[:, 7] = w[:, 2], -w[:, 1], w[:, 0]
+    H[:, :, TH_] = Rt @ W.reshape(k, 3, 3)
+    for row, i in enumerate(legs.tolist()):
+        H[row, :, 15 + 3 * i:18 + 3 * i] = Rt
+    return H.reshape(3 * k, DIM)
+
+
+def _det3(R: np.ndarray) -> float:
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
 
 
 class ErrorStateEkf:
@@ -134,16 +150,26 @@ class ErrorStateEkf:
         and the discrete process noise Q (27, 27)."""
         F = process_jacobian(self.x, accel, gyro, dt)
         self.x = propagate(self.x, accel, gyro, u, dt, gravity)
-        _, P = kf_predict(self._zero, self.P, F, Q)
+        P = F @ self.P @ F.T
+        P += Q
         self.P = 0.5 * (P + P.T)
 
     def update(self, residual: np.ndarray, H: np.ndarray, Rn: np.ndarray) -> np.ndarray:
         """Update with the residual z - h(x) (m,), H (m, 27), noise Rn (m, m); returns dx."""
-        dx, P = kf_update(self._zero, self.P, residual, Rn, H)
+        P = self.P
+        PHt = P @ H.T
+        S = H @ PHt + Rn
+        _, Kt, info = dposv(S, PHt.T)  # S K^T = H P (S symmetric positive definite)
+        K = (Kt if info == 0 else np.linalg.solve(S, PHt.T)).T
+        dx = K @ residual
+        I_KH = _EYE - K @ H
+        P = I_KH @ P @ I_KH.T + K @ Rn @ K.T
         self.P = 0.5 * (P + P.T)
         x = self.x.boxplus(dx)
-        self.x = NominalState(x.p, x.v, so3.orthonormalize(x.R) if abs(
-            np.linalg.det(x.R) - 1.0) > 1e-9 else x.R, x.b_a, x.b_g, x.c)
+        R = x.R
+        det = _det3(R)
+        self.x = NominalState(x.p, x.v, so3.orthonormalize(R) if abs(det - 1.0) > 1e-9
+                              else R, x.b_a, x.b_g, x.c)
         return dx
 
     def reset_contact(self, i: int, point: np.ndarray, std_m: float) -> None:

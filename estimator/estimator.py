@@ -37,7 +37,6 @@ from .ekf import (
     V_,
     ErrorStateEkf,
     NominalState,
-    c_slice,
     kinematic_jacobian,
 )
 from .kinematics import LegKinematics
@@ -47,6 +46,9 @@ from .terrain_plane import Plane, TerrainPlaneEstimator, control_frame, fit_plan
 
 N_JOINTS = 16
 _EYE3 = np.eye(3)
+# Error-state indices (4, 3, 3) of the contact blocks of a (27, 27) matrix.
+_C_ROWS = 15 + 3 * np.arange(4)[:, None, None] + np.arange(3)[None, :, None]
+_C_COLS = np.transpose(_C_ROWS, (0, 2, 1))
 
 
 @dataclass(frozen=True)
@@ -252,7 +254,8 @@ class StateEstimator:
         flags, _ = self.detector.update(fn)
         # A slipping wheel's contact point does not follow the rolling model: the filter
         # treats it like a leg in the air until it rolls again (then re-initializes it).
-        slip_speed = np.linalg.norm(kin.contact_jac_B @ v_pin, axis=1)
+        slip_vel = kin.contact_jac_B @ v_pin
+        slip_speed = np.sqrt((slip_vel * slip_vel).sum(axis=1))
         slipping = self.slip.update(slip_speed, flags)
         used = flags & ~slipping
         touchdown = used & ~self._used
@@ -296,9 +299,7 @@ class StateEstimator:
         blocks = np.where(flags[:, None, None],
                           lat * _EYE3 + extra * roll_dir_W[:, :, None] * roll_dir_W[:, None, :],
                           swing * _EYE3)
-        for i in range(4):
-            s = c_slice(i)
-            Q[s, s] = blocks[i]
+        Q[_C_ROWS, _C_COLS] = blocks
         return Q
 
     def _output(self, time_s: float) -> EstimatorOutput:

@@ -30,6 +30,12 @@ from robot_sim.description import LEGS, RobotDescription, wheel_site_name
 
 N_JOINTS = 16
 _I1, _I2 = np.array([1, 2, 0]), np.array([2, 0, 1])  # cross product index cycles
+_ONES3 = np.ones(3)
+
+
+def _unit_rows(x: np.ndarray) -> np.ndarray:
+    """Rows of x (k, 3) normalized (np.linalg.norm costs ~5 us at this size)."""
+    return x / np.sqrt((x * x) @ _ONES3)[:, None]
 
 
 @dataclass(frozen=True)
@@ -71,6 +77,7 @@ class LegKinematics:
         self._fids = [self.model.getFrameId(wheel_site_name(leg)) for leg in LEGS]
         self._q = pin.neutral(self.model)
         self._jac = np.zeros((4, 6, self.model.nv))
+        self._zero3 = np.zeros(3)
         # Some Pinocchio versions fill only the upper triangle of M: check once.
         q = pin.randomConfiguration(self.model, -np.ones(self.model.nq), np.ones(self.model.nq))
         q[3:7] = (0.0, 0.0, 0.0, 1.0)
@@ -85,7 +92,7 @@ class LegKinematics:
         model, data = self.model, self.data
         q = self._q
         q[7:] = q_joints
-        model.gravity = pin.Motion(np.asarray(gravity_B, dtype=float), np.zeros(3))
+        model.gravity = pin.Motion(np.asarray(gravity_B, dtype=float), self._zero3)
         pin.computeAllTerms(model, data, q, v)
         pin.computeCoriolisMatrix(model, data, q, v)
         pin.updateFramePlacements(model, data)
@@ -96,21 +103,20 @@ class LegKinematics:
             centers[i] = oMf.translation
             rots[i] = oMf.rotation
             self._jac[i] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        axis = np.einsum("kij,kj->ki", rots, self.axes_local)
-        axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+        axis = _unit_rows((rots @ self.axes_local[:, :, None])[:, :, 0])
         n = np.asarray(normal_B, dtype=float)
-        d = n[None, :] - (axis @ n)[:, None] * axis
-        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        d = _unit_rows(n - (axis @ n)[:, None] * axis)
         contact = centers - self.radius_m * d
         lever = contact - centers  # (4, 3)
         Jv, Jw = self._jac[:, :3, :], self._jac[:, 3:, :]
         # J_c = J_v - [lever]x J_w = J_v + (J_w columns) x lever
         lv = lever[:, :, None]
-        Jc = Jv + Jw[:, _I1] * lv[:, _I2] - Jw[:, _I2] * lv[:, _I1]
+        Jc = Jv + Jw.take(_I1, axis=1) * lv.take(_I2, axis=1) - Jw.take(_I2, axis=1) * lv.take(
+            _I1, axis=1)
         omega = Jw @ v  # (4, 3) wheel angular velocities
-        spin = np.einsum("ki,ki->k", axis, omega)
-        roll_dir = axis[:, _I1] * d[:, _I2] - axis[:, _I2] * d[:, _I1]  # axis x d
-        roll_dir /= np.linalg.norm(roll_dir, axis=1, keepdims=True)
+        spin = (axis * omega).sum(axis=1)
+        roll_dir = _unit_rows(axis.take(_I1, axis=1) * d.take(_I2, axis=1)
+                              - axis.take(_I2, axis=1) * d.take(_I1, axis=1))  # axis x d
         M = data.M if self._full_M else np.triu(data.M) + np.triu(data.M, 1).T
         return KinematicsResult(contact, Jc, axis, self.radius_m * spin[:, None] * roll_dir,
                                 roll_dir, M, data.C.copy(), data.nle.copy())

@@ -15,16 +15,26 @@ _SMALL = 1e-9
 
 def skew(w: np.ndarray) -> np.ndarray:
     """Cross-product matrix (3, 3) of ``w`` (3,): ``skew(w) @ x == cross(w, x)``."""
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    x, y, z = w.tolist() if isinstance(w, np.ndarray) else w  # floats: no numpy scalars
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 def exp(phi: np.ndarray) -> np.ndarray:
     """Rotation matrix (3, 3) of the rotation vector ``phi`` (3,) [rad] (Rodrigues)."""
-    th = math.sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
-    K = skew(phi)
+    x, y, z = phi.tolist() if isinstance(phi, np.ndarray) else phi
+    th2 = x * x + y * y + z * z
+    th = math.sqrt(th2)
     if th < _SMALL:
-        return np.eye(3) + K + 0.5 * K @ K
-    return np.eye(3) + (math.sin(th) / th) * K + ((1.0 - math.cos(th)) / (th * th)) * K @ K
+        a, b = 1.0, 0.5
+    else:
+        a, b = math.sin(th) / th, (1.0 - math.cos(th)) / th2
+    # I + a K + b K^2 with K^2 = phi phi^T - |phi|^2 I, written out (scalar arithmetic).
+    bxy, bxz, byz = b * x * y, b * x * z, b * y * z
+    return np.array([
+        [1.0 - b * (y * y + z * z), bxy - a * z, bxz + a * y],
+        [bxy + a * z, 1.0 - b * (x * x + z * z), byz - a * x],
+        [bxz - a * y, byz + a * x, 1.0 - b * (x * x + y * y)],
+    ])
 
 
 def log(R: np.ndarray) -> np.ndarray:
@@ -44,12 +54,20 @@ def log(R: np.ndarray) -> np.ndarray:
 
 def right_jacobian(phi: np.ndarray) -> np.ndarray:
     """Right Jacobian (3, 3) of exp: ``exp(phi + d) ~= exp(phi) exp(Jr(phi) d)``."""
-    th = math.sqrt(float(phi @ phi))
-    K = skew(phi)
+    x, y, z = phi.tolist() if isinstance(phi, np.ndarray) else phi
+    th2 = x * x + y * y + z * z
+    th = math.sqrt(th2)
     if th < 1e-6:
-        return np.eye(3) - 0.5 * K + K @ K / 6.0
-    return (np.eye(3) - ((1.0 - math.cos(th)) / (th * th)) * K
-            + ((th - math.sin(th)) / (th ** 3)) * K @ K)
+        a, b = 0.5, 1.0 / 6.0
+    else:
+        a, b = (1.0 - math.cos(th)) / th2, (th - math.sin(th)) / (th2 * th)
+    # I - a K + b K^2, K^2 = phi phi^T - |phi|^2 I.
+    bxy, bxz, byz = b * x * y, b * x * z, b * y * z
+    return np.array([
+        [1.0 - b * (y * y + z * z), bxy + a * z, bxz - a * y],
+        [bxy - a * z, 1.0 - b * (x * x + z * z), byz + a * x],
+        [bxz + a * y, byz - a * x, 1.0 - b * (x * x + y * y)],
+    ])
 
 
 def quat_wxyz_from_rot(R: np.ndarray) -> np.ndarray:
@@ -68,7 +86,7 @@ def quat_wxyz_from_rot(R: np.ndarray) -> np.ndarray:
         q[1 + i] = 0.25 * s
         q[1 + j] = (R[j, i] + R[i, j]) / s
         q[1 + k] = (R[k, i] + R[i, k]) / s
-    q /= np.linalg.norm(q)
+    q /= math.sqrt(float(q @ q))
     return q if q[0] >= 0.0 else -q
 
 

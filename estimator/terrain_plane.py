@@ -9,6 +9,7 @@ origin is the footprint centre projected onto the plane along the normal.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,7 +62,7 @@ def control_frame(normal: np.ndarray, R_WB: np.ndarray) -> np.ndarray:
     z = np.asarray(normal, dtype=float)
     hx = R_WB[:, 0]
     x = hx - (hx @ z) * z
-    nx = np.linalg.norm(x)
+    nx = math.sqrt(float(x @ x))
     if nx < 1e-6:  # base x along the normal: fall back to its y axis
         hy = R_WB[:, 1]
         y = hy - (hy @ z) * z
@@ -70,7 +71,7 @@ def control_frame(normal: np.ndarray, R_WB: np.ndarray) -> np.ndarray:
     else:
         x = x / nx
     y = _cross(z, x)
-    return np.column_stack([x, y, z])
+    return np.array([x, y, z]).T.copy()
 
 
 class TerrainPlaneEstimator:

@@ -14,7 +14,9 @@ from typing import Any, Literal
 
 import yaml
 
+from controller.command_profile import CommandProfile
 from controller.impedance import ImpedanceGains
+from controller.locomotion_core import LocomotionParams
 from robot_sim.config import PlantConfig
 from rwlink.clock import Mode
 from rwlink.config import from_dict, to_dict
@@ -25,12 +27,30 @@ Actuators = Literal["emulated", "ideal"]
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """The locomotion-PC controller process (today: the joint impedance "freeze")."""
+    """The locomotion loop on the LPC: EKF + controller.
 
-    type: Literal["impedance"] = "impedance"
+    type: ``impedance`` (joint impedance hold throughout) or ``wbc`` (the whole-body
+    controller after a short impedance stand). gains: the impedance hold's gains (also
+    the WBC's safe fallback). locomotion: stand time, gait, command rate limits.
+    command: the scripted velocity command (keyframes); a live teleop command
+    overrides it while fresh (``teleop_timeout_s``, wall time). state_every_ticks:
+    how often the loop publishes its LocomotionState (evaluation, dashboard).
+    """
+
+    type: Literal["impedance", "wbc"] = "impedance"
     period_ticks: int = 1
     latency_ticks: int = 1
     gains: ImpedanceGains = field(default_factory=ImpedanceGains)
+    locomotion: LocomotionParams = field(default_factory=LocomotionParams)
+    command: CommandProfile = field(default_factory=CommandProfile)
+    teleop_timeout_s: float = 0.5
+    state_every_ticks: int = 4
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.state_every_ticks <= 400:
+            raise ConfigError(f"state_every_ticks={self.state_every_ticks}: must lie in [1, 400]")
+        if not self.teleop_timeout_s > 0:
+            raise ConfigError(f"teleop_timeout_s={self.teleop_timeout_s}: must be > 0")
 
 
 @dataclass(frozen=True)

@@ -250,6 +250,12 @@ class Launcher:
                   "max_speed_mps", "cot_mech", "falls"):
             report[k] = metrics.get(k, plant.get(k))
         report["tracking"]["base_height_rmse_m"] = metrics.get("base_height_rmse_m")
+        evaluation = plant.get("evaluation") or {}
+        report["tracking"].update(evaluation.get("tracking") or {})
+        report["estimator"].update(evaluation.get("estimator") or {})
+        if evaluation.get("contact"):
+            report["estimator"]["contact_precision"] = evaluation["contact"].get("precision")
+            report["estimator"]["contact_recall"] = evaluation["contact"].get("recall")
         report["wall_time_s"] = wall_s
         report["loop_wall_time_s"] = plant.get("loop_wall_time_s")
         if report["sim_time_s"] and plant.get("loop_wall_time_s"):

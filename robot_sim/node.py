@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from robot_sim.config import PlantConfig
+from robot_sim.evaluation import LocomotionEvaluation
 from robot_sim.metrics import TruthMetrics
 from robot_sim.plant import JointTargets, Plant
 from rwlink.clock import DueGate
@@ -29,6 +30,7 @@ from rwlink.messages import (
     ImuSample,
     JointCommand,
     JointState,
+    LocomotionState,
     SensorFrame,
     TruthState,
 )
@@ -56,6 +58,10 @@ class PlantNode:
         self.cfg = from_dict(PlantConfig, ctx.mission.get("plant"), "$.plant")
         self.plant = Plant(self.cfg, ctx.rng(0), dump_dir=Path(ctx.run_dir))
         self.metrics = TruthMetrics(self.plant.desc.total_mass_kg, self.cfg.tick_s)
+        every = int((ctx.mission.get("controller") or {}).get("state_every_ticks", 4))
+        self.evaluation = LocomotionEvaluation(every)
+        io.subscribe(key(ctx.run_id, "lpc", "controller", "state"), LocomotionState,
+                     self.evaluation.on_state)
         self.targets = JointTargets.zero()
         self.gates: dict[Participant, DueGate[Any]] = {}
         self.misses: dict[str, int] = collections.Counter()
@@ -114,6 +120,7 @@ class PlantNode:
         self.pub_truth(truth)
         if k % PREVIEW_EVERY_TICKS == 0:
             self.pub_preview(truth)
+        self.evaluation.on_truth(k, t)
         if k > 0:
             self.metrics.update(k, t.base_pos_m, t.base_quat_wxyz, t.base_linvel_mps,
                                 t.joint_tau_nm, t.joint_vel_radps, p.start_height_m,
@@ -223,6 +230,7 @@ class PlantNode:
             "deadline_misses_by_producer": {p.node: self.misses.get(p.node, 0)
                                             for p in self.gates},
             "plant_metrics": {**self.metrics.summary(), "sim_time_s": self.plant.sim_time_s},
+            "evaluation": self.evaluation.summary(),
         }
 
 

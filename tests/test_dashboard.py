@@ -37,6 +37,7 @@ from rwlink.messages import (
     Heartbeat,
     ImuSample,
     JointCommand,
+    LocomotionState,
     SensorFrame,
     TruthState,
 )
@@ -87,6 +88,24 @@ def entity_rows(chunks: list[tuple[str, int, str]]) -> dict[str, int]:
     return rows
 
 
+def series(path: Path, entity: str, column: str = "Scalars:scalars") -> tuple[np.ndarray, list]:
+    """(sim_time [s], values) of one entity's temporal rows, read with ``rerun.chunk``."""
+    from rerun.chunk import RrdReader
+
+    ts: list[float] = []
+    vs: list = []
+    for ch in RrdReader(path).stream():
+        if ch.entity_path != entity or ch.is_static or not ch.num_rows:
+            continue
+        rb = ch.to_record_batch()
+        if column not in rb.schema.names:
+            continue
+        ts += (1e-9 * rb.column(c.TIMELINE).cast("int64").to_numpy()).tolist()  # ns
+        vs += rb.column(column).to_pylist()
+    order = np.argsort(ts, kind="stable")
+    return np.asarray(ts)[order], [vs[i] for i in order]
+
+
 # -- synthetic messages -------------------------------------------------------------------
 def truth(k: int, contact: list[bool] | None = None) -> TruthState:
     d = load_description()
@@ -100,6 +119,34 @@ def truth(k: int, contact: list[bool] | None = None) -> TruthState:
                       [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)], [0.4, 0.0, 0.0],
                       [0.0, 0.0, 0.1], q.tolist(), dq.tolist(), np.sin(np.arange(16) + t).tolist(),
                       contact if contact is not None else [True, True, (k // 100) % 2 == 0, True])
+
+
+EST_POS_ERR = np.array([0.03, 0.04, 0.0])  # |.| = 0.05 m
+EST_VEL_ERR = np.array([0.0, 0.02, 0.0])   # |.| = 0.02 m/s
+REF_FORWARD = 0.45
+
+
+def mode_at(k: int) -> str:
+    return "stand" if k < 100 else "wbc" if k < 300 else "fallback"
+
+
+def est_contact(k: int) -> list[bool]:
+    """The truth's pattern, except RF believed airborne for ticks 200..239."""
+    return [True, not 200 <= k < 240, (k // 100) % 2 == 0, True]
+
+
+def loco(k: int) -> LocomotionState:
+    """The estimator's view of :func:`truth` (k): offset position and velocity, same attitude."""
+    g = truth(k)
+    yaw = 0.1 * g.sim_time_s
+    contact = est_contact(k)
+    force = np.array([[0.0, 0.0, 120.0] if cn else [0.0, 0.0, 0.0] for cn in contact])
+    return LocomotionState(
+        k, g.sim_time_s, (np.array(g.base_pos_m) + EST_POS_ERR).tolist(), g.base_quat_wxyz,
+        (np.array(g.base_linvel_mps) + EST_VEL_ERR).tolist(), g.base_angvel_radps, contact,
+        force.reshape(12).tolist(), [0.0, 0.0, 1.0], 0.5, 0.1,
+        [REF_FORWARD * math.cos(yaw), REF_FORWARD * math.sin(yaw), 0.0], 0.1, mode_at(k),
+        0 if k < 300 else 1, 0.7)
 
 
 def sensors(k: int) -> SensorFrame:
@@ -203,6 +250,161 @@ def test_missing_topics_still_record(tmp_path):
     assert not any(p.startswith(("/ts/imu", "/ts/command", "/ts/drives", "/nodes/"))
                    for p in rows)
     assert not any(p.startswith("/world/robot/base/") for p in rows)  # meshes off
+    # no LocomotionState (impedance controller): none of its paths, the truth lanes stay
+    assert not set(LOCO_PATHS) & set(rows)
+    assert not any(p.startswith(("/contacts/estimated", f"/{c.TS_LOCO}")) for p in rows)
+    assert {f"/contacts/truth/{leg}" for leg in LEGS} <= set(rows)
+
+
+LOCO_PATHS = (
+    f"/{c.BASE_ESTIMATE}", f"/{c.CONTACT_FORCES_EST}", f"/{c.TERRAIN_NORMAL_EST}",
+    f"/{c.BASE_VELOCITY_CMD}", f"/{c.BASE_VELOCITY_REF}", f"/{c.BASE_VELOCITY_EST}",
+    f"/{c.BASE_YAW_RATE_CMD}", f"/{c.BASE_YAW_RATE_REF}", f"/{c.BASE_YAW_RATE_EST}",
+    "/ts/locomotion/estimator_error/position", "/ts/locomotion/estimator_error/velocity",
+    "/ts/locomotion/solve_ms", "/ts/locomotion/qp_failures", "/ts/locomotion/mode",
+    *(f"/contacts/estimated/{leg}" for leg in LEGS),
+)
+
+
+def loco_run(core: DashboardCore, n: int = 400, truth_every: int = 1) -> int:
+    """n ticks of truth (every ``truth_every``-th) and a LocomotionState every 4th tick;
+    every other LocomotionState arrives before its tick's truth."""
+    events: list = []
+    for k in range(n):
+        pair = []
+        if k % truth_every == 0:
+            pair.append((core.on_truth, truth(k)))
+        if k % 4 == 0:
+            pair.insert(0 if k % 8 == 4 else len(pair), (core.on_locomotion, loco(k)))
+        events += pair
+    return feed(core, events)
+
+
+def test_locomotion_state_is_recorded(tmp_path, visual):
+    rrd = tmp_path / "recording.rrd"
+    rec, core = make_core(rrd, visual)
+    loco_run(core)
+    close_recording(rec)
+    rows = entity_rows(rrd_chunks(rrd))
+    missing = set(LOCO_PATHS) - set(rows)
+    assert not missing, f"entities missing from the recording: {sorted(missing)}"
+    assert {f"/contacts/truth/{leg}" for leg in LEGS} <= set(rows)
+    assert "/ts/legs/LF/q" in rows and "/world/robot/base" in rows  # the old paths stay
+    # series: every LocomotionState (scalar_hz 0); 3D at pose_hz (50 of 100 Hz)
+    assert rows["/ts/locomotion/solve_ms"] == 100
+    assert rows["/contacts/estimated/RF"] == 100
+    t_pose, _ = series(rrd, f"/{c.BASE_ESTIMATE}", "Transform3D:translation")
+    assert 45 <= len(t_pose) <= 55
+    assert rows[f"/{c.CONTACT_FORCES_EST}"] == len(t_pose)
+    assert len(series(rrd, f"/{c.TERRAIN_NORMAL_EST}", "Arrows3D:vectors")[0]) == len(t_pose)
+
+    # errors paired by tick, whichever of the two arrived first
+    for name, want in (("position", np.linalg.norm(EST_POS_ERR)),
+                       ("velocity", np.linalg.norm(EST_VEL_ERR))):
+        t, v = series(rrd, f"/ts/locomotion/estimator_error/{name}")
+        assert len(t) == 100
+        np.testing.assert_allclose(np.array(v)[:, 0], want, atol=1e-9)
+    # the reference, given in W, is projected on the estimated heading
+    _, v = series(rrd, f"/{c.BASE_VELOCITY_REF}")
+    np.testing.assert_allclose(np.array(v)[:, 0], REF_FORWARD, atol=1e-9)
+    # truth velocity in W projected on the heading: 0.4 m/s forward, in both frames
+    t, v = series(rrd, f"/{c.BASE_VELOCITY_EST}")
+    yaw = 0.1 * t
+    np.testing.assert_allclose(np.array(v)[:, 0], 0.4 * np.cos(yaw) + 0.02 * np.sin(yaw),
+                               atol=1e-6)
+    # controller mode as 0/1/2 at the right times
+    t, v = series(rrd, "/ts/locomotion/mode")
+    want = [c.MODE_CODE[mode_at(round(x / TICK_S))] for x in t]
+    assert [x[0] for x in v] == want and set(want) == {0, 1, 2}
+    # gait lanes: leg i at i + 0.8 * contact, estimate and truth each from its own source
+    for i, leg in enumerate(LEGS):
+        t, v = series(rrd, f"/contacts/estimated/{leg}")
+        want = [i + 0.8 * est_contact(round(x / TICK_S))[i] for x in t]
+        np.testing.assert_allclose(np.array(v)[:, 0], want, atol=1e-9)
+        t, v = series(rrd, f"/contacts/truth/{leg}")
+        want = [i + 0.8 * truth(round(x / TICK_S)).wheel_contact[i] for x in t]
+        np.testing.assert_allclose(np.array(v)[:, 0], want, atol=1e-9)
+    # forces drawn from the nominal stance under the estimated base: on the ground
+    # (the estimate stands at stand height, level), 0.24 m up for 120 N, 4 per sample
+    t, origins = series(rrd, f"/{c.CONTACT_FORCES_EST}", "Arrows3D:origins")
+    _, vectors = series(rrd, f"/{c.CONTACT_FORCES_EST}", "Arrows3D:vectors")
+    for x, o, vec in zip(t, origins, vectors, strict=True):
+        k = round(x / TICK_S)
+        o, vec = np.array(o), np.array(vec)
+        assert o.shape == (4, 3)
+        np.testing.assert_allclose(o[:, 2], 0.0, atol=1e-6)
+        centre = np.array(loco(k).est_pos_m)[:2]
+        np.testing.assert_allclose(o[:, :2].mean(0), centre, atol=0.05)
+        np.testing.assert_allclose(vec[:, 2], 0.24 * np.array(est_contact(k)), atol=1e-6)
+        assert np.ptp(o[:, 0]) > 0.5 and np.ptp(o[:, 1]) > 0.3  # the stance's footprint
+    # the normal (0.4 m) stands on the ground below the estimated base
+    _, normals = series(rrd, f"/{c.TERRAIN_NORMAL_EST}", "Arrows3D:vectors")
+    _, n_origins = series(rrd, f"/{c.TERRAIN_NORMAL_EST}", "Arrows3D:origins")
+    np.testing.assert_allclose(np.array(normals)[:, 0],
+                               np.tile([0.0, 0.0, 0.4], (len(normals), 1)), atol=1e-6)
+    np.testing.assert_allclose(np.array(n_origins)[:, 0, 2], 0.0, atol=1e-6)
+    # mode changes go to the event log
+    text = [x if isinstance(x, str) else " ".join(x)
+            for x in series(rrd, f"/{c.MISSION_EVENTS}", "TextLog:text")[1]]
+    assert any("stand -> wbc" in x for x in text) and any("wbc -> fallback" in x for x in text)
+
+
+def test_estimator_error_with_truth_preview(tmp_path):
+    """Truth at 50 Hz (every 8th tick), LocomotionState at 100 Hz: every other one pairs."""
+    rrd = tmp_path / "recording.rrd"
+    rec, core = make_core(rrd, None, DashboardConfig(meshes=False))
+    loco_run(core, truth_every=8)
+    close_recording(rec)
+    t, v = series(rrd, "/ts/locomotion/estimator_error/position")
+    assert len(t) == 50
+    np.testing.assert_allclose(np.round(t / TICK_S) % 8, 0.0)
+    np.testing.assert_allclose(np.array(v)[:, 0], 0.05, atol=1e-9)
+
+
+def test_locomotion_state_without_truth(tmp_path):
+    """No ground truth at all: the loop's own view is still drawn, no errors, nothing piles up."""
+    rrd = tmp_path / "recording.rrd"
+    rec, core = make_core(rrd, None, DashboardConfig(meshes=False))
+    feed(core, [(core.on_locomotion, loco(k)) for k in range(0, 800, 4)])
+    assert len(core._err_pending) <= 2 * core.cfg.flush_s / (4 * TICK_S) + 1
+    close_recording(rec)
+    rows = entity_rows(rrd_chunks(rrd))
+    assert {f"/{c.BASE_ESTIMATE}", "/ts/locomotion/mode", "/contacts/estimated/LF"} <= set(rows)
+    assert "/ts/locomotion/estimator_error/position" not in rows
+    assert not any(p.startswith(("/contacts/truth", "/ts/base/velocity/truth")) for p in rows)
+
+
+def test_dashboard_core_is_cheap(tmp_path, visual):
+    """The default dashboard (truth/preview at 50 Hz, LocomotionState at 100 Hz,
+    heartbeats; meshes and FK on) costs well under 10 % of a real-time run: CPU time of
+    the process (Rerun's encoder threads included) per second of sim time, after the
+    first second (static content and series declarations are one-off). For scale: the
+    same without LocomotionState costs about two thirds of this."""
+    rrd = tmp_path / "recording.rrd"
+    rec, core = make_core(rrd, visual)
+
+    def second(s: int) -> list:
+        ev: list = []
+        for k in range(400 * s, 400 * (s + 1)):
+            if k % 8 == 0:
+                ev.append((core.on_truth, truth(k)))
+            if k % 4 == 0:
+                ev.append((core.on_locomotion, loco(k)))
+            if k % 40 == 0:
+                ev.append((core.on_heartbeat, Heartbeat("plant", "running", k, k, k * TICK_S)))
+        return ev
+
+    feed(core, second(0))
+    cpu = []
+    for s in range(1, 4):  # the best of three seconds: the cost, not the machine's load
+        events = second(s)
+        c0 = time.process_time()
+        feed(core, events)
+        cpu.append(time.process_time() - c0)
+    close_recording(rec)
+    assert core.counters.messages["locomotion"] == 400
+    cpu_per_s = min(cpu)
+    assert cpu_per_s < 0.1, f"dashboard core: {cpu_per_s * 1e3:.0f} ms CPU per sim second"
 
 
 def test_empty_run_still_writes_a_valid_recording(tmp_path):
@@ -347,10 +549,13 @@ def test_node_records_a_run_over_zenoh_and_stops_on_control(tmp_path):
             pub_truth = hub.declare_publisher(truth_key(run_id, "state"))
             pub_imu = hub.declare_publisher(key(run_id, "world", "plant", "imu"))
             pub_hb = hub.declare_publisher(key(run_id, "world", "plant", "heartbeat"))
+            pub_loco = hub.declare_publisher(key(run_id, "lpc", "controller", "state"))
             time.sleep(0.2)  # let the subscriptions meet
             for k in range(240):
                 pub_truth.put(encode(truth(k)))
                 pub_imu.put(encode(ImuSample(k, k * TICK_S, [0.0, 0.0, 9.8], [0.0] * 3)))
+                if k % 4 == 0:
+                    pub_loco.put(encode(loco(k)))
                 if k % 40 == 0:
                     pub_hb.put(encode(Heartbeat("plant", "running", k // 40 + 1, k, k * TICK_S)))
                 time.sleep(0.002)
@@ -363,7 +568,7 @@ def test_node_records_a_run_over_zenoh_and_stops_on_control(tmp_path):
                 return None
 
             stats = wait_for(lambda: (s := dash_stats()) and s["decode_errors"] >= 1
-                             and s["messages"] >= 480 and s, 10.0, what="the messages to arrive")
+                             and s["messages"] >= 540 and s, 10.0, what="the messages to arrive")
             assert stats["deadline_misses"] == 0
             assert {"rate_hz", "solve_ms_p50", "solve_ms_p99", "decode_errors"} <= set(stats)
             hub.put(key(run_id, "operator", "mission", "control"),
@@ -383,7 +588,10 @@ def test_node_records_a_run_over_zenoh_and_stops_on_control(tmp_path):
     rows = entity_rows(rrd_chunks(rrd))
     assert rows["/ts/legs/LF/q"] == 240
     assert {"/world/robot/base", "/ts/imu/accel", "/nodes/plant", "/gait/LH",
-            "/ts/nodes/dashboard/messages", f"/{c.MISSION_EVENTS}"} <= set(rows)
+            "/ts/nodes/dashboard/messages", f"/{c.MISSION_EVENTS}",
+            "/ts/locomotion/estimator_error/position", "/contacts/estimated/RH",
+            f"/{c.BASE_VELOCITY_REF}"} <= set(rows)
+    assert rows["/ts/locomotion/solve_ms"] == 60
     assert not any(p.startswith("/ts/command") for p in rows)  # no controller in this run
 
 

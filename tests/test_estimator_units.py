@@ -232,3 +232,32 @@ def test_initialize_rest_pose_from_tilted_accel() -> None:
     assert out.contact.all()
     with pytest.raises(ValueError, match="q_joints"):
         est.initialize(np.zeros(15))
+
+
+def test_ekf_covariance_arithmetic_matches_filterpy() -> None:
+    """The hand-written predict / Joseph update are filterpy's formulas."""
+    from filterpy.kalman import predict as kf_predict
+    from filterpy.kalman import update as kf_update
+
+    from estimator.ekf import ErrorStateEkf
+
+    rng = np.random.default_rng(4)
+    x = random_state(rng)
+    A = rng.normal(size=(DIM, DIM))
+    P0 = A @ A.T / DIM + 1e-3 * np.eye(DIM)
+    ekf = ErrorStateEkf(x, P0)
+    Q = np.diag(rng.uniform(1e-6, 1e-3, DIM))
+    acc, gyro, u, dt = np.array([0.3, -0.2, 9.9]), np.array([0.4, -0.3, 0.8]), np.zeros((4, 3)), 0.01
+    ekf.predict(acc, gyro, u, dt, G, Q)
+    _, P_ref = kf_predict(np.zeros(DIM), P0, process_jacobian(x, acc, gyro, dt), Q)
+    np.testing.assert_allclose(ekf.P, 0.5 * (P_ref + P_ref.T), rtol=1e-12, atol=1e-15)
+    legs = np.array([0, 1, 3])
+    H = kinematic_jacobian(ekf.x, legs)
+    res = 0.01 * rng.normal(size=9)
+    Rn = 0.004 ** 2 * np.eye(9)
+    P1 = ekf.P.copy()
+    dx = ekf.update(res, H, Rn)
+    dx_ref, P_ref = kf_update(np.zeros(DIM), P1, res, Rn, H)
+    np.testing.assert_allclose(dx, dx_ref, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(ekf.P, 0.5 * (P_ref + P_ref.T), rtol=1e-9, atol=1e-12)
+    assert np.allclose(ekf.P, ekf.P.T, atol=0) and np.linalg.eigvalsh(ekf.P).min() > 0

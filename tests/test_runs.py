@@ -83,7 +83,12 @@ def test_report_contract_and_run_folder(tmp_path: Path) -> None:
         assert set(rep["nodes"][name]) >= {"rate_hz", "deadline_misses", "solve_ms_p50",
                                            "solve_ms_p99", "decode_errors"}
     assert rep["nodes"]["controller"]["rate_hz"] == pytest.approx(400.0, rel=1e-6)
-    assert rep["estimator"]["velocity_rmse_mps"] is None  # not measurable yet: null
+    # The EKF runs in the loop on the robot's own sensors; the plant scores it.
+    est = rep["estimator"]
+    assert est["velocity_rmse_mps"] < 0.05 and est["roll_pitch_rmse_deg"] < 0.5, est
+    assert est["position_drift_pct"] is None and est["position_drift_m"] < 0.05, est
+    assert rep["nodes"]["estimator"]["rate_hz"] == pytest.approx(400.0, rel=1e-6)
+    assert rep["tracking"]["base_velocity_rmse_mps"] is None  # impedance: no reference
     for f in ("mission.yaml", "launch.json", "zenoh.json5", "logs/world-plant.log",
               "logs/lpc-locomotion.log"):
         assert (rdir / f).exists(), f

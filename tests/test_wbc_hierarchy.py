@@ -211,3 +211,25 @@ def test_malformed_input_is_reported_not_raised(robot):
     assert cmd.status == "invalid_input"
     cmd = wbc.step(dataclasses.replace(inp, reference=None))
     assert cmd.status == "failed" and not cmd.ok
+
+
+@pytest.mark.parametrize("shape", [(3, 12), (12, 12), (8, 5), (4, 9)])
+@pytest.mark.parametrize("rank_deficient", [False, True])
+def test_null_space_step_matches_pseudo_inverse(shape, rank_deficient):
+    """One cascade step (LAPACK QR, SVD fallback) gives the minimum-norm least-squares
+    increment over the current null space and an orthonormal basis of the new one."""
+    rng = np.random.default_rng(11)
+    n = 14
+    m, nz = shape
+    Z = np.linalg.qr(rng.normal(size=(n, nz)))[0]
+    AZ = rng.normal(size=(m, nz))
+    if rank_deficient:
+        AZ[-1] = AZ[0] + AZ[1]  # one dependent row: rank m - 1 (or nz for tall AZ)
+    r = rng.normal(size=m)
+    x0 = rng.normal(size=n)
+    x, Zn = HierarchicalSolver(n)._reduce(x0, Z, AZ, r)
+    np.testing.assert_allclose(x, x0 + Z @ (np.linalg.pinv(AZ) @ r), atol=1e-10)
+    rank = np.linalg.matrix_rank(AZ)
+    assert Zn.shape == (n, nz - rank)
+    np.testing.assert_allclose(Zn.T @ Zn, np.eye(nz - rank), atol=1e-12)
+    np.testing.assert_allclose(AZ @ (Z.T @ Zn), 0.0, atol=1e-12)

@@ -103,26 +103,28 @@ class Dynamics:
     wheels: WheelTerms
 
 
+_I1, _I2 = np.array([1, 2, 0]), np.array([2, 0, 1])  # cross-product index cycles
+
+
 def _skew(w: np.ndarray) -> np.ndarray:
     """Skew matrices of a stack of vectors (k, 3) -> (k, 3, 3)."""
-    out = np.zeros(w.shape[:-1] + (3, 3))
-    out[..., 0, 1], out[..., 0, 2] = -w[..., 2], w[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = w[..., 2], -w[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -w[..., 1], w[..., 0]
-    return out
+    out = np.zeros(w.shape[:-1] + (9,))
+    out[..., 1], out[..., 2] = -w[..., 2], w[..., 1]
+    out[..., 3], out[..., 5] = w[..., 2], -w[..., 0]
+    out[..., 6], out[..., 7] = -w[..., 1], w[..., 0]
+    return out.reshape(w.shape[:-1] + (3, 3))
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (k, 3) stacks (np.cross costs ~25 us at this size)."""
-    out = np.empty(a.shape)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
+    """Row-wise cross product of (..., 3) stacks (np.cross costs ~25 us at this size)."""
+    return a.take(_I1, axis=-1) * b.take(_I2, axis=-1) - a.take(_I2, axis=-1) * b.take(_I1, axis=-1)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return (a * b).sum(axis=1)[:, None]
+    return (a * b).sum(axis=-1)[..., None]
+
+
+_EYE3 = np.eye(3)
 
 
 def contact_geometry(
@@ -134,21 +136,22 @@ def contact_geometry(
     axis rates adot, addot (k, 3). Returns d, ddot, dddot (k, 3) and
     L (k, 3, 3) = d(ddot)/d(adot).
     """
-    na = a @ n
-    e = n - na[:, None] * a
-    s = np.linalg.norm(e, axis=1)[:, None]
-    d = e / s
-    nad = (adot @ n)[:, None]
-    nadd = (addot @ n)[:, None]
-    ed = -nad * a - na[:, None] * adot
-    edd = -nadd * a - 2.0 * nad * adot - na[:, None] * addot
+    na, nad, nadd = (a @ n)[:, None], (adot @ n)[:, None], (addot @ n)[:, None]
+    e = n - na * a
+    ed = -nad * a - na * adot
+    edd = -nadd * a - 2.0 * nad * adot - na * addot
+    s = np.sqrt(_dot(e, e))
+    inv_s = 1.0 / s
+    d = e * inv_s
     sd = _dot(d, ed)
-    sdd = (_dot(ed, ed) + _dot(e, edd)) / s - sd**2 / s
-    dd = ed / s - e * sd / s**2
-    ddd = edd / s - 2.0 * ed * sd / s**2 - e * sdd / s**2 + 2.0 * e * sd**2 / s**3
-    P = np.eye(3) - d[:, :, None] * d[:, None, :]
-    Ade = a[:, :, None] * n[None, None, :] + na[:, None, None] * np.eye(3)
-    L = -(P @ Ade) / s[:, :, None]
+    sdd = (_dot(ed, ed) + _dot(e, edd)) * inv_s - sd * sd * inv_s
+    g = sd * inv_s  # sdot / s
+    dd = (ed - e * g) * inv_s
+    ddd = (edd - 2.0 * ed * g - e * (sdd * inv_s - 2.0 * g * g)) * inv_s
+    # L = -(I - d d^T)(a n^T + (n.a) I) / s
+    Pa = a - d * _dot(d, a)  # (I - d d^T) a
+    L = -(Pa[:, :, None] * n[None, None, :]
+          + na[:, :, None] * (_EYE3 - d[:, :, None] * d[:, None, :])) * inv_s[:, :, None]
     return d, dd, ddd, L
 
 
@@ -168,60 +171,81 @@ class DynamicsModel:
         self.frames = [model.getFrameId(wheel_site_name(leg)) for leg in LEGS]
         self.axes_local = np.array(desc.wheel_axes_local, dtype=float)
         self._zero_a = np.zeros(model.nv)
+        self._il = np.tril_indices(model.nv, -1)
+        # computeAllTerms leaves the drift accelerations (data.a at a = 0) and the full
+        # symmetric M in data in recent Pinocchio versions; check once, else recompute.
+        q = pin.neutral(model)
+        v = np.linspace(-1.0, 1.0, model.nv)
+        pin.computeAllTerms(model, self.data, q, v)
+        a_cat = [m.vector.copy() for m in self.data.a]
+        full_M = bool(np.array_equal(self.data.M, self.data.M.T))
+        pin.forwardKinematics(model, self.data, q, v, self._zero_a)
+        self._cat_drift = all(np.array_equal(x, m.vector) for x, m in zip(a_cat, self.data.a, strict=True))
+        self._full_M = full_M
 
     def compute(self, q: np.ndarray, v: np.ndarray, normal: np.ndarray) -> Dynamics:
         """All terms at (q (23,), v (22,)) for terrain normal ``normal`` (3,) (world)."""
         model, data, r = self.model, self.data, self.radius_m
         n = np.asarray(normal, dtype=float)
-        n = n / np.linalg.norm(n)
+        n = n / np.sqrt(n @ n)
         pin.computeAllTerms(model, data, q, v)
-        # computeAllTerms leaves data.a undefined; the drifts need the a = 0 pass.
-        pin.forwardKinematics(model, data, q, v, self._zero_a)
+        if not self._cat_drift:  # the drifts need the a = 0 pass
+            pin.forwardKinematics(model, data, q, v, self._zero_a)
         pin.updateFramePlacements(model, data)
-        M = np.triu(data.M) + np.triu(data.M, 1).T
+        M = data.M.copy()
+        if not self._full_M:
+            M[self._il] = M.T[self._il]
         h = data.nle.copy()
 
         k = len(self.frames)
         c = np.empty((k, 3))
         R = np.empty((k, 3, 3))
         J6 = np.empty((k, 6, model.nv))
-        vel = np.empty((k, 6))
         acc = np.empty((k, 6))
         for i, fid in enumerate(self.frames):
             pose = data.oMf[fid]
             c[i] = pose.translation
             R[i] = pose.rotation
             J6[i] = pin.getFrameJacobian(model, data, fid, _LWA)
-            vel[i] = pin.getFrameVelocity(model, data, fid, _LWA).vector
             acc[i] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
-        a = (R @ self.axes_local[:, :, None])[:, :, 0]
-        a /= np.linalg.norm(a, axis=1)[:, None]
+        vel = J6 @ v
+        a = R @ self.axes_local[:, :, None]
+        a = a[:, :, 0] / np.sqrt((a * a).sum(axis=1))
         v_c, omega = vel[:, :3], vel[:, 3:]
         a_c, alpha = acc[:, :3], acc[:, 3:]
-        adot = _cross(omega, a)
-        addot_drift = _cross(alpha, a) + _cross(omega, adot)
+        W = _skew(omega)  # omega x
+        adot = (W @ a[:, :, None])[:, :, 0]
+        addot_drift = _cross(alpha, a) + (W @ adot[:, :, None])[:, :, 0]
         d, dd, ddd, L = contact_geometry(a, n, adot, addot_drift)
-        p = c - r * d
+        rho = -r * d
+        p = c + rho
         pdot = v_c - r * dd
-        rho = p - c
         Jv, Jw = J6[:, :3], J6[:, 3:]
-        J_C = Jv - _skew(rho) @ Jw
-        dJv_C = a_c + _cross(alpha, rho) + _cross(omega, _cross(omega, rho))
-        J_Cp = Jv + r * ((L @ _skew(a)) @ Jw)
+        # J_C = Jv - [rho]x Jw and J_Cp = Jv + r L [a]x Jw in one batched product.
+        K = np.empty((2, k, 3, 3))
+        K[0] = _skew(-rho)
+        K[1] = r * (L @ _skew(a))
+        JCC = K @ Jw
+        JCC += Jv
+        w_rho = (W @ rho[:, :, None])[:, :, 0]
+        dJv_C = a_c + _cross(alpha, rho) + (W @ w_rho[:, :, None])[:, :, 0]
         dJv_Cp = a_c - r * ddd
-        cx = _cross(a, np.broadcast_to(n, a.shape))
-        cx /= np.linalg.norm(cx, axis=1)[:, None]
-        cy = _cross(np.broadcast_to(n, cx.shape), cx)
+        S_n = _skew(n)  # a x n = a @ [n]x, n x b = -(b @ [n]x)
+        cx = a @ S_n
+        cx /= np.sqrt((cx * cx).sum(axis=1))[:, None]
+        cy = -(cx @ S_n)
         wheels = WheelTerms(
             center=c, center_vel=v_c, axis=a, omega=omega, contact=p, contact_vel=pdot,
-            cx=cx, cy=cy, J_center=Jv.copy(), dJv_center=a_c, J_C=J_C, dJv_C=dJv_C,
-            a_roll=-_cross(omega, pdot), J_Cp=J_Cp, dJv_Cp=dJv_Cp,
+            cx=cx, cy=cy, J_center=J6[:, :3].copy(), dJv_center=a_c, J_C=JCC[0],
+            dJv_C=dJv_C, a_roll=-(W @ pdot[:, :, None])[:, :, 0], J_Cp=JCC[1],
+            dJv_Cp=dJv_Cp,
         )
-        R_WB = data.oMi[1].rotation.copy()
+        base = data.oMi[1]
+        R_WB = base.rotation.copy()
         v_B, w_B = v[0:3], v[3:6]
         return Dynamics(
             q=np.asarray(q, dtype=float), v=np.asarray(v, dtype=float), M=M, h=h, R_WB=R_WB,
-            base_pos=data.oMi[1].translation.copy(), base_vel=R_WB @ v_B,
-            base_omega=R_WB @ w_B, base_acc_drift=R_WB @ _cross(w_B[None], v_B[None])[0], normal=n,
+            base_pos=base.translation.copy(), base_vel=R_WB @ v_B,
+            base_omega=R_WB @ w_B, base_acc_drift=R_WB @ _cross(w_B, v_B), normal=n,
             wheels=wheels,
         )

@@ -28,12 +28,13 @@ and problem shape is set up once and updated afterwards.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 import piqp
-from scipy.linalg import solve_triangular
+from scipy.linalg.lapack import dgeqrf, dormqr, dtrtrs
 
 from .tasks import EqualityTask, InequalityTask
 
@@ -127,33 +128,45 @@ class HierarchicalSolver:
         self.carry_tol = carry_tol
         self.fast_path = fast_path
         self._solvers: dict[tuple, piqp.DenseSolver] = {}
+        self._eye = np.eye(n)
 
     # --- linear algebra -------------------------------------------------------------
     def _lsq_null(self, AZ: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Minimum-norm least-squares z of AZ z = r and a basis of null(AZ).
+        """Minimum-norm least-squares z of AZ z = r and a basis of null(AZ)."""
+        nz = AZ.shape[1]
+        return self._reduce(np.zeros(nz), np.eye(nz), AZ, r)
 
-        QR (about half the cost of an SVD at this size) when AZ has full row or column
+    def _reduce(self, x: np.ndarray, Z: np.ndarray, AZ: np.ndarray,
+                r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One null-space step: (x + Z z, Z N) with z the minimum-norm least-squares
+        solution of AZ z = r and N an orthonormal basis of null(AZ).
+
+        Householder QR straight from LAPACK (Q applied to Z, never formed; a few us
+        instead of ~25 for np.linalg.qr at this size) when AZ has full row or column
         rank by its triangular factor's diagonal; the SVD otherwise.
         """
         m, nz = AZ.shape
         if m == 0:
-            return np.zeros(nz), np.eye(nz)
+            return x, Z
+        tol = self.rank_tol * 1e3
         if m <= nz:  # wide: AZ^T = Q R, z = Q1 R1^-T r, null = Q2
-            Q, R = np.linalg.qr(AZ.T, mode="complete")
-            d = np.abs(np.diag(R))
-            if d.min() > self.rank_tol * 1e3 * max(d.max(), 1.0):
-                z = Q[:, :m] @ solve_triangular(R[:m], r, trans="T", check_finite=False)
-                return z, Q[:, m:]
+            qr, tau, _, info = dgeqrf(AZ.T)
+            d = np.abs(qr.diagonal())
+            if info == 0 and d.min() > tol * max(d.max(), 1.0):
+                y, _ = dtrtrs(qr, r[:, None], trans=1)
+                ZQ, _, _ = dormqr("R", "N", qr, tau, Z, max(64 * Z.shape[0], 1))
+                return x + ZQ[:, :m] @ y[:, 0], ZQ[:, m:]
         else:  # tall: AZ = Q R, z = R^-1 Q^T r, null(AZ) = {0}
-            Q, R = np.linalg.qr(AZ, mode="reduced")
-            d = np.abs(np.diag(R))
-            if d.min() > self.rank_tol * 1e3 * max(d.max(), 1.0):
-                z = solve_triangular(R, Q.T @ r, check_finite=False)
-                return z, np.zeros((nz, 0))
+            qr, tau, _, info = dgeqrf(AZ)
+            d = np.abs(qr.diagonal())
+            if info == 0 and d.min() > tol * max(d.max(), 1.0):
+                Qtr, _, _ = dormqr("L", "T", qr, tau, r[:, None], 64)
+                z, _ = dtrtrs(qr, Qtr[:nz])
+                return x + Z @ z[:, 0], Z[:, :0]
         U, s, Vt = np.linalg.svd(AZ, full_matrices=True)
         rank = int(np.sum(s > self.rank_tol * max(s[0], 1.0))) if s.size else 0
         z = Vt[:rank].T @ ((U[:, :rank].T @ r) / s[:rank])
-        return z, Vt[rank:].T
+        return x + Z @ z, Z @ Vt[rank:].T
 
     def _null(self, AZ: np.ndarray) -> np.ndarray:
         return self._lsq_null(AZ, np.zeros(AZ.shape[0]))[1]
@@ -202,10 +215,13 @@ class HierarchicalSolver:
         """Solve the cascade; never raises for numerical reasons (see ``status``)."""
         n = self.n
         stacks = [_stack(lv, n) for lv in levels]
-        for s in stacks:
-            if not (np.isfinite(s.A).all() and np.isfinite(s.b).all()
-                    and np.isfinite(s.D).all() and np.isfinite(s.f).all()):
-                return self._failure(stacks, "non-finite task matrices")
+        # One sum per array is finite for finite entries (short of overflow, when the
+        # elementwise check decides).
+        if not math.isfinite(sum(float(a.sum()) for s in stacks for a in (s.A, s.b, s.D, s.f))):
+            for s in stacks:
+                if not (np.isfinite(s.A).all() and np.isfinite(s.b).all()
+                        and np.isfinite(s.D).all() and np.isfinite(s.f).all()):
+                    return self._failure(stacks, "non-finite task matrices")
         try:
             if self.fast_path:
                 x = self._cascade_closed_form(stacks)
@@ -218,14 +234,11 @@ class HierarchicalSolver:
         return self._report(stacks, x, n_qp, "qp", dropped)
 
     def _cascade_closed_form(self, stacks: list[_Stack]) -> np.ndarray:
-        x, Z = np.zeros(self.n), np.eye(self.n)
+        x, Z = np.zeros(self.n), self._eye
         for s in stacks:
             if s.A.shape[0] == 0 or Z.shape[1] == 0:
                 continue
-            AZ = s.A @ Z
-            z, N = self._lsq_null(AZ, s.b - s.A @ x)
-            x = x + Z @ z
-            Z = Z @ N
+            x, Z = self._reduce(x, Z, s.A @ Z, s.b - s.A @ x)
         return x
 
     def _cascade_qp(self, stacks: list[_Stack]) -> tuple[np.ndarray, int, str]:
@@ -260,8 +273,7 @@ class HierarchicalSolver:
                 pending = s
                 continue
             if s.D.shape[0] == 0 and not hard.D and pending is None:
-                z, N = self._lsq_null(s.A @ Z, s.b - s.A @ x)
-                x, Z = x + Z @ z, Z @ N
+                x, Z = self._reduce(x, Z, s.A @ Z, s.b - s.A @ x)
                 continue
             for attempt in range(2):
                 Dh, fh = hard.matrices(n)
@@ -298,7 +310,11 @@ class HierarchicalSolver:
 
     def _report(self, stacks: list[_Stack], x: np.ndarray, n_qp: int,
                 path: Literal["fast", "qp"], dropped: str = "") -> HierarchySolution:
-        res = tuple(float(np.linalg.norm(s.A @ x - s.b)) for s in stacks)
+        res = []
+        for s in stacks:
+            e = s.A @ x - s.b
+            res.append(math.sqrt(float(e @ e)))
+        res = tuple(res)
         slack = tuple(float(np.max(s.D @ x - s.f, initial=0.0)) for s in stacks)
         if not np.isfinite(x).all():
             return HierarchySolution(x, "failed", res, slack, n_qp, path, "non-finite x")

@@ -8,6 +8,7 @@ swing legs have theirs pinned to zero). Equality tasks are ``A xi = b``
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,7 +38,7 @@ class InequalityTask:
 
 
 def _clip_norm(e: np.ndarray, limit: float) -> np.ndarray:
-    n = float(np.linalg.norm(e))
+    n = math.sqrt(float(e @ e))
     return e if n <= limit else e * (limit / n)
 
 
@@ -97,30 +98,33 @@ def friction_pyramid(dyn: Dynamics, contact: np.ndarray, mu: float,
     lambda.n >= min_normal_n (unilateral).
     """
     legs = np.flatnonzero(np.asarray(contact, dtype=bool))
+    k = len(legs)
     w, n = dyn.wheels, dyn.normal
-    D = np.zeros((5 * len(legs), NX))
-    f = np.zeros(5 * len(legs))
+    cx, cy, mn = w.cx[legs], w.cy[legs], mu * n
+    faces = np.empty((k, 5, 3))
+    faces[:, 0] = cx - mn
+    faces[:, 1] = -cx - mn
+    faces[:, 2] = cy - mn
+    faces[:, 3] = -cy - mn
+    faces[:, 4] = -n
+    D = np.zeros((k, 5, NX))
     for row, i in enumerate(legs):
-        cols = slice(NV + 3 * i, NV + 3 * i + 3)
-        r0 = 5 * row
-        D[r0 + 0, cols] = w.cx[i] - mu * n
-        D[r0 + 1, cols] = -w.cx[i] - mu * n
-        D[r0 + 2, cols] = w.cy[i] - mu * n
-        D[r0 + 3, cols] = -w.cy[i] - mu * n
-        D[r0 + 4, cols] = -n
-        f[r0 + 4] = -min_normal_n
+        D[row, :, NV + 3 * i:NV + 3 * i + 3] = faces[row]
+    f = np.zeros((k, 5))
+    f[:, 4] = -min_normal_n
+    D, f = D.reshape(5 * k, NX), f.reshape(5 * k)
     return InequalityTask("friction_pyramid", D, f)
 
 
 def orientation_error(R_des: np.ndarray, R: np.ndarray) -> np.ndarray:
     """Rotation vector (3,) [rad] in world taking R to R_des: log(R_des R^T)."""
     Re = R_des @ R.T
-    cos = np.clip((np.trace(Re) - 1.0) / 2.0, -1.0, 1.0)
-    angle = np.arccos(cos)
+    cos = min(max((Re[0, 0] + Re[1, 1] + Re[2, 2] - 1.0) / 2.0, -1.0), 1.0)
+    angle = math.acos(cos)
     axis = np.array([Re[2, 1] - Re[1, 2], Re[0, 2] - Re[2, 0], Re[1, 0] - Re[0, 1]])
     if angle < 1e-6:
         return 0.5 * axis
-    return angle / (2.0 * np.sin(angle)) * axis
+    return angle / (2.0 * math.sin(angle)) * axis
 
 
 def base_motion(dyn: Dynamics, pos_W, R_des, vel_W, omega_W, acc_W, alpha_W,
@@ -139,7 +143,9 @@ def base_motion(dyn: Dynamics, pos_W, R_des, vel_W, omega_W, acc_W, alpha_W,
     A = np.zeros((6, NX))
     A[0:3, 0:3] = dyn.R_WB
     A[3:6, 3:6] = dyn.R_WB
-    b = np.concatenate([a_lin - dyn.base_acc_drift, a_ang])
+    b = np.empty(6)
+    b[:3] = a_lin - dyn.base_acc_drift
+    b[3:] = a_ang
     return EqualityTask("base_motion", A, b)
 
 
@@ -180,7 +186,7 @@ def ground_leg_motion(dyn: Dynamics, contact: np.ndarray, pos_W: np.ndarray,
     w, g = dyn.wheels, gains
     cx = w.cx[legs]
     A = np.zeros((len(legs), NX))
-    A[:, :NV] = np.einsum("ki,kij->kj", cx, w.J_Cp[legs])
+    A[:, :NV] = (cx[:, None, :] @ w.J_Cp[legs])[:, 0]
     e = np.asarray(pos_W)[legs] - w.contact[legs]
     ed = np.asarray(vel_W)[legs] - w.contact_vel[legs]
     a = np.asarray(acc_W)[legs] + g.ground_kp * e + g.ground_kd * ed - w.dJv_Cp[legs]

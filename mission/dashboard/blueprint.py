@@ -1,8 +1,11 @@
 """The dashboard's layout, sent with every recording (``default_blueprint``).
 
-Left: the 3D scene (robot, terrain, contacts, rolling directions), and under it the gait
-diagram (per-leg stance/swing lanes). Right: tabs of time series (base, legs, IMU,
-drives, nodes) and, under them, the mission panel and its event log.
+Left: the 3D scene (robot, terrain, contacts, rolling directions; the estimator's base,
+contact forces and terrain normal), under it the gait diagram (per-leg stance/swing lanes,
+truth) and the contact schedule (estimated vs true contact per leg). Right: tabs of time
+series (locomotion, open by default; base, legs, IMU, drives, nodes) and, under them, the
+mission panel and its event log. Views of the locomotion state stay empty in runs without
+it (impedance controller); their truth lines still show.
 """
 
 from __future__ import annotations
@@ -17,12 +20,40 @@ def _ts(name: str, *paths: str) -> rrb.TimeSeriesView:
                               plot_legend=rrb.PlotLegend(visible=True))
 
 
+def locomotion_tab() -> rrb.Container:
+    """The locomotion loop (LocomotionState) against ground truth."""
+    return rrb.Grid(
+        _ts("forward speed [m/s]: command vs reference vs truth (vx)", c.BASE_VELOCITY_CMD,
+            c.BASE_VELOCITY_REF, f"{c.TS_BASE}/velocity/truth"),
+        _ts("yaw rate [rad/s]: command vs reference vs truth", c.BASE_YAW_RATE_CMD,
+            c.BASE_YAW_RATE_REF, f"{c.TS_BASE}/yaw_rate/truth"),
+        _ts("estimator error (same tick): position [m], velocity [m/s]",
+            f"{c.TS_LOCO}/estimator_error/position", f"{c.TS_LOCO}/estimator_error/velocity"),
+        _ts("velocity (heading frame) [m/s]: estimate vs truth", c.BASE_VELOCITY_EST,
+            f"{c.TS_BASE}/velocity/truth"),
+        _ts("WBC solve time [ms]", f"{c.TS_LOCO}/solve_ms"),
+        _ts("controller mode (0 stand, 1 wbc, 2 fallback) and QP failures",
+            f"{c.TS_LOCO}/mode", f"{c.TS_LOCO}/qp_failures"),
+        name="locomotion", grid_columns=2)
+
+
+def contact_schedule_view() -> rrb.TimeSeriesView:
+    """Per leg i a lane i .. i + 0.8: estimated contact (thin) over true contact (wide)."""
+    return rrb.TimeSeriesView(
+        name="contact schedule: estimated (blue) vs truth (grey); LF 0, RF 1, LH 2, RH 3",
+        origin=f"/{c.CONTACT_SCHEDULE}", contents=["+ $origin/**"],
+        axis_y=rrb.ScalarAxis(range=(-0.2, len(c.LEGS)), zoom_lock=True),
+        plot_legend=rrb.PlotLegend(visible=False))
+
+
 def base_tab() -> rrb.Container:
     return rrb.Grid(
-        _ts("base velocity (heading frame) [m/s]: truth vs command",
-            f"{c.TS_BASE}/velocity/truth", c.BASE_VELOCITY_CMD),
-        _ts("yaw rate [rad/s]: truth vs command", f"{c.TS_BASE}/yaw_rate/truth",
-            c.BASE_YAW_RATE_CMD),
+        _ts("base velocity (heading frame) [m/s]: truth vs command, reference, estimate",
+            f"{c.TS_BASE}/velocity/truth", c.BASE_VELOCITY_CMD, c.BASE_VELOCITY_REF,
+            c.BASE_VELOCITY_EST),
+        _ts("yaw rate [rad/s]: truth vs command, reference, estimate",
+            f"{c.TS_BASE}/yaw_rate/truth", c.BASE_YAW_RATE_CMD, c.BASE_YAW_RATE_REF,
+            c.BASE_YAW_RATE_EST),
         _ts("base height above terrain [m]: truth vs command", f"{c.TS_BASE}/height/truth",
             c.BASE_HEIGHT_CMD),
         _ts("attitude [deg]", f"{c.TS_BASE}/attitude"),
@@ -107,9 +138,10 @@ def dashboard_blueprint() -> rrb.Blueprint:
     left = rrb.Vertical(
         scene_view(),
         rrb.StateTimelineView(origin=f"/{c.GAIT}", name="gait: wheel contact (truth)"),
-        row_shares=[3, 1])
+        contact_schedule_view(),
+        row_shares=[3, 0.8, 1.2])
     right = rrb.Vertical(
-        rrb.Tabs(base_tab(), legs_tab(), imu_tab(), drives_tab(), can_tab(), nodes_tab(),
+        rrb.Tabs(locomotion_tab(), base_tab(), legs_tab(), imu_tab(), drives_tab(), can_tab(), nodes_tab(),
                  active_tab=0),
         rrb.Tabs(rrb.TextDocumentView(origin=f"/{c.MISSION_INFO}", name="mission"),
                  rrb.TextLogView(origin=f"/{c.MISSION_EVENTS}", name="events")),

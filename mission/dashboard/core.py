@@ -12,13 +12,19 @@ pose and joint positions) are sampled at ``pose_hz``, time series at ``scalar_hz
 every message). Discrete signals (gait contact state, node states) are logged only on
 transitions, from every message.
 
+The locomotion loop's own view (``LocomotionState``, ~100 Hz, absent in runs with the
+impedance controller) follows the same rates: its base pose, contact forces and terrain
+normal at ``pose_hz``, its series at ``scalar_hz``. Estimator errors pair each sampled
+``LocomotionState`` with the ground truth of the same tick (either may arrive first;
+a pair whose truth never comes, e.g. with 50 Hz ``truth/preview``, is skipped).
+
 Entity paths are the constants below; the blueprint (:mod:`.blueprint`) is laid out on them.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,6 +38,7 @@ from rwlink.messages import (
     ImuSample,
     JointCommand,
     JointState,
+    LocomotionState,
     SensorFrame,
     TruthState,
 )
@@ -48,8 +55,10 @@ LEG_JOINTS4 = ("HAA", "HFE", "KFE", "WHEEL")
 WORLD = "world"
 ROBOT = "world/robot"                    # /<body> Transform3D; /<body>/<mesh> Mesh3D (static)
 BASE_TRUTH = "world/base/truth"          # ground-truth base pose (Transform3D + axes)
-BASE_ESTIMATE = "world/base/estimate"    # the estimator's base pose: reserved, stays empty for now
+BASE_ESTIMATE = "world/base/estimate"    # the estimator's base pose (Transform3D, axes, ghost box)
 CONTACTS = "world/contacts"              # contact points of the wheels in contact (Points3D)
+CONTACT_FORCES_EST = "world/contact_forces/estimate"  # estimated contact forces (Arrows3D)
+TERRAIN_NORMAL_EST = "world/terrain_normal/estimate"  # estimated terrain normal (Arrows3D)
 WHEEL_DIRECTIONS = "world/wheel_directions"  # rolling direction of each wheel (Arrows3D)
 TERRAIN = "world/terrain"                # /<i>_<kind> Boxes3D / Cylinders3D (static)
 # -- time series -------------------------------------------------------------------------
@@ -62,17 +71,25 @@ TS_IMU = "ts/imu"          # accel, gyro                        (SensorFrame or 
 TS_NODES = "ts/nodes"      # /<node>/<stat>        (stats: rate_hz, deadline_misses, ...)
 TS_CAN = "ts/can"          # /<BUS>/{load_pct, errors, dropped}  (drive nodes' stats)
 TS_HEALTH = "ts/drive_health"  # /<JOINT>/{state, errors, temperature_c} (drive nodes' stats)
+TS_LOCO = "ts/locomotion"  # estimator_error/{position, velocity}, solve_ms, qp_failures, mode
+#: Controller modes as numbers for plotting.
+MODE_CODE = {"stand": 0, "wbc": 1, "fallback": 2}
 #: Drive firmware states as numbers for plotting (higher is better).
 DRIVE_STATE_CODE = {"FAULT": -1, "DISABLED": 0, "READY": 1, "OPERATIONAL": 2}
 # -- discrete and text -------------------------------------------------------------------
 GAIT = "gait"              # /<LEG> StateChange "stance" | "swing" (wheel contact, truth)
+CONTACT_SCHEDULE = "contacts"  # /{estimated,truth}/<LEG> Scalars: leg i at i + 0.8 * contact
 NODES = "nodes"            # /<node> StateChange (heartbeat state)
 MISSION_INFO = "mission/info"      # TextDocument (markdown), static
 MISSION_EVENTS = "mission/events"  # TextLog: node transitions, stop, dropped payloads
 
-BASE_VELOCITY_CMD = f"{TS_BASE}/velocity/command"  # reserved: no velocity reference yet
-BASE_HEIGHT_CMD = f"{TS_BASE}/height/command"      # reserved
-BASE_YAW_RATE_CMD = f"{TS_BASE}/yaw_rate/command"  # reserved
+BASE_VELOCITY_CMD = f"{TS_BASE}/velocity/command"      # forward speed command (LocomotionState)
+BASE_VELOCITY_REF = f"{TS_BASE}/velocity/reference"    # WBC reference, on the estimated heading
+BASE_VELOCITY_EST = f"{TS_BASE}/velocity/estimate"     # EKF velocity, estimated heading frame
+BASE_HEIGHT_CMD = f"{TS_BASE}/height/command"          # reserved
+BASE_YAW_RATE_CMD = f"{TS_BASE}/yaw_rate/command"
+BASE_YAW_RATE_REF = f"{TS_BASE}/yaw_rate/reference"
+BASE_YAW_RATE_EST = f"{TS_BASE}/yaw_rate/estimate"
 
 STANCE_RGBA = 0x2E9E4FFF
 SWING_RGBA = 0xD9822BFF
@@ -84,6 +101,14 @@ STAT_KEYS = ("rate_hz", "deadline_misses", "decode_errors", "solve_ms_p50", "sol
 _LOOP_STATES = {"running", "waiting"}
 _IN_CONTACT_RGBA = (46, 158, 79, 255)
 _IN_AIR_RGBA = (150, 150, 150, 255)
+_ESTIMATE_RGBA = (0, 170, 255, 255)      # everything the estimator believes: blue
+_FORCE_RGBA = (230, 60, 200, 255)        # estimated contact force, leg in contact
+_NORMAL_RGBA = (255, 200, 0, 255)
+_CONTACT_EST_RGBA = (0, 120, 215, 255)   # contact schedule lanes: estimate thin, truth wide
+_CONTACT_TRUTH_RGBA = (120, 120, 120, 140)
+#: Ghost box of the estimated base: the URDF's base collision box (0.58 x 0.14 x 0.18 m).
+BASE_BOX_HALF_M = (0.29, 0.07, 0.09)
+CONTACT_LANE = 0.8  # height of a leg's contact lane (leg i: i .. i + 0.8)
 
 
 @dataclass(frozen=True)
@@ -91,7 +116,9 @@ class DashboardConfig:
     """flush_s: sim time per batch; pose_hz: robot/contact sampling (sim time);
     scalar_hz: time-series sampling, 0 = every message; meshes: log the robot's meshes;
     plane_half_extent_m: drawn size of huge ground planes; arrow_horizon_s: a rolling
-    arrow is as long as the wheel rolls in this time (clipped to 0.05..1 m)."""
+    arrow is as long as the wheel rolls in this time (clipped to 0.05..1 m);
+    force_scale_m_per_n: drawn length of an estimated contact force [m/N];
+    normal_length_m: drawn length of the estimated terrain normal [m]."""
 
     flush_s: float = 0.25
     pose_hz: float = 50.0
@@ -99,6 +126,8 @@ class DashboardConfig:
     meshes: bool = True
     plane_half_extent_m: float = 25.0
     arrow_horizon_s: float = 0.5
+    force_scale_m_per_n: float = 0.002
+    normal_length_m: float = 0.4
 
     @staticmethod
     def from_params(params: dict[str, Any]) -> DashboardConfig:
@@ -241,6 +270,16 @@ class DashboardCore:
         self._last_contact: tuple[bool, ...] | None = None
         self._events: list[tuple[float, str, str]] = []
         self._declared: set[str] = set()
+        # locomotion state: sampled series, sampled 3D, truth by tick to pair errors with
+        self._loco: list[LocomotionState] = []
+        self._loco_pose: list[LocomotionState] = []
+        self._loco_pose_sampler = _Sampler(self._pose_sampler.dt)
+        self._err_pending: list[LocomotionState] = []
+        self._truth_by_tick: dict[int, TruthState] = {}
+        self._latest_truth_tick = -1
+        self._mode: str | None = None
+        self._loco_styled = False
+        self._stance_B = self._nominal_stance() if poser is not None else None
         self._started = False
 
     # -- static content ------------------------------------------------------------------
@@ -263,6 +302,13 @@ class DashboardCore:
                                               media_type="text/markdown"), static=True)
         self._started = True
 
+    def _nominal_stance(self) -> np.ndarray:
+        """Wheel contact points (4, 3) in the base frame at the nominal stance [m]: where the
+        estimated forces are drawn from (the estimate carries no contact points)."""
+        desc = self.poser.desc
+        self.poser.poses(np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), desc.q_stand_joints)
+        return self.poser.wheels()[2].copy()
+
     # -- helpers -------------------------------------------------------------------------
     def _take(self, stream: str, t: float) -> bool:
         s = self._samplers.get(stream)
@@ -274,13 +320,18 @@ class DashboardCore:
         if t > self.latest_t:
             self.latest_t = t
 
-    def _send(self, path: str, names: Sequence[str], t: np.ndarray, values: np.ndarray) -> int:
+    def _send(self, path: str, names: Sequence[str], t: np.ndarray | rr.TimeColumn,
+              values: np.ndarray, style: Callable[[], rr.SeriesLines] | None = None) -> int:
+        """One series' batch. ``t``: times [s] or a prebuilt column (shared by a batch's
+        series); ``style``: the series' static look, built on first use only."""
         if path not in self._declared:
-            self.rec.log(path, rr.SeriesLines(names=list(names)), static=True)
+            self.rec.log(path, style() if style else rr.SeriesLines(names=list(names)),
+                         static=True)
             self._declared.add(path)
-        self.rec.send_columns(path, indexes=[_time(t)],
+        tc = t if isinstance(t, rr.TimeColumn) else _time(t)
+        self.rec.send_columns(path, indexes=[tc],
                               columns=rr.Scalars.columns(scalars=np.ascontiguousarray(values)))
-        return len(t)
+        return len(values)
 
     def event(self, t: float | None, text: str, level: str = "INFO") -> None:
         """A line on the mission's event log (at sim time ``t``, default: the latest)."""
@@ -300,6 +351,24 @@ class DashboardCore:
             self._truth.append(m)
         if self.poser is not None and self._pose_sampler.take(t):
             self._pose.append(m)
+        self._truth_by_tick[m.tick] = m
+        if m.tick > self._latest_truth_tick:
+            self._latest_truth_tick = m.tick
+
+    def on_locomotion(self, m: LocomotionState) -> None:
+        """The locomotion loop's estimate, reference and WBC status (see module docstring)."""
+        self.counters.count("locomotion")
+        t = m.sim_time_s
+        self._advance(t)
+        if m.mode != self._mode:
+            level = "WARN" if m.mode == "fallback" else "INFO"
+            self.event(t, f"controller mode: {self._mode or '-'} -> {m.mode} "
+                          f"(qp failures {m.qp_failures})", level)
+            self._mode = m.mode
+        if self._take("locomotion", t):
+            self._loco.append(m)
+        if self._loco_pose_sampler.take(t):
+            self._loco_pose.append(m)
 
     def on_sensors(self, m: SensorFrame) -> None:
         self.counters.count("sensors")
@@ -399,21 +468,31 @@ class DashboardCore:
         if self._pose:
             n += self._flush_poses(self._pose)
             self._pose = []
+        if self._loco:
+            n += self._flush_loco(self._loco)
+            self._err_pending += self._loco
+            self._loco = []
+        if self._err_pending:
+            n += self._flush_estimator_error()
+        self._prune_truth_by_tick()
+        if self._loco_pose:
+            n += self._flush_loco_poses(self._loco_pose)
+            self._loco_pose = []
         if self._imu:
-            t = np.fromiter((s[0] for s in self._imu), float, len(self._imu))
+            t = _time(np.fromiter((s[0] for s in self._imu), float, len(self._imu)))
             n += self._send(f"{TS_IMU}/accel", ("ax", "ay", "az"), t, np.array([s[1] for s in self._imu]))
             n += self._send(f"{TS_IMU}/gyro", ("gx", "gy", "gz"), t, np.array([s[2] for s in self._imu]))
             self._imu = []
         if self._cmd:
             c = self._cmd
-            t = np.fromiter((m.due_tick for m in c), float, len(c)) * self.tick_s
+            t = _time(np.fromiter((m.due_tick for m in c), float, len(c)) * self.tick_s)
             arrs = self._rule_arrays(c)
             for i, leg in enumerate(LEGS):
                 n += self._send_rule(f"{TS_COMMAND}/{leg}", t, arrs, slice(4 * i, 4 * i + 4))
             self._cmd = []
         for bus, msgs in self._drive.items():
             if msgs:
-                t = np.fromiter((m.due_tick for m in msgs), float, len(msgs)) * self.tick_s
+                t = _time(np.fromiter((m.due_tick for m in msgs), float, len(msgs)) * self.tick_s)
                 n += self._send_rule(f"{TS_DRIVES}/{bus}", t, self._rule_arrays(msgs), slice(0, 4))
                 self._drive[bus] = []
         for path, (ts, vs) in self._stats.items():
@@ -460,6 +539,7 @@ class DashboardCore:
         else:
             ground = np.zeros(k)
         b = TS_BASE
+        t = _time(t)  # one time column for the batch's series
         n = self._send(f"{b}/velocity/truth", ("vx (heading)", "vy (heading)", "vz"), t, v_h)
         n += self._send(f"{b}/yaw_rate/truth", ("yaw rate",), t, yaw_rate[:, None])
         n += self._send(f"{b}/height/truth", ("height above terrain",), t,
@@ -468,6 +548,11 @@ class DashboardCore:
                         np.degrees(np.stack([roll, pitch, yaw], -1)))
         n += self._send(f"{b}/position", ("x", "y", "z"), t, pos)
         n += self._send(f"{b}/angular_velocity", ("wx (base)", "wy (base)", "wz (base)"), t, omega_b)
+        wc = np.array([m.wheel_contact for m in ms], dtype=np.float64)
+        for i, leg in enumerate(LEGS):
+            n += self._send(f"{CONTACT_SCHEDULE}/truth/{leg}", (f"{leg} truth",), t,
+                            (i + CONTACT_LANE * wc[:, i])[:, None],
+                            lambda leg=leg: _lane_style(f"{leg} truth", _CONTACT_TRUTH_RGBA, 6.0))
         for i, leg in enumerate(LEGS):
             j = 4 * i
             n += self._send(f"{TS_LEGS}/{leg}/q", LEG_JOINTS3, t, q[:, j:j + 3])
@@ -514,13 +599,121 @@ class DashboardCore:
             colors=col.reshape(-1, 4).astype(np.uint8)).partition(np.full(k, 4)))
         return k * (nb + 3)
 
+    def _flush_loco(self, ms: list[LocomotionState]) -> int:
+        k = len(ms)
+        t = np.fromiter((m.sim_time_s for m in ms), float, k)
+        R = quat_wxyz_to_matrix(np.array([m.est_quat_wxyz for m in ms]))
+        vel = np.array([m.est_linvel_mps for m in ms])
+        omega_b = np.array([m.est_angvel_radps for m in ms])
+        ref_v = np.array([m.ref_linvel_mps for m in ms])
+        yaw = np.arctan2(R[:, 1, 0], R[:, 0, 0])
+        cy, sy = np.cos(yaw), np.sin(yaw)
+        v_h = np.stack([cy * vel[:, 0] + sy * vel[:, 1], -sy * vel[:, 0] + cy * vel[:, 1],
+                        vel[:, 2]], -1)
+        ref_fwd = cy * ref_v[:, 0] + sy * ref_v[:, 1]
+        t = _time(t)
+        scal = np.array([(m.cmd_forward_mps, m.cmd_yaw_rate_radps, m.ref_yaw_rate_radps,
+                          m.solve_ms, m.qp_failures, MODE_CODE.get(m.mode, -1)) for m in ms],
+                        dtype=np.float64)
+        n = self._send(BASE_VELOCITY_CMD, ("vx command",), t, scal[:, 0:1])
+        n += self._send(BASE_VELOCITY_REF, ("vx reference",), t, ref_fwd[:, None])
+        n += self._send(BASE_VELOCITY_EST, ("vx (estimate)", "vy (estimate)", "vz (estimate)"),
+                        t, v_h)
+        n += self._send(BASE_YAW_RATE_CMD, ("yaw rate command",), t, scal[:, 1:2])
+        n += self._send(BASE_YAW_RATE_REF, ("yaw rate reference",), t, scal[:, 2:3])
+        n += self._send(BASE_YAW_RATE_EST, ("yaw rate (estimate)",), t,
+                        np.einsum("nj,nj->n", R[:, 2, :], omega_b)[:, None])
+        n += self._send(f"{TS_LOCO}/solve_ms", ("WBC solve [ms]",), t, scal[:, 3:4])
+        n += self._send(f"{TS_LOCO}/qp_failures", ("QP failures",), t, scal[:, 4:5])
+        n += self._send(f"{TS_LOCO}/mode", ("mode (0 stand, 1 wbc, 2 fallback)",), t,
+                        scal[:, 5:6], lambda: rr.SeriesLines(
+                            names=["mode (0 stand, 1 wbc, 2 fallback)"],
+                            interpolation_mode="StepAfter"))
+        contact = np.array([m.contact for m in ms], dtype=np.float64)
+        for i, leg in enumerate(LEGS):
+            n += self._send(f"{CONTACT_SCHEDULE}/estimated/{leg}", (f"{leg} estimated",), t,
+                            (i + CONTACT_LANE * contact[:, i])[:, None],
+                            lambda leg=leg: _lane_style(f"{leg} estimated", _CONTACT_EST_RGBA,
+                                                        1.5))
+        return n
+
+    def _flush_estimator_error(self) -> int:
+        """|est - truth| of position and velocity for the pending samples whose truth (same
+        tick) has arrived; those newer than the latest truth wait for the next flush."""
+        by_tick = self._truth_by_tick
+        pairs = [(m, by_tick[m.tick]) for m in self._err_pending if m.tick in by_tick]
+        stale = self.latest_t - 2.0 * self.cfg.flush_s  # no truth at all: don't pile up
+        self._err_pending = [m for m in self._err_pending
+                             if m.tick not in by_tick and m.tick > self._latest_truth_tick
+                             and m.sim_time_s >= stale]
+        if not pairs:
+            return 0
+        k = len(pairs)
+        t = _time(np.fromiter((m.sim_time_s for m, _ in pairs), float, k))
+        dp = np.array([np.subtract(m.est_pos_m, g.base_pos_m) for m, g in pairs])
+        dv = np.array([np.subtract(m.est_linvel_mps, g.base_linvel_mps) for m, g in pairs])
+        n = self._send(f"{TS_LOCO}/estimator_error/position", ("|p_est - p_truth| [m]",), t,
+                       np.linalg.norm(dp, axis=1)[:, None])
+        n += self._send(f"{TS_LOCO}/estimator_error/velocity", ("|v_est - v_truth| [m/s]",), t,
+                        np.linalg.norm(dv, axis=1)[:, None])
+        return n
+
+    def _prune_truth_by_tick(self) -> None:
+        """Keep one batch of truth history: a LocomotionState up to ``flush_s`` late (or
+        still waiting) still finds its truth."""
+        if not self._truth_by_tick:
+            return
+        horizon = self.latest_t - self.cfg.flush_s - 1e-9
+        oldest = min((m.tick for m in self._err_pending), default=None)
+        self._truth_by_tick = {k: m for k, m in self._truth_by_tick.items()
+                               if m.sim_time_s >= horizon or (oldest is not None and k >= oldest)}
+
+    def _flush_loco_poses(self, ms: list[LocomotionState]) -> int:
+        rec = self.rec
+        if not self._loco_styled:
+            rec.log(BASE_ESTIMATE, rr.TransformAxes3D(0.2), static=True)
+            rec.log(BASE_ESTIMATE, rr.Boxes3D(half_sizes=[BASE_BOX_HALF_M], colors=[_ESTIMATE_RGBA],
+                                              radii=0.004, fill_mode="MajorWireframe"),
+                    static=True)
+            rec.log(TERRAIN_NORMAL_EST, rr.Arrows3D.from_fields(colors=[_NORMAL_RGBA]),
+                    static=True)
+            self._loco_styled = True
+        k = len(ms)
+        t = np.fromiter((m.sim_time_s for m in ms), float, k)
+        idx = [_time(t)]
+        pos = np.array([m.est_pos_m for m in ms])
+        quat = np.array([m.est_quat_wxyz for m in ms])
+        quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+        rec.send_columns(BASE_ESTIMATE, indexes=idx, columns=rr.Transform3D.columns(
+            translation=pos, quaternion=quat[:, [1, 2, 3, 0]]))
+        n = k
+        normal = np.array([m.terrain_normal for m in ms])
+        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
+        if self._stance_B is not None:
+            R = quat_wxyz_to_matrix(quat)
+            feet = pos[:, None, :] + np.einsum("nij,lj->nli", R, self._stance_B)  # (k, 4, 3)
+            force = np.array([m.contact_force_n for m in ms]).reshape(k, 4, 3)
+            flags = np.array([m.contact for m in ms], dtype=bool)
+            col = np.where(flags[..., None], np.array(_FORCE_RGBA), np.array(_IN_AIR_RGBA))
+            rec.send_columns(CONTACT_FORCES_EST, indexes=idx, columns=rr.Arrows3D.columns(
+                origins=feet.reshape(-1, 3),
+                vectors=(force * self.cfg.force_scale_m_per_n).reshape(-1, 3),
+                colors=col.reshape(-1, 4).astype(np.uint8)).partition(np.full(k, 4)))
+            ground = feet.mean(axis=1)
+            n += k
+        else:  # no kinematics: the normal starts at the base
+            ground = pos
+        rec.send_columns(TERRAIN_NORMAL_EST, indexes=idx, columns=rr.Arrows3D.columns(
+            origins=ground, vectors=normal * self.cfg.normal_length_m))
+        return n + k
+
     @staticmethod
     def _rule_arrays(msgs: list) -> tuple[np.ndarray, ...]:
         return (np.array([m.q_des_rad for m in msgs]), np.array([m.dq_des_radps for m in msgs]),
                 np.array([m.tau_ff_nm for m in msgs]), np.array([m.kp_nm_per_rad for m in msgs]),
                 np.array([m.kd_nms_per_rad for m in msgs]))
 
-    def _send_rule(self, root: str, t: np.ndarray, arrs: tuple[np.ndarray, ...], j: slice) -> int:
+    def _send_rule(self, root: str, t: rr.TimeColumn, arrs: tuple[np.ndarray, ...], j: slice) -> int:
         q_des, dq_des, tau_ff, kp, kd = (a[:, j] for a in arrs)
         n = self._send(f"{root}/q_des", LEG_JOINTS3, t, q_des[:, :3])
         n += self._send(f"{root}/wheel_speed_des", ("wheel speed des",), t, dq_des[:, 3:4])
@@ -528,6 +721,12 @@ class DashboardCore:
         n += self._send(f"{root}/kp", LEG_JOINTS4, t, kp)
         n += self._send(f"{root}/kd", LEG_JOINTS4, t, kd)
         return n
+
+
+def _lane_style(name: str, rgba: tuple[int, int, int, int], width: float) -> rr.SeriesLines:
+    """A contact-schedule lane: a step line (a contact holds until the next sample)."""
+    return rr.SeriesLines(names=[name], colors=[rgba], widths=[width],
+                          interpolation_mode="StepAfter")
 
 
 def mission_markdown(mission: dict[str, Any] | None, run_id: str = "") -> str:
@@ -552,10 +751,19 @@ def mission_markdown(mission: dict[str, Any] | None, run_id: str = "") -> str:
                 lines.append(f"{i}. **{el.get('type')}** {args}")
     lines += ["", "## Reading the dashboard", "",
               "* 3D: the robot posed from ground truth (`world/robot`), ground-truth base axes "
-              "(`world/base/truth`), the estimator's pose (`world/base/estimate`, empty until an "
-              "estimator publishes), wheel contacts (green dots) and rolling directions "
+              "(`world/base/truth`), wheel contacts (green dots) and rolling directions "
               "(arrows: green in contact, grey in the air; length: distance rolled in 0.5 s).",
-              "* Gait: per-leg wheel contact (stance / swing) from ground truth.",
+              "* The locomotion loop's belief (runs with the WBC only): estimated base "
+              "(`world/base/estimate`, blue wireframe box and axes), estimated contact forces "
+              "(magenta arrows, `force_scale_m_per_n`: 2 mm/N by default, from the nominal "
+              "stance's wheel contact points under the *estimated* base, not from the true "
+              "wheels) and the estimated terrain "
+              "normal (yellow).",
+              "* Gait: per-leg wheel contact (stance / swing) from ground truth; the contact "
+              "schedule plots, per leg, estimated contact (thin blue) over true contact (wide "
+              "grey): leg i's lane is i (no contact) .. i + 0.8 (contact), LF = 0 ... RH = 3.",
+              "* Locomotion tab: forward speed and yaw rate command vs WBC reference vs truth, "
+              "estimator errors (same tick), WBC solve time, QP failures, controller mode.",
               "* Time series on the `sim_time` timeline (seconds of simulated time).",
               "* Events: node state changes, stop requests, dropped payloads."]
     return "\n".join(lines)

@@ -34,6 +34,7 @@ from rwlink.messages import (
     ImuSample,
     JointCommand,
     JointState,
+    LocomotionState,
     SensorFrame,
     TruthState,
 )
@@ -53,11 +54,14 @@ BUSES = ("LF", "RF", "LH", "RH")
 def topics(run: str, detail: bool = True) -> list[tuple[str, type, str]]:
     """(key, schema, kind) of everything the dashboard listens to.
 
-    ``detail`` False: ground truth at 50 Hz (``truth/preview``) and heartbeats only.
-    Every 400 Hz topic the dashboard subscribes to costs its publisher one more
-    delivery per tick, which on a 2-core machine shows in the run's real-time factor.
+    ``detail`` False: ground truth at 50 Hz (``truth/preview``), the locomotion loop's
+    state and heartbeats only. Every 400 Hz topic the dashboard subscribes to costs its
+    publisher one more delivery per tick, which on a 2-core machine shows in the run's
+    real-time factor; the locomotion state comes every ``state_every_ticks`` (4: 100 Hz)
+    and only from the WBC (absent with the impedance controller: nothing is drawn).
     """
-    out = [(truth_key(run, "state" if detail else "preview"), TruthState, "truth")]
+    out = [(truth_key(run, "state" if detail else "preview"), TruthState, "truth"),
+           (key(run, "lpc", "controller", "state"), LocomotionState, "locomotion")]
     if detail:
         out += [
             (key(run, "world", "plant", "sensors"), SensorFrame, "sensors"),
@@ -149,7 +153,8 @@ class DashboardNode:
         core = self.core
         handlers = {"truth": core.on_truth, "sensors": core.on_sensors, "imu": core.on_imu,
                     "joint_state": core.on_joint_state, "command": core.on_command,
-                    "drive": core.on_drive, "heartbeat": core.on_heartbeat}
+                    "drive": core.on_drive, "heartbeat": core.on_heartbeat,
+                    "locomotion": core.on_locomotion}
         t0 = time.perf_counter()
         n = 0
         while True:

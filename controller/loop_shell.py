@@ -1,0 +1,108 @@
+"""What both locomotion-loop shells share: building the core from the mission, the
+teleop inbox, and the LocomotionState message.
+
+Teleop is a live human command, so its freshness is judged on the wall clock (in
+the shell, never in the core); a lockstep run driven by teleop is therefore not
+reproducible, while a scripted one is.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from typing import Any
+
+from controller.locomotion_core import LocomotionCore, LocomotionOutput, StartPose2D
+from mission.config import ControllerConfig
+from robot_sim.description import load_description
+from rwlink.config import from_dict
+from rwlink.keys import key
+from rwlink.messages import LocomotionState, VelocityCommand
+from rwlink.participant import LoopStats
+from rwlink.session import NodeIO
+
+#: Where live velocity commands arrive (``rollerwalk teleop`` publishes there).
+TELEOP_HOST, TELEOP_NODE, TELEOP_TOPIC = "operator", "teleop", "cmd_vel"
+
+
+def teleop_key(run_id: str) -> str:
+    return key(run_id, TELEOP_HOST, TELEOP_NODE, TELEOP_TOPIC)
+
+
+def core_from_mission(mission: dict[str, Any]) -> tuple[LocomotionCore, ControllerConfig]:
+    """The locomotion core a mission asks for (its controller section, its start pose),
+    timed with ``time.perf_counter`` for the node statistics."""
+    cfg = from_dict(ControllerConfig, mission.get("controller"), "$.controller")
+    start = (mission.get("plant") or {}).get("start") or {}
+    pose = StartPose2D(float(start.get("x_m", 0.0)), float(start.get("y_m", 0.0)),
+                       math.radians(float(start.get("yaw_deg", 0.0))))
+    core = LocomotionCore(load_description(), cfg.gains, cfg.command, cfg.locomotion,
+                          start=pose, use_wbc=cfg.type == "wbc", timer=time.perf_counter)
+    return core, cfg
+
+
+class TeleopInbox:
+    """The newest VelocityCommand and when it came (wall clock, monotonic)."""
+
+    def __init__(self, io: NodeIO, run_id: str, timeout_s: float) -> None:
+        self.timeout_s = timeout_s
+        self._lock = threading.Lock()
+        self._latest: tuple[float, VelocityCommand] | None = None
+        self.received = 0
+        io.subscribe(teleop_key(run_id), VelocityCommand, self._on)
+
+    def _on(self, msg: VelocityCommand) -> None:
+        with self._lock:
+            self._latest = (time.monotonic(), msg)
+            self.received += 1
+
+    def current(self) -> tuple[float, float] | None:
+        """(forward m/s, yaw rate rad/s) if a command arrived within the timeout."""
+        with self._lock:
+            latest = self._latest
+        if latest is None or time.monotonic() - latest[0] > self.timeout_s:
+            return None
+        return latest[1].forward_mps, latest[1].yaw_rate_radps
+
+
+class CoreStats:
+    """Per-node statistics of the core's two parts: ``estimator`` and ``controller``."""
+
+    def __init__(self, core: LocomotionCore) -> None:
+        self.core = core
+        self.est, self.ctrl = LoopStats(), LoopStats()
+
+    def add(self, sim_time_s: float) -> None:
+        est_ms, ctrl_ms = self.core.last_ms
+        self.est.add(sim_time_s, est_ms)
+        self.ctrl.add(sim_time_s, ctrl_ms)
+
+    def controller(self, tick_s: float) -> dict[str, Any]:
+        s = self.ctrl.summary(tick_s)
+        s.update(mode=self.core.mode, type="wbc" if self.core.use_wbc else "impedance",
+                 wbc_unusable_steps=self.core.unusable_steps)
+        return s
+
+    def estimator(self, tick_s: float) -> dict[str, Any]:
+        s = self.est.summary(tick_s)
+        e = self.core.estimator
+        s.update(deadline_misses=0, decode_errors=0,
+                 rejected_imu_samples=int(getattr(e, "rejected_imu", 0)),
+                 rejected_joint_samples=int(getattr(e, "rejected_joints", 0)))
+        return s
+
+
+def state_message(out: LocomotionOutput, tick: int, sim_time_s: float, qp_failures: int,
+                  solve_ms: float) -> LocomotionState:
+    """The LocomotionState of one tick's output."""
+    e = out.estimate
+    ref = out.reference
+    ref_v = ref.base_linvel_W.tolist() if ref is not None else [0.0, 0.0, 0.0]
+    ref_w = float(ref.base_angvel_W[2]) if ref is not None else 0.0
+    return LocomotionState(
+        tick, sim_time_s, e.base_pos_m.tolist(), e.base_quat_wxyz.tolist(),
+        e.base_linvel_mps.tolist(), e.base_angvel_radps.tolist(),
+        [bool(c) for c in e.contact], e.contact_force_n.reshape(12).tolist(),
+        e.terrain_normal.tolist(), float(out.command[0]), float(out.command[1]), ref_v, ref_w,
+        out.mode, qp_failures, solve_ms)

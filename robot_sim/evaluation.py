@@ -1,0 +1,104 @@
+"""Evaluation of the locomotion loop against ground truth (world side; never fed back).
+
+The loop publishes what it believes and wants (``LocomotionState``, every few
+ticks); the plant keeps the truth of the same ticks. Matched by tick at the end:
+estimator accuracy (``estimator.accuracy``), velocity and yaw-rate tracking of the
+WBC's reference (ticks in ``wbc`` mode only), and contact detection precision and
+recall against the wheels' true contacts.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import threading
+from typing import Any
+
+import numpy as np
+
+from estimator.accuracy import accuracy
+from rwlink.messages import LocomotionState
+
+from .plant import Truth
+
+#: Below this driven distance position drift is reported in m only, not in %.
+MIN_DRIFT_DISTANCE_M = 1.0
+
+
+def _yaw_rate_W(quat_wxyz: np.ndarray, angvel_B: np.ndarray) -> float:
+    w, x, y, z = quat_wxyz / np.linalg.norm(quat_wxyz)
+    row_z = np.array([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
+    return float(row_z @ angvel_B)
+
+
+class LocomotionEvaluation:
+    """Truth of every ``every``-th tick, the loop's states as they come (any thread).
+
+    Args:
+        every: the loop's ``state_every_ticks``; only those ticks' truth is kept.
+        max_ticks: bound on the memory kept (oldest dropped).
+    """
+
+    def __init__(self, every: int, max_ticks: int = 400_000) -> None:
+        self.every = every
+        self._truth: collections.OrderedDict[int, tuple] = collections.OrderedDict()
+        self._states: dict[int, LocomotionState] = {}
+        self._lock = threading.Lock()
+        self.max_ticks = max_ticks
+
+    def on_truth(self, tick: int, t: Truth) -> None:
+        if tick % self.every:
+            return
+        self._truth[tick] = (t.base_pos_m.copy(), t.base_quat_wxyz.copy(),
+                             t.base_linvel_mps.copy(),
+                             _yaw_rate_W(t.base_quat_wxyz, t.base_angvel_radps),
+                             t.wheel_contact.copy())
+        while len(self._truth) > self.max_ticks:
+            self._truth.popitem(last=False)
+
+    def on_state(self, msg: LocomotionState) -> None:
+        with self._lock:
+            if len(self._states) < self.max_ticks:
+                self._states[msg.tick] = msg
+
+    def summary(self) -> dict[str, Any]:
+        """{"estimator": {...}, "tracking": {...}, "contact": {...}, "samples": n}; values
+        None where nothing was measured."""
+        with self._lock:
+            states = dict(self._states)
+        ticks = sorted(t for t in states if t in self._truth)
+        out: dict[str, Any] = {"samples": len(ticks), "estimator": {}, "tracking": {},
+                               "contact": {}}
+        if len(ticks) < 2:
+            return out
+        s = [states[t] for t in ticks]
+        tr = [self._truth[t] for t in ticks]
+        out["estimator"] = accuracy(
+            np.array([m.est_pos_m for m in s]), np.array([m.est_quat_wxyz for m in s]),
+            np.array([m.est_linvel_mps for m in s]), np.array([x[0] for x in tr]),
+            np.array([x[1] for x in tr]), np.array([x[2] for x in tr]))
+        est = {k: (None if not math.isfinite(v) else float(v))
+               for k, v in out["estimator"].items()}
+        p_true = np.array([x[0] for x in tr])
+        e_p = np.array([m.est_pos_m for m in s]) - p_true
+        est["position_drift_m"] = float(np.linalg.norm(e_p[-1] - e_p[0]))
+        est["distance_m"] = float(np.linalg.norm(np.diff(p_true, axis=0), axis=1).sum())
+        if est["distance_m"] < MIN_DRIFT_DISTANCE_M:  # a percentage of ~0 m says nothing
+            est["position_drift_pct"] = None
+        out["estimator"] = est
+        wbc = [i for i, m in enumerate(s) if m.mode == "wbc"]
+        if wbc:
+            dv = np.array([np.subtract(s[i].ref_linvel_mps[:2], tr[i][2][:2]) for i in wbc])
+            dw = np.array([s[i].ref_yaw_rate_radps - tr[i][3] for i in wbc])
+            out["tracking"] = {
+                "base_velocity_rmse_mps": float(np.sqrt(np.mean(np.sum(dv * dv, axis=1)))),
+                "yaw_rate_rmse_radps": float(np.sqrt(np.mean(dw * dw))),
+                "wbc_fraction": len(wbc) / len(s)}
+        est_c = np.array([m.contact for m in s], dtype=bool)
+        true_c = np.array([x[4] for x in tr], dtype=bool)
+        tp = int((est_c & true_c).sum())
+        fp = int((est_c & ~true_c).sum())
+        fn = int((~est_c & true_c).sum())
+        out["contact"] = {"precision": tp / (tp + fp) if tp + fp else None,
+                          "recall": tp / (tp + fn) if tp + fn else None}
+        return out
