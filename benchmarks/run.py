@@ -92,12 +92,12 @@ def plant_speed(ticks: int = 2000) -> dict[str, float]:
 
 
 def launch_figures(idle: int, duration_s: float, actuators: str = "ideal",
-                   dashboard: bool = False) -> dict[str, object]:
+                   dashboard: bool = False, mission: str = "stand") -> dict[str, object]:
     from mission.config import load_mission, replace
     from mission.launcher import Launcher
     from mission.progress import Progress
 
-    cfg = replace(load_mission("stand"), duration_s=duration_s, idle_participants=idle,
+    cfg = replace(load_mission(mission), duration_s=duration_s, idle_participants=idle,
                   actuators=actuators, dashboard=dashboard)
     with tempfile.TemporaryDirectory() as tmp:
         rep, _ = Launcher(cfg, Path(tmp), Progress("bench", duration_s, enabled=False)).run()
@@ -107,7 +107,11 @@ def launch_figures(idle: int, duration_s: float, actuators: str = "ideal",
         "ok": rep["ok"], "ticks_per_s": ticks / rep["loop_wall_time_s"], "rtf": rep["rtf"],
         "wall_time_s": rep["wall_time_s"], "loop_wall_time_s": rep["loop_wall_time_s"],
         "plant_step_ms_p50": n["plant"]["solve_ms_p50"],
-        "controller_solve_ms_p50": n["controller"]["solve_ms_p50"]}
+        "controller_solve_ms_p50": n["controller"]["solve_ms_p50"],
+        "controller_solve_ms_p99": n["controller"]["solve_ms_p99"],
+        "estimator_solve_ms_p50": n["estimator"]["solve_ms_p50"],
+        "estimator_solve_ms_p99": n["estimator"]["solve_ms_p99"],
+        "falls": rep["falls"], "max_speed_mps": rep["max_speed_mps"]}
     if actuators == "emulated":
         out["drive_step_ms_p50"] = n["drives_LF"]["solve_ms_p50"]
         out["locomotion_cycle_ms_p50"] = n["drive_master"]["solve_ms_p50"]
@@ -184,6 +188,20 @@ def main() -> None:
         on, off = stand[f"{act}_dashboard"], stand[act]
         results[f"dashboard_loop_time_cost_{act}"] = (
             on["loop_wall_time_s"] / off["loop_wall_time_s"] - 1.0)  # type: ignore[index,operator]
+    print("Estimator update (in-process) ...", flush=True)
+    from benchmarks.estimator_bench import bench as estimator_bench
+    from benchmarks.wbc_bench import bench as wbc_bench
+    results["estimator_update"] = estimator_bench()
+    print("  ", results["estimator_update"])
+    print("WBC step (in-process, 2 m/s driving state) ...", flush=True)
+    results["wbc"] = wbc_bench()
+    print("  ", results["wbc"])
+    drive: dict[str, object] = {}
+    for act, dur in (("ideal", 12.0), ("emulated", 4.0)):
+        print(f"drive_flat mission, {act} actuators, {dur:.0f} s ...", flush=True)
+        drive[act] = launch_figures(0, dur, act, False, "drive_flat")
+        print("  ", {k: v for k, v in drive[act].items() if k != "can"})
+    results["drive_flat"] = drive
     print("RTF emulated / ideal:", round(results["rtf_emulated_over_ideal"], 3))
     print("dashboard cost (loop wall time, ideal / emulated): "
           f"{results['dashboard_loop_time_cost_ideal']:+.0%} / "

@@ -81,5 +81,24 @@ def view(run_dir: Path = typer.Argument(..., help="A run folder (or its recordin
         raise typer.Exit(2) from None
 
 
+@app.command()
+def teleop(
+    run_dir: Path = typer.Argument(..., help="The folder of a running mission."),
+    forward: float = typer.Option(0.0, help="Forward speed, m/s (|v| <= 4.5)."),
+    yaw_rate: float = typer.Option(0.0, help="Yaw rate, rad/s (|w| <= 1.5)."),
+    duration: float = typer.Option(2.0, help="How long to send it, s (wall)."),
+    rate_hz: float = typer.Option(20.0, help="Send rate, Hz."),
+) -> None:
+    """Drive a running mission live: send a velocity command, then zero."""
+    from mission.teleop import drive
+
+    try:
+        sent = drive(run_dir, forward, yaw_rate, duration, rate_hz)
+    except ConfigError as e:
+        console.print(f"[red]{e}[/]")
+        raise typer.Exit(2) from None
+    console.print(f"sent {sent} commands to {run_dir}")
+
+
 if __name__ == "__main__":
     app()

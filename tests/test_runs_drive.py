@@ -1,0 +1,52 @@
+"""End to end: the driving missions, the EKF + WBC loop, and live teleop."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from mission.teleop import drive
+from runs_helpers import finish, launch, report, wait_running
+
+IDEAL = ("--actuators", "ideal", "--no-dashboard")
+
+
+@pytest.mark.timeout(240)
+def test_drive_flat_ideal_reaches_4mps_and_scores_itself(tmp_path: Path) -> None:
+    rc, out = finish(launch(tmp_path, "drive_flat", *IDEAL), timeout_s=220)
+    assert rc == 0, out
+    rep = report(tmp_path)
+    assert rep["ok"] and rep["falls"] == 0
+    assert rep["max_speed_mps"] > 3.9  # the thesis' top speed, 4 m/s
+    assert rep["distance_m"] > 20.0
+    t, e = rep["tracking"], rep["estimator"]
+    assert t["base_velocity_rmse_mps"] < 0.1 and t["yaw_rate_rmse_radps"] < 0.05, t
+    # issue goals on drive_flat, measured against ground truth by the plant
+    assert e["velocity_rmse_mps"] <= 0.05 and e["roll_pitch_rmse_deg"] <= 0.5, e
+    assert e["position_drift_pct"] <= 2.0 and e["yaw_drift_deg"] <= 2.0, e
+    assert e["contact_precision"] >= 0.95 and e["contact_recall"] >= 0.95, e
+    assert rep["cot_mech"] is not None and 0.0 < rep["cot_mech"] < 1.0
+    ctrl = rep["nodes"]["controller"]
+    assert ctrl["type"] == "wbc" and ctrl["mode"] == "wbc" and ctrl["wbc_unusable_steps"] == 0
+    assert ctrl["solve_ms_p50"] is not None and rep["nodes"]["estimator"]["solve_ms_p50"]
+
+
+@pytest.mark.timeout(180)
+def test_teleop_drives_a_running_mission(tmp_path: Path) -> None:
+    """No scripted command: the robot moves only because teleop says so."""
+    m = yaml.safe_load(Path("mission/missions/drive_flat.yaml").read_text())
+    m.update(name="teleop_test", duration_s=6.0)
+    m["controller"]["command"] = {"keyframes": []}
+    path = tmp_path / "teleop_test.yaml"
+    path.write_text(yaml.safe_dump(m))
+    out = tmp_path / "runs"
+    proc = launch(out, str(path), *IDEAL)
+    rdir = wait_running(out, proc)
+    sent = drive(rdir, 1.0, 0.0, 3.0, rate_hz=20.0)
+    rc, text = finish(proc, timeout_s=150)
+    assert rc == 0, text
+    rep = report(out)
+    assert rep["nodes"]["controller"]["teleop_commands"] >= sent // 2
+    assert rep["max_speed_mps"] > 0.5 and rep["distance_m"] > 0.5, rep
