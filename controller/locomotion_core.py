@@ -48,13 +48,21 @@ USABLE = ("ok", "degraded", "infeasible")
 @dataclass(frozen=True)
 class LocomotionParams:
     """stand_s: impedance hold at start [s]; gait: contact schedule (controller.gait
-    names); swing_apex_m: swing height [m]; max_consecutive_failures: unusable WBC
-    steps in a row that latch the fallback; limits: rate limits of the command."""
+    names); swing_apex_m: swing height [m]; reach_depth_m, reach_speed_mps: a leg
+    planned on the ground that has lost it (a wheel over an edge) reaches down along
+    the normal, to this depth below its nominal place [m] at this speed [m/s], once the
+    estimator has felt no contact for lost_after_s [s] (impacts flicker the flags);
+    max_consecutive_failures: unusable WBC steps in a row that latch the fallback;
+    limits: rate limits of the command."""
 
     stand_s: float = 0.5
     gait: str = "drive"
     swing_apex_m: float = 0.08
+    reach_depth_m: float = 0.25
+    reach_speed_mps: float = 0.6
+    lost_after_s: float = 0.0
     max_consecutive_failures: int = 10
+
     limits: DriveLimits = field(default_factory=DriveLimits)
 
     def __post_init__(self) -> None:
@@ -143,6 +151,7 @@ class LocomotionCore:
         self.consecutive_failures = 0
         self.unusable_steps = 0
         self._initialized = False
+        self._no_contact_s = np.zeros(4)
         self.timer = timer
         self.last_ms = (0.0, 0.0)
 
@@ -182,7 +191,10 @@ class LocomotionCore:
         ref = self._with_swing(ref, plan, normal)
         # A leg planned on the ground that the estimator feels in the air (a wheel over
         # an edge) is treated as swinging: no rolling constraint, no force asked of it.
-        contact = np.asarray(plan.contact) & np.asarray(est.contact)
+        felt = np.asarray(est.contact)
+        self._no_contact_s = np.where(felt, 0.0, self._no_contact_s + dt_s)
+        contact = np.asarray(plan.contact) & (self._no_contact_s <= self.params.lost_after_s)
+        ref = self._with_reach(ref, np.asarray(plan.contact) & ~contact, normal)
         cmd = self.wbc.step(WbcInput(qp, vp, contact, normal, ref))
         if cmd.status not in USABLE:
             self.unusable_steps += 1
@@ -202,6 +214,19 @@ class LocomotionCore:
         o = self.hold.step(q)
         return LocomotionOutput(o.q_des, o.dq_des, o.tau_ff, o.kp, o.kd, mode, est, command,
                                 None, np.ones(4, dtype=bool), "")
+
+    def _with_reach(self, ref: WbcReference, lost: np.ndarray,
+                    normal: np.ndarray) -> WbcReference:
+        """Legs that lost the ground they were planned on reach for it (blind step down)."""
+        if not lost.any():
+            return ref
+        n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+        p = self.params
+        pos, vel, acc = ref.wheel_pos_W.copy(), ref.wheel_vel_W.copy(), ref.wheel_acc_W.copy()
+        pos[lost] -= p.reach_depth_m * n
+        vel[lost] -= p.reach_speed_mps * n
+        acc[lost] = 0.0
+        return dataclasses.replace(ref, wheel_pos_W=pos, wheel_vel_W=vel, wheel_acc_W=acc)
 
     def _with_swing(self, ref: WbcReference, plan, normal: np.ndarray) -> WbcReference:
         """Swing legs: the wheel-centre reference lifted along the normal by the profile."""

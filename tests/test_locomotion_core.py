@@ -1,0 +1,99 @@
+"""The locomotion core: modes, the safe fallback, command sources (in-process plant)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from controller.command_profile import CommandProfile, Keyframe
+from controller.impedance import ImpedanceGains
+from controller.locomotion_core import LocomotionCore, LocomotionParams, pin_state
+from robot_sim.config import PlantConfig
+from robot_sim.description import load_description
+from robot_sim.plant import JointTargets, Plant
+from rwlink.errors import ConfigError
+
+DT = 0.0025
+
+
+def _loop(core: LocomotionCore, plant: Plant, ticks: int, teleop=None, t0: int = 0):
+    outs = []
+    for k in range(t0, t0 + ticks):
+        s = plant.sense()
+        o = core.step(k * DT, DT, s.imu_accel_mps2, s.imu_gyro_radps, s.joint_pos_rad,
+                      s.joint_vel_radps, s.joint_tau_nm, teleop)
+        plant.step(JointTargets(o.q_des, o.dq_des, o.tau_ff, o.kp, o.kd))
+        outs.append(o)
+    return outs
+
+
+def _setup(profile=CommandProfile(), **params):
+    desc = load_description()
+    plant = Plant(PlantConfig(), np.random.default_rng(3))
+    core = LocomotionCore(desc, ImpedanceGains(), profile, LocomotionParams(**params))
+    return core, plant
+
+
+def test_stand_then_wbc_and_the_scripted_command_moves_the_robot():
+    core, plant = _setup(CommandProfile((Keyframe(0.3, 0.0), Keyframe(0.8, 0.5))), stand_s=0.2)
+    outs = _loop(core, plant, 480)  # 1.2 s
+    assert [o.mode for o in outs[:80]] == ["stand"] * 80
+    assert all(o.mode == "wbc" for o in outs[80:]), {o.mode for o in outs[80:]}
+    assert outs[-1].command == (0.5, 0.0)
+    v = plant.truth().base_linvel_mps[0]
+    assert 0.35 < v < 0.65, v  # following the 0.5 m/s command (rate-limited ramp)
+    assert not plant.fallen(plant.truth())
+
+
+def test_teleop_overrides_the_script():
+    core, plant = _setup(CommandProfile((Keyframe(0.0, 1.0),)), stand_s=0.1)
+    outs = _loop(core, plant, 200, teleop=(0.0, 0.2))
+    assert outs[-1].command == (0.0, 0.2)
+    assert abs(plant.truth().base_linvel_mps[0]) < 0.1
+
+
+def test_unusable_wbc_steps_hold_the_robot_and_latch_the_fallback():
+    core, plant = _setup(stand_s=0.1, max_consecutive_failures=5)
+    _loop(core, plant, 80)
+    assert core.mode == "wbc"
+    real = core.wbc.step
+
+    def failing(inp):  # a solver that gives up, as piqp may
+        return dataclasses.replace(real(inp), status="failed")
+
+    core.wbc.step = failing
+    outs = _loop(core, plant, 100, t0=80)
+    assert [o.mode for o in outs[:5]] == ["fallback"] * 5 and core.mode == "fallback"
+    assert core.unusable_steps == 5  # latched after five: the WBC is not asked again
+    hold = core.hold.step(plant.sense().joint_pos_rad)
+    assert np.allclose(outs[-1].kp, hold.kp)  # the impedance hold's gains
+    assert not plant.fallen(plant.truth())
+    assert abs(plant.truth().base_pos_m[2] - load_description().stand_base_height_m) < 0.03
+
+
+def test_nan_sensor_samples_never_raise():
+    core, plant = _setup(stand_s=0.05)
+    _loop(core, plant, 40)
+    s = plant.sense()
+    nan3 = np.full(3, np.nan)
+    o = core.step(40 * DT, DT, nan3, nan3, s.joint_pos_rad, s.joint_vel_radps, s.joint_tau_nm)
+    assert np.isfinite(o.tau_ff).all() and o.mode == "wbc"
+    assert core.estimator.rejected_imu == 1
+
+
+def test_pin_state_round_trip():
+    core, plant = _setup()
+    _loop(core, plant, 10)
+    o = _loop(core, plant, 1, t0=10)[0]
+    q, v = pin_state(o.estimate, plant.sense().joint_pos_rad, plant.sense().joint_vel_radps)
+    assert q.shape == (23,) and v.shape == (22,)
+    assert np.isclose(np.linalg.norm(q[3:7]), 1.0)
+
+
+def test_bad_parameters_are_rejected_naming_the_key():
+    with pytest.raises(ConfigError, match="gait"):
+        LocomotionParams(gait="gallop")
+    with pytest.raises(ConfigError, match="stand_s"):
+        LocomotionParams(stand_s=-1.0)
