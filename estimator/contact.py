@@ -39,9 +39,11 @@ class ContactDetector:
 class SlipDetector:
     """Per-leg slip flags with on/off thresholds [m/s] on the slip speed.
 
-    The slip speed is the speed of the wheel's material point at the contact, ``|J_c v|``
-    (zero when rolling without slip); a spinning or skidding wheel's contact point does
-    not follow the rolling model, so the filter must not use it.
+    The slip speed is the tangential speed of the wheel's material point at the contact,
+    ``|J_c v|`` less its component along the terrain normal (zero when rolling without
+    slip; the normal component is estimation error, not slip); a spinning or skidding
+    wheel's contact point does not follow the rolling model, so the filter must not use
+    it.
 
     Args:
         params: thresholds.

@@ -13,12 +13,22 @@ Process model (one Euler step of length dt with the IMU sample held over it)::
     p+ = p + v dt + a dt^2 / 2
     v+ = v + a dt
     R+ = R exp((w_m - b_g) dt)     w_m: angular rate, IMU frame
-    c+ = c + u dt                  u (4, 3): rolling velocity of each contact point
+    c+ = c + R (u + G (w_m - b_g)) dt
+                                   u (4, 3): rolling velocity of each contact point from
+                                   the joint rates, G (4, 3, 3): its part per unit base
+                                   rate, both base frame
 
-Unlike a legged robot's stationary foot, a wheel's contact point moves: ``u`` is the
-velocity of the geometric contact point, ``r * omega_wheel * rolling_direction``
-(see :mod:`estimator.kinematics`); it enters as a known input, and slip is process noise
-(larger along the rolling direction). Legs not in contact get large process noise.
+Unlike a legged robot's stationary foot, a wheel's contact point moves: its velocity is
+the one of the geometric contact point, ``r * omega_wheel * rolling_direction``
+(see :mod:`estimator.kinematics`), and slip is process noise (larger along the rolling
+direction). Legs not in contact get large process noise. The rolling velocity is known
+in the base frame only: rotating it into W with the estimated R makes the contact
+points' motion depend on the orientation (and, through the wheel's absolute spin, on the
+gyro bias), and F carries those terms. Without them a pitch error tilts the contact
+points' path out of the ground while the filter believes it is exact: with the IMU
+telling the same story (a pitch error during a forward acceleration a shows up as a
+vertical acceleration a * pitch) the base and the contacts sink or climb together at
+speed * pitch, unobserved.
 Measurement: ``s_i = R^T (c_i - p)``, the base->contact vector in the base frame that the
 joint encoders give through the leg kinematics.
 
@@ -79,20 +89,46 @@ class NominalState:
             self.b_a - other.b_a, self.b_g - other.b_g, (self.c - other.c).ravel()])
 
 
+def contact_velocity(x: NominalState, gyro: np.ndarray, u: np.ndarray,
+                     gyro_map: np.ndarray | None = None) -> np.ndarray:
+    """Contact-point velocities (4, 3) W of the process model: ``R (u + G (w_m - b_g))``.
+
+    Args:
+        x: state (R, b_g used). gyro: (3,) IMU rate [rad/s].
+        u: (4, 3) base-frame contact velocities from the joint rates [m/s].
+        gyro_map: (4, 3, 3) G, their part per unit base rate [m/s per rad/s] (None: 0).
+    """
+    v_B = u if gyro_map is None else u + gyro_map @ (gyro - x.b_g)
+    return v_B @ x.R.T
+
+
 def propagate(x: NominalState, accel: np.ndarray, gyro: np.ndarray, u: np.ndarray,
-              dt: float, gravity: np.ndarray) -> NominalState:
-    """Nominal process model (module doc). accel, gyro (3,) IMU frame; u (4, 3) W; dt [s]."""
+              dt: float, gravity: np.ndarray,
+              gyro_map: np.ndarray | None = None) -> NominalState:
+    """Nominal process model (module doc). accel, gyro (3,) IMU frame; u (4, 3) and
+    gyro_map (4, 3, 3) base frame (see :func:`contact_velocity`); dt [s]."""
     a = x.R @ (accel - x.b_a) + gravity
     R1 = x.R @ so3.exp((gyro - x.b_g) * dt)
+    c1 = x.c + contact_velocity(x, gyro, u, gyro_map) * dt
     return NominalState(x.p + x.v * dt + 0.5 * dt * dt * a, x.v + a * dt, R1,
-                        x.b_a.copy(), x.b_g.copy(), x.c + u * dt)
+                        x.b_a.copy(), x.b_g.copy(), c1)
 
 
 def process_jacobian(x: NominalState, accel: np.ndarray, gyro: np.ndarray,
-                     dt: float) -> np.ndarray:
+                     dt: float, u: np.ndarray | None = None,
+                     gyro_map: np.ndarray | None = None) -> np.ndarray:
     """Error-state transition F (27, 27) of :func:`propagate` at ``x`` (first order, exact
-    in the sense of ``f(x [+] d) [-] f(x) = F d + O(|d|^2)``; u is an input)."""
+    in the sense of ``f(x [+] d) [-] f(x) = F d + O(|d|^2)``; u, gyro_map (base frame)
+    as in :func:`propagate`, None: zero)."""
     F = _EYE.copy()
+    if u is not None:
+        # c+ = c + R v_B dt with R = exp(dtheta) R_hat: dc+ = -dt [R v_B]x dtheta, and
+        # v_B = u + G (w - b_g): dc+ = -dt R G db_g.
+        u_W = contact_velocity(x, gyro, u, gyro_map)
+        for i in range(N_LEGS):
+            F[15 + 3 * i:18 + 3 * i, TH_] = (-dt) * so3.skew(u_W[i])
+            if gyro_map is not None:
+                F[15 + 3 * i:18 + 3 * i, BG_] = (-dt) * (x.R @ gyro_map[i])
     Ra = x.R @ (accel - x.b_a)
     phi = (gyro - x.b_g) * dt
     S = so3.skew(Ra)
@@ -145,11 +181,13 @@ class ErrorStateEkf:
         self._zero = np.zeros(DIM)
 
     def predict(self, accel: np.ndarray, gyro: np.ndarray, u: np.ndarray, dt: float,
-                gravity: np.ndarray, Q: np.ndarray) -> None:
-        """Propagate by dt [s] with the IMU sample (3,) each, contact velocities u (4, 3) W
-        and the discrete process noise Q (27, 27)."""
-        F = process_jacobian(self.x, accel, gyro, dt)
-        self.x = propagate(self.x, accel, gyro, u, dt, gravity)
+                gravity: np.ndarray, Q: np.ndarray,
+                gyro_map: np.ndarray | None = None) -> None:
+        """Propagate by dt [s] with the IMU sample (3,) each, the base-frame contact
+        velocities u (4, 3) and their gyro map (4, 3, 3) (:func:`contact_velocity`) and the
+        discrete process noise Q (27, 27)."""
+        F = process_jacobian(self.x, accel, gyro, dt, u, gyro_map)
+        self.x = propagate(self.x, accel, gyro, u, dt, gravity, gyro_map)
         P = F @ self.P @ F.T
         P += Q
         self.P = 0.5 * (P + P.T)

@@ -46,6 +46,7 @@ from .terrain_plane import Plane, TerrainPlaneEstimator, control_frame, fit_plan
 
 N_JOINTS = 16
 _EYE3 = np.eye(3)
+_LEG_JOINTS = np.array([j for j in range(N_JOINTS) if j % 4 != 3])  # HAA, HFE, KFE
 # Error-state indices (4, 3, 3) of the contact blocks of a (27, 27) matrix.
 _C_ROWS = 15 + 3 * np.arange(4)[:, None, None] + np.arange(3)[None, :, None]
 _C_COLS = np.transpose(_C_ROWS, (0, 2, 1))
@@ -254,7 +255,10 @@ class StateEstimator:
         flags, _ = self.detector.update(fn)
         # A slipping wheel's contact point does not follow the rolling model: the filter
         # treats it like a leg in the air until it rolls again (then re-initializes it).
-        slip_vel = kin.contact_jac_B @ v_pin
+        # Only the tangential part is slip: a wheel on the ground cannot move along the
+        # normal, so the normal part of J_c v is the estimate's own (mostly vertical base
+        # velocity) error, common to all legs; counting it would drop every leg at once.
+        slip_vel = tangential(kin.contact_jac_B @ v_pin, R.T @ n_W)
         slip_speed = np.sqrt((slip_vel * slip_vel).sum(axis=1))
         slipping = self.slip.update(slip_speed, flags)
         used = flags & ~slipping
@@ -263,9 +267,12 @@ class StateEstimator:
 
         # Prediction.
         if imu is not None:
-            u_W = np.where(used[:, None], kin.rolling_vel_B @ R.T, 0.0)
-            Q = self._process_noise(dt, used, kin.rolling_dir_B @ R.T)
-            ekf.predict(imu[0], imu[1], u_W, dt, self.gravity_W, Q)
+            # The rolling velocity split into its joint-rate part and its base-rate part
+            # (the filter propagates the latter with gyro - b_g, ekf module doc).
+            gmap = np.where(used[:, None, None], kin.rolling_gyro_map_B, 0.0)
+            u_B = np.where(used[:, None], kin.rolling_vel_B, 0.0) - gmap @ omega_B
+            Q = self._process_noise(dt, used, kin.rolling_dir_B @ R.T, dqj)
+            ekf.predict(imu[0], imu[1], u_B, dt, self.gravity_W, Q, gmap)
 
         # Touch-down: the contact point restarts at its kinematic position.
         x = ekf.x
@@ -290,9 +297,13 @@ class StateEstimator:
         return self._output(time_s)
 
     # ------------------------------------------------------------------ helpers
-    def _process_noise(self, dt: float, flags: np.ndarray, roll_dir_W: np.ndarray) -> np.ndarray:
+    def _process_noise(self, dt: float, flags: np.ndarray, roll_dir_W: np.ndarray,
+                       dq: np.ndarray) -> np.ndarray:
         n = self.params.noise
         Q = self._q_rate * dt  # base and bias part, contact blocks zero
+        # Specific-force error that grows with leg motion (EkfNoise.accel_motion_noise).
+        rate2 = float(dq[_LEG_JOINTS] @ dq[_LEG_JOINTS])
+        Q[V_, V_] += (n.accel_motion_noise ** 2 * rate2 * dt) * _EYE3
         lat = n.contact_slip_lateral ** 2 * dt
         extra = (n.contact_slip_rolling ** 2 - n.contact_slip_lateral ** 2) * dt
         swing = n.contact_swing ** 2 * dt
@@ -321,6 +332,11 @@ class StateEstimator:
             control_frame_rot=control_frame(plane.normal, x.R),
             control_frame_origin_m=origin, rejected_imu_samples=self.rejected_imu,
             rejected_joint_samples=self.rejected_joints)
+
+
+def tangential(vel: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Rows of vel (k, 3) without their component along the unit normal (3,)."""
+    return vel - (vel @ normal)[:, None] * normal
 
 
 def _valid_imu(accel, gyro) -> tuple[np.ndarray, np.ndarray] | None:

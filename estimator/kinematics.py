@@ -16,7 +16,10 @@ has zero velocity without slip, ``0 = v_w + omega x (c - w)``, hence the wheel c
 moves with ``r (a . omega) (a x d)``; the contact point moves with the centre (up to the
 change of d, small, left to the slip noise). ``a . omega`` is the wheel's absolute spin
 rate: its joint rate plus the shank's rotation about the axis (a pitching leg rolls the
-wheel too), taken from the wheel frame's angular velocity.
+wheel too), taken from the wheel frame's angular velocity. Part of it is the base's own
+rate (the gyro minus its bias): ``rolling_gyro_map_B`` is the rolling velocity's
+derivative with respect to it, so the filter can propagate the contact points as a
+function of its state (orientation and gyro bias), not as a fixed world-frame input.
 """
 
 from __future__ import annotations
@@ -48,6 +51,8 @@ class KinematicsResult:
     rolling_vel_B: (4, 3) contact-point rolling velocities [m/s] (base frame axes,
         relative to the ground, not to the base).
     rolling_dir_B: (4, 3) unit rolling directions.
+    rolling_gyro_map_B: (4, 3, 3) d rolling_vel_B / d omega_B [m/s per rad/s] (omega_B the
+        base angular velocity, base frame): rolling_vel_B is affine in it.
     M: (22, 22) mass matrix; C: (22, 22) Coriolis matrix; nle: (22,) C v + g.
     """
 
@@ -56,6 +61,7 @@ class KinematicsResult:
     axis_B: np.ndarray
     rolling_vel_B: np.ndarray
     rolling_dir_B: np.ndarray
+    rolling_gyro_map_B: np.ndarray
     M: np.ndarray
     C: np.ndarray
     nle: np.ndarray
@@ -117,6 +123,9 @@ class LegKinematics:
         spin = (axis * omega).sum(axis=1)
         roll_dir = _unit_rows(axis.take(_I1, axis=1) * d.take(_I2, axis=1)
                               - axis.take(_I2, axis=1) * d.take(_I1, axis=1))  # axis x d
+        # d spin / d omega_B = a^T Jw_base; rolling_vel = r spin roll_dir.
+        spin_gyro = np.einsum("ki,kij->kj", axis, Jw[:, :, 3:6])
+        gyro_map = self.radius_m * roll_dir[:, :, None] * spin_gyro[:, None, :]
         M = data.M if self._full_M else np.triu(data.M) + np.triu(data.M, 1).T
         return KinematicsResult(contact, Jc, axis, self.radius_m * spin[:, None] * roll_dir,
-                                roll_dir, M, data.C.copy(), data.nle.copy())
+                                roll_dir, gyro_map, M, data.C.copy(), data.nle.copy())

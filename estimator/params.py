@@ -35,6 +35,13 @@ class EkfNoise:
         gyro_noise: rad/s/sqrt(Hz), gyro white noise.
         accel_bias_walk: m/s^3/sqrt(Hz), accelerometer bias random walk.
         gyro_bias_walk: rad/s^2/sqrt(Hz), gyro bias random walk.
+        accel_motion_noise: m/s^2/sqrt(Hz) per rad/s, specific-force error that grows
+            with the leg joints' rate (norm over the 12 HAA/HFE/KFE joints): the
+            accelerometer is sampled once per tick on a body driven by series-elastic
+            legs, whose torques vary within the tick as the joints move (the spring end
+            is not the joint); the sample is then off the tick-mean acceleration by
+            ~0.1 m/s^2 at 0.15 rad/s (measured on the emulated drives, accelerating to
+            2 m/s) and the error grows with the rate. Zero rate: the datasheet noise.
         position_noise: m/sqrt(s), a small base position random walk (keeps P well
             conditioned; the double integration alone makes it singular in one step).
         contact_slip_rolling: m/sqrt(s), contact-point random walk along the wheel's
@@ -51,6 +58,7 @@ class EkfNoise:
     gyro_noise: float
     accel_bias_walk: float
     gyro_bias_walk: float
+    accel_motion_noise: float = 1.0
     position_noise: float = 1e-3
     contact_slip_rolling: float = 0.03
     contact_slip_lateral: float = 0.01

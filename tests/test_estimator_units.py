@@ -39,17 +39,39 @@ def test_process_jacobian_matches_finite_differences() -> None:
     x = random_state(rng)
     acc, gyro = np.array([0.3, -0.2, 9.9]), np.array([0.4, -0.3, 0.8])
     u, dt = rng.normal(size=(4, 3)), 0.01
-    F = process_jacobian(x, acc, gyro, dt)
-    f0 = propagate(x, acc, gyro, u, dt, G)
+    gmap = 0.1 * rng.normal(size=(4, 3, 3))  # rolling velocity per unit base rate
+    F = process_jacobian(x, acc, gyro, dt, u, gmap)
+    f0 = propagate(x, acc, gyro, u, dt, G, gmap)
     eps = 1e-6
     F_fd = np.empty((DIM, DIM))
     for j in range(DIM):
         d = np.zeros(DIM)
         d[j] = eps
-        fp = propagate(x.boxplus(d), acc, gyro, u, dt, G).boxminus(f0)
-        fm = propagate(x.boxplus(-d), acc, gyro, u, dt, G).boxminus(f0)
+        fp = propagate(x.boxplus(d), acc, gyro, u, dt, G, gmap).boxminus(f0)
+        fm = propagate(x.boxplus(-d), acc, gyro, u, dt, G, gmap).boxminus(f0)
         F_fd[:, j] = (fp - fm) / (2 * eps)
     np.testing.assert_allclose(F, F_fd, atol=1e-7)
+    # The contact points' motion depends on the orientation (the base-frame rolling
+    # velocity is rotated into W by R) and on the gyro bias (the wheel's absolute spin).
+    assert np.abs(F[15:, 6:9]).max() > 1e-3 and np.abs(F[15:, 12:15]).max() > 1e-4
+
+
+def test_rolling_gyro_map_is_the_derivative_in_the_base_rate(kin: LegKinematics) -> None:
+    """rolling_vel_B is affine in the base angular rate with slope rolling_gyro_map_B
+    (finite differences), and a pitching base rolls the wheels (the map is not zero)."""
+    rng = np.random.default_rng(5)
+    q = DESC.q_stand_joints + 0.05 * rng.normal(size=16)
+    up = np.array([0.0, 0.0, 1.0])
+    v = rng.normal(size=22)
+    res = kin.compute(q, v, -9.81 * up, up)
+    eps = 1e-6
+    for j in range(3):
+        dv = np.zeros(22)
+        dv[3 + j] = eps
+        fd = (kin.compute(q, v + dv, -9.81 * up, up).rolling_vel_B
+              - kin.compute(q, v - dv, -9.81 * up, up).rolling_vel_B) / (2 * eps)
+        np.testing.assert_allclose(fd, res.rolling_gyro_map_B[:, :, j], atol=1e-7)
+    assert np.abs(res.rolling_gyro_map_B[:, 0, 1]).min() > 0.5 * DESC.wheel.radius_m
 
 
 def test_kinematic_jacobian_matches_finite_differences() -> None:

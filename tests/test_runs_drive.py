@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 import yaml
+from runs_helpers import finish, launch, report, wait_running
 
 from mission.teleop import drive
-from runs_helpers import finish, launch, report, wait_running
 
 IDEAL = ("--actuators", "ideal", "--no-dashboard")
 
