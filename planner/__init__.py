@@ -1,1 +1,2 @@
-"""Whole-body MPC and gait sequence generation (its own process on the LPC). Not built yet (issue 7)."""
+"""Planner (its own process on the LPC, 20-50 Hz): whole-body MPC (``planner.mpc``) and the
+gait sequence generator. Pure libraries; the process shell wires them to Zenoh."""

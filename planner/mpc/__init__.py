@@ -1,0 +1,54 @@
+"""Whole-body MPC of the wheeled quadruped (Bjelonic 2021, ch. 5): kinodynamic model,
+contact constraints, tracking cost, multiple-shooting SQP (real-time iteration) on piqp.
+
+Public API:
+
+* :class:`MpcParams`, :class:`CostWeights`, :class:`SolverSettings` (``params``).
+* :class:`KinodynamicModel`, :class:`RobotConstants`, state/input layout (``model``).
+* :func:`reference_from_command`, :class:`TorsoReference` (``cost``).
+* :func:`linearize`, :func:`build_qp`, :class:`QpProblem` (``qp_build``; pure, no solver).
+* :class:`WholeBodyMpc`, :func:`solve_qp` (``sqp``).
+* :class:`MpcPlan`, :func:`predicted_com`, :func:`sample_plan`, :class:`PlanSample` (``plan``).
+
+Pure library: no I/O, no wall clock; time is sim time passed in.
+"""
+
+from .constraints import contact_velocity, friction_pyramid, swing_normal_velocity
+from .cost import TorsoReference, input_reference, reference_from_command, weight_diagonals
+from .model import NU, NX, KinodynamicModel, LegKinematics, RobotConstants, euler_from_matrix, rot_zyx
+from .params import CostWeights, MpcParams, SolverSettings
+from .plan import STATUSES, MpcPlan, PlanSample, predicted_com, sample_plan
+from .qp_build import Linearization, QpProblem, build_qp, linearize
+from .sqp import QpSolution, WholeBodyMpc, solve_qp
+
+__all__ = [
+    "NU",
+    "NX",
+    "STATUSES",
+    "CostWeights",
+    "KinodynamicModel",
+    "LegKinematics",
+    "Linearization",
+    "MpcParams",
+    "MpcPlan",
+    "PlanSample",
+    "QpProblem",
+    "QpSolution",
+    "RobotConstants",
+    "SolverSettings",
+    "TorsoReference",
+    "WholeBodyMpc",
+    "build_qp",
+    "contact_velocity",
+    "euler_from_matrix",
+    "friction_pyramid",
+    "input_reference",
+    "linearize",
+    "predicted_com",
+    "reference_from_command",
+    "rot_zyx",
+    "sample_plan",
+    "solve_qp",
+    "swing_normal_velocity",
+    "weight_diagonals",
+]

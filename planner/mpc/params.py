@@ -1,0 +1,136 @@
+"""Frozen parameters of the whole-body MPC (horizon, weights, limits, solver settings).
+
+Units are in the field names or docstrings. Variants are made with
+``dataclasses.replace``; every record validates itself at construction.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from rwlink.errors import ConfigError
+
+Integrator = Literal["euler", "rk2"]
+INTEGRATORS: tuple[str, ...] = ("euler", "rk2")
+
+
+def _positive(name: str, value: float) -> None:
+    if not (math.isfinite(value) and value > 0):
+        raise ConfigError(f"{name}={value} must be finite and > 0")
+
+
+def _nonneg(name: str, values: tuple[float, ...]) -> None:
+    bad = [v for v in values if not (math.isfinite(v) and v >= 0)]
+    if bad:
+        raise ConfigError(f"{name}={values}: every weight must be finite and >= 0 (bad: {bad})")
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """Diagonal weights of the running cost (eq 5.3), l = 1/2 x~'Q x~ + 1/2 u~'R u~.
+
+    Triplets are per axis. Orientation is ZYX Euler (roll, pitch, yaw) [1/rad^2];
+    position [1/m^2]; body angular rate [s^2/rad^2]; CoM linear velocity (world)
+    [s^2/m^2]; leg joint positions to the nominal stance [1/rad^2]; contact forces
+    to the gravity-compensating distribution [1/N^2]; leg joint velocities [s^2/rad^2].
+    ``terminal_scale`` multiplies Q at the last node (a crude terminal cost phi).
+    """
+
+    orientation: tuple[float, float, float] = (200.0, 200.0, 100.0)
+    position: tuple[float, float, float] = (100.0, 100.0, 400.0)
+    angular_rate: tuple[float, float, float] = (2.0, 2.0, 2.0)
+    linear_velocity: tuple[float, float, float] = (20.0, 20.0, 20.0)
+    joint_position: float = 5.0
+    force: float = 1e-4
+    joint_velocity: float = 0.5
+    terminal_scale: float = 5.0
+
+    def __post_init__(self) -> None:
+        for name in ("orientation", "position", "angular_rate", "linear_velocity"):
+            vals = tuple(float(v) for v in getattr(self, name))
+            if len(vals) != 3:
+                raise ConfigError(f"CostWeights.{name} needs 3 values (x, y, z), got {len(vals)}")
+            _nonneg(f"CostWeights.{name}", vals)
+        _nonneg("CostWeights.joint_position/terminal_scale", (self.joint_position, self.terminal_scale))
+        # R must be positive definite (eq 5.3), or the QP loses strict convexity in u.
+        _positive("CostWeights.force", self.force)
+        _positive("CostWeights.joint_velocity", self.joint_velocity)
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """SQP and QP settings.
+
+    rti_iterations: SQP iterations per :meth:`WholeBodyMpc.solve` (1 = real-time iteration).
+    qp_max_iter: piqp iteration cap.
+    qp_eps_abs, qp_eps_rel: piqp tolerances.
+    max_state_step: a QP step whose state part exceeds this in the infinity norm (mixed
+        units: rad, m, rad/s, m/s) is treated as divergence and rejected.
+    max_defect: after the step, a dynamics defect above this (infinity norm) is divergence.
+    step_tol: SQP stops early when the step's infinity norm (forces scaled by 1/(m g)) falls
+        below this.
+    """
+
+    rti_iterations: int = 1
+    qp_max_iter: int = 60
+    qp_eps_abs: float = 1e-6
+    qp_eps_rel: float = 1e-7
+    max_state_step: float = 5.0
+    max_defect: float = 0.5
+    step_tol: float = 1e-6
+
+    def __post_init__(self) -> None:
+        if self.rti_iterations < 1 or self.qp_max_iter < 1:
+            raise ConfigError(f"rti_iterations={self.rti_iterations} and qp_max_iter={self.qp_max_iter} "
+                              "must be >= 1")
+        for name in ("qp_eps_abs", "qp_eps_rel", "max_state_step", "max_defect", "step_tol"):
+            _positive(f"SolverSettings.{name}", getattr(self, name))
+
+
+@dataclass(frozen=True)
+class MpcParams:
+    """Whole-body MPC parameters.
+
+    dt_s: node spacing [s]; horizon_s: horizon T [s] (N = round(T / dt) intervals).
+    integrator: ``"euler"`` or ``"rk2"`` (explicit midpoint) for the discretisation.
+    friction_coeff: Coulomb friction mu of the (inscribed) friction pyramid.
+    min_normal_force_n, max_normal_force_n: bounds on a ground leg's normal force [N].
+    swing_apex_m: apex of the swing height profile along the terrain normal [m].
+    nominal_swing_s: swing duration [s] assumed for a swing cut by the start or the end of
+        the horizon (its true lift-off or touch-down lies outside the contact sequence).
+    joint_velocity_limit_radps: |u_j| bound [rad/s] (defaults to the drives' 7.5 rad/s).
+    weights, solver: see :class:`CostWeights`, :class:`SolverSettings`.
+    """
+
+    dt_s: float = 0.05
+    horizon_s: float = 1.0
+    integrator: Integrator = "rk2"
+    friction_coeff: float = 0.6
+    min_normal_force_n: float = 0.0
+    max_normal_force_n: float = 600.0
+    swing_apex_m: float = 0.08
+    nominal_swing_s: float = 0.425
+    joint_velocity_limit_radps: float = 7.5
+    weights: CostWeights = field(default_factory=CostWeights)
+    solver: SolverSettings = field(default_factory=SolverSettings)
+
+    def __post_init__(self) -> None:
+        for name in ("dt_s", "horizon_s", "friction_coeff", "max_normal_force_n", "nominal_swing_s",
+                     "joint_velocity_limit_radps"):
+            _positive(f"MpcParams.{name}", getattr(self, name))
+        if self.integrator not in INTEGRATORS:
+            raise ConfigError(f"MpcParams.integrator={self.integrator!r}; valid: {', '.join(INTEGRATORS)}")
+        if not 0 <= self.min_normal_force_n < self.max_normal_force_n:
+            raise ConfigError(f"normal force bounds [{self.min_normal_force_n}, {self.max_normal_force_n}] N "
+                              "need 0 <= min < max")
+        if not (math.isfinite(self.swing_apex_m) and self.swing_apex_m >= 0):
+            raise ConfigError(f"MpcParams.swing_apex_m={self.swing_apex_m} must be finite and >= 0")
+        if self.n_intervals < 1:
+            raise ConfigError(f"horizon_s={self.horizon_s} < dt_s={self.dt_s}: empty horizon")
+
+    @property
+    def n_intervals(self) -> int:
+        """N, the number of shooting intervals (inputs); there are N + 1 state nodes."""
+        return int(round(self.horizon_s / self.dt_s))
