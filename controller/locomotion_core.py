@@ -52,6 +52,8 @@ class LocomotionParams:
     planned on the ground that has lost it (a wheel over an edge) reaches down along
     the normal, to this depth below its nominal place [m] at this speed [m/s], once the
     estimator has felt no contact for lost_after_s [s] (impacts flicker the flags);
+    plan_stale_s: an MPC plan older than this [s] (from its t0) is not tracked: the loop
+    falls back to driving on its own references with all wheels down;
     max_consecutive_failures: unusable WBC steps in a row that latch the fallback;
     limits: rate limits of the command."""
 
@@ -61,6 +63,7 @@ class LocomotionParams:
     reach_depth_m: float = 0.25
     reach_speed_mps: float = 0.6
     lost_after_s: float = 0.0
+    plan_stale_s: float = 0.1
     max_consecutive_failures: int = 10
 
     limits: DriveLimits = field(default_factory=DriveLimits)
@@ -151,9 +154,23 @@ class LocomotionCore:
         self.consecutive_failures = 0
         self.unusable_steps = 0
         self._initialized = False
+        self._mpc_plan = None
+        self._tracker = None
+        self.plans_tracked = 0
+        self.stale_plan_ticks = 0
         self._no_contact_s = np.zeros(4)
         self.timer = timer
         self.last_ms = (0.0, 0.0)
+
+    def use_plan(self, plan) -> None:  # noqa: ANN001 - planner.mpc.MpcPlan | None
+        """The newest whole-body MPC plan (None: drive on the loop's own references)."""
+        if plan is not None and self._tracker is None:
+            from controller.plan_tracking import PlanTracker
+
+            self._tracker = PlanTracker(self.desc, pin_model(self.desc.wheel))
+        if plan is not None and plan is not self._mpc_plan:
+            self.plans_tracked += 1
+        self._mpc_plan = plan
 
     def step(self, t_s: float, dt_s: float, accel: np.ndarray | None, gyro: np.ndarray | None,
              q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
@@ -189,12 +206,19 @@ class LocomotionCore:
                                          self.geometry, dt_s, normal)
         plan = self.scheduler.at(t_s)
         ref = self._with_swing(ref, plan, normal)
+        planned = np.asarray(plan.contact)
+        mpc = self._mpc_plan
+        if mpc is not None:
+            if 0.0 <= t_s - mpc.t0_s <= self.params.plan_stale_s:
+                ref, planned = self._tracker.reference(mpc, t_s, normal)
+            else:
+                self.stale_plan_ticks += 1  # drive on the loop's own references meanwhile
         # A leg planned on the ground that the estimator feels in the air (a wheel over
         # an edge) is treated as swinging: no rolling constraint, no force asked of it.
         felt = np.asarray(est.contact)
         self._no_contact_s = np.where(felt, 0.0, self._no_contact_s + dt_s)
-        contact = np.asarray(plan.contact) & (self._no_contact_s <= self.params.lost_after_s)
-        ref = self._with_reach(ref, np.asarray(plan.contact) & ~contact, normal)
+        contact = planned & (self._no_contact_s <= self.params.lost_after_s)
+        ref = self._with_reach(ref, planned & ~contact, normal)
         cmd = self.wbc.step(WbcInput(qp, vp, contact, normal, ref))
         if cmd.status not in USABLE:
             self.unusable_steps += 1
