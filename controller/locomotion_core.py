@@ -210,7 +210,7 @@ class LocomotionCore:
         mpc = self._mpc_plan
         if mpc is not None:
             if 0.0 <= t_s - mpc.t0_s <= self.params.plan_stale_s:
-                ref, planned = self._tracker.reference(mpc, t_s, normal)
+                ref, planned = self._tracker.reference(mpc, t_s, normal, qp, vp, est.contact)
             else:
                 self.stale_plan_ticks += 1  # drive on the loop's own references meanwhile
         # A leg planned on the ground that the estimator feels in the air (a wheel over

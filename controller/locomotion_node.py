@@ -27,7 +27,13 @@ from actuator_emulator.protocol.buses import open_mission_bus
 from actuator_emulator.protocol.codec import BUS_NAMES, CanCodec
 from actuator_emulator.protocol.multiplex import Multiplexer
 from controller.drive_master import BringUpError, DriveMaster, joint_name
-from controller.loop_shell import CoreStats, TeleopInbox, core_from_mission, state_message
+from controller.loop_shell import (
+    CoreStats,
+    PlanInbox,
+    TeleopInbox,
+    core_from_mission,
+    state_message,
+)
 from robot_sim.description import load_description
 from rwlink.keys import key
 from rwlink.messages import ImuSample, TickAck
@@ -52,6 +58,8 @@ class LocomotionLoop:
         self.parts = CoreStats(self.core)
         self.teleop = TeleopInbox(io, ctx.run_id, self.cfg.teleop_timeout_s)
         self.publish_state = io.publisher("state")
+        self.plans = PlanInbox(io, ctx.run_id, ctx.mission, ctx.mode == "lockstep",
+                               self.publish_state)
         self.mux = Multiplexer(buses)
         io.subscribe(key(ctx.run_id, "world", "plant", "imu"), ImuSample, self.mux.post)
         self.publish_sent = io.publisher("commands_sent")
@@ -168,6 +176,9 @@ class LocomotionLoop:
                     break
         t1 = time.perf_counter()
         q, dq, tau = self.master.joint_state()
+        self.core.use_plan(self.plans.plan_for(
+            k, self.io.stop_requested.is_set,
+            lambda j: self.io.heartbeat("waiting", j, self.sim_time_s, "MPC plan")))
         out = self.core.step(imu.sim_time_s, self.ctx.tick_s, np.asarray(imu.accel_mps2),
                              np.asarray(imu.gyro_radps), q, dq, tau, self.teleop.current())
         t2 = time.perf_counter()
@@ -183,8 +194,10 @@ class LocomotionLoop:
         self.parts.add(self.sim_time_s)
         self.stats_master.add(self.sim_time_s, ((t1 - t0) + (t3 - t2)) * 1e3)
         if k % self.cfg.state_every_ticks == 0:
-            self.publish_state(state_message(out, k, self.sim_time_s, self.core.unusable_steps,
-                                             (t2 - t1) * 1e3))
+            state = state_message(out, k, self.sim_time_s, self.core.unusable_steps,
+                                  (t2 - t1) * 1e3, *((q, dq) if self.plans.enabled else ()))
+            self.plans.sent_state(state)
+            self.publish_state(state)
         self.tick = k
         return True
 
@@ -192,6 +205,8 @@ class LocomotionLoop:
         ctrl = self.parts.controller(self.ctx.tick_s)
         ctrl["decode_errors"] = self.io.counters.decode_errors
         ctrl["teleop_commands"] = self.teleop.received
+        ctrl.update(plans_received=self.plans.received, plans_tracked=self.core.plans_tracked,
+                    stale_plan_ticks=self.core.stale_plan_ticks, plan_waits=self.plans.waits)
         master = self.stats_master.summary(self.ctx.tick_s)
         master.update(self.master.summary())
         master["deadline_misses"] = self.timeouts

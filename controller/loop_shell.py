@@ -18,7 +18,7 @@ from mission.config import ControllerConfig
 from robot_sim.description import load_description
 from rwlink.config import from_dict
 from rwlink.keys import key
-from rwlink.messages import LocomotionState, VelocityCommand
+from rwlink.messages import LocomotionState, MpcPlanMsg, VelocityCommand
 from rwlink.participant import LoopStats
 from rwlink.session import NodeIO
 
@@ -93,9 +93,88 @@ class CoreStats:
         return s
 
 
+class PlanInbox:
+    """The planner's plans by due tick, for the loop.
+
+    Lockstep: at a tick where a plan falls due (``(k - latency) % period == 0``) the loop
+    waits for exactly that plan, re-publishing the state it is computed from while it
+    waits (so a restarted planner catches up), which keeps runs reproducible.
+    Realtime: the newest plan that has arrived, never waiting.
+    """
+
+    def __init__(self, io: NodeIO, run_id: str, mission: dict[str, Any], lockstep: bool,
+                 publish_state) -> None:  # noqa: ANN001
+        from mission.config import PlannerConfig
+
+        cfg = from_dict(PlannerConfig, mission.get("planner"), "$.planner")
+        self.enabled = cfg.enabled
+        self.period, self.latency = cfg.period_ticks, cfg.latency_ticks
+        self.lockstep = lockstep
+        self.publish_state = publish_state
+        self._cond = threading.Condition()
+        self._by_due: dict[int, MpcPlanMsg] = {}
+        self._newest: MpcPlanMsg | None = None
+        self._states: dict[int, LocomotionState] = {}
+        self.current = None  # planner.mpc.MpcPlan in use
+        self._current_due = -1
+        self.received = 0
+        self.waits = 0
+        if self.enabled:
+            io.subscribe(key(run_id, "lpc", "planner", "plan"), MpcPlanMsg, self._on)
+
+    def _on(self, msg: MpcPlanMsg) -> None:
+        with self._cond:
+            self.received += 1
+            self._by_due[msg.due_tick] = msg
+            while len(self._by_due) > 16:
+                del self._by_due[min(self._by_due)]
+            if self._newest is None or msg.due_tick >= self._newest.due_tick:
+                self._newest = msg
+            self._cond.notify_all()
+
+    def sent_state(self, msg: LocomotionState) -> None:
+        """Remember a published state (to re-publish it while its plan is awaited)."""
+        if self.enabled:
+            self._states[msg.tick] = msg
+            while len(self._states) > 16:
+                del self._states[min(self._states)]
+
+    def due_at(self, tick: int) -> bool:
+        src = tick - self.latency
+        return self.enabled and src >= 0 and src % self.period == 0
+
+    def plan_for(self, tick: int, stopping, heartbeat):  # noqa: ANN001, ANN201
+        """The plan to track at ``tick`` (None: none yet); see the class doc."""
+        if not self.enabled:
+            return None
+        msg = None
+        if self.lockstep and self.due_at(tick):
+            t_resend = time.monotonic() + 0.05
+            with self._cond:
+                while tick not in self._by_due and not stopping():
+                    self.waits += 1
+                    self._cond.wait(0.01)
+                    heartbeat(tick)
+                    if time.monotonic() > t_resend and (s := self._states.get(
+                            tick - self.latency)) is not None:
+                        self.publish_state(s)
+                        t_resend = time.monotonic() + 0.05
+                msg = self._by_due.get(tick)
+        elif not self.lockstep:
+            with self._cond:
+                msg = self._newest
+        if msg is not None and msg.due_tick != self._current_due and (
+                msg.due_tick <= tick or not self.lockstep):
+            from planner.plan_message import from_message
+
+            self.current = from_message(msg)
+            self._current_due = msg.due_tick
+        return self.current
+
+
 def state_message(out: LocomotionOutput, tick: int, sim_time_s: float, qp_failures: int,
-                  solve_ms: float) -> LocomotionState:
-    """The LocomotionState of one tick's output."""
+                  solve_ms: float, q_joints=None, dq_joints=None) -> LocomotionState:  # noqa: ANN001
+    """The LocomotionState of one tick's output (with the joints when the planner needs them)."""
     e = out.estimate
     ref = out.reference
     ref_v = ref.base_linvel_W.tolist() if ref is not None else [0.0, 0.0, 0.0]
@@ -105,4 +184,6 @@ def state_message(out: LocomotionOutput, tick: int, sim_time_s: float, qp_failur
         e.base_linvel_mps.tolist(), e.base_angvel_radps.tolist(),
         [bool(c) for c in e.contact], e.contact_force_n.reshape(12).tolist(),
         e.terrain_normal.tolist(), float(out.command[0]), float(out.command[1]), ref_v, ref_w,
-        out.mode, qp_failures, solve_ms)
+        out.mode, qp_failures, solve_ms,
+        None if q_joints is None else [float(x) for x in q_joints],
+        None if dq_joints is None else [float(x) for x in dq_joints])

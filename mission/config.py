@@ -54,6 +54,36 @@ class ControllerConfig:
 
 
 @dataclass(frozen=True)
+class PlannerConfig:
+    """The whole-body MPC process on the LPC (off by default).
+
+    period_ticks: it plans every this many ticks (8 = 50 Hz) from the loop's
+    LocomotionState; latency_ticks: its plan is used from that many ticks later (the
+    modeled compute time; in lockstep the loop waits for it there). gait: the contact
+    sequence it plans with: a gait of the library (``trot`` ...) or ``generated``
+    (online, from the kinematic leg utilities, thesis section 5.5.2).
+    """
+
+    enabled: bool = False
+    period_ticks: int = 8
+    latency_ticks: int = 8
+    gait: str = "trot"
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.period_ticks <= 400:
+            raise ConfigError(f"period_ticks={self.period_ticks}: must lie in [1, 400]")
+        if not 1 <= self.latency_ticks <= 400:
+            raise ConfigError(f"latency_ticks={self.latency_ticks}: must lie in [1, 400]")
+        if self.gait != "generated":
+            from controller.gait import gait_by_name
+
+            try:
+                gait_by_name(self.gait)
+            except ConfigError as e:
+                raise ConfigError(f"gait: {e} (or: generated)") from None
+
+
+@dataclass(frozen=True)
 class SupervisionConfig:
     """How the launcher watches its processes.
 
@@ -121,6 +151,7 @@ class MissionConfig:
     rtf_target: float = 1.0
     plant: PlantConfig = field(default_factory=PlantConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
     supervision: SupervisionConfig = field(default_factory=SupervisionConfig)
     zenoh: ZenohOptions = field(default_factory=ZenohOptions)
     can: CanOptions = field(default_factory=CanOptions)
@@ -140,6 +171,15 @@ class MissionConfig:
             raise ConfigError(f"idle_participants={self.idle_participants} must lie in [0, 32]")
         if not 0.0 <= self.idle_work_ms <= 100.0:
             raise ConfigError(f"idle_work_ms={self.idle_work_ms} must lie in [0, 100] ms")
+        if self.planner.enabled:
+            if self.controller.type != "wbc":
+                raise ConfigError("planner.enabled needs controller.type: wbc (the WBC tracks "
+                                  "the plan)")
+            if self.planner.period_ticks % self.controller.state_every_ticks:
+                raise ConfigError(
+                    f"planner.period_ticks={self.planner.period_ticks} must be a multiple of "
+                    f"controller.state_every_ticks={self.controller.state_every_ticks} (the "
+                    "planner plans from the loop's published states)")
 
     @property
     def ticks(self) -> int:

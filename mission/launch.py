@@ -96,6 +96,11 @@ def describe(m: MissionConfig, viewer: str = "none") -> LaunchDescription:
             "lpc-locomotion", "lpc",
             (NodeSpec("controller", "lpc", "controller.locomotion_node:run"),),
             restartable=False))
+    if m.planner.enabled:  # the loop waits for its plans (lockstep): no clock participant
+        processes.append(ProcessSpec(
+            "lpc-planner", "lpc",
+            (NodeSpec("planner", "lpc", "planner.node:run",
+                      Schedule(m.planner.period_ticks, m.planner.latency_ticks)),)))
     for i in range(m.idle_participants):
         name = f"idle{i}"
         processes.append(ProcessSpec(f"lpc-{name}", "lpc",

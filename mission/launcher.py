@@ -253,6 +253,15 @@ class Launcher:
         evaluation = plant.get("evaluation") or {}
         report["tracking"].update(evaluation.get("tracking") or {})
         report["estimator"].update(evaluation.get("estimator") or {})
+        pl = evaluation.get("planner") or {}
+        if pl.get("prediction_samples"):
+            report["nodes"].setdefault("planner", {}).update(
+                prediction_error_m=pl["prediction_error_m"],
+                prediction_error_std_m=pl["prediction_error_std_m"],
+                prediction_samples=pl["prediction_samples"])
+            report["planner"].update({k: pl[k] for k in ("prediction_error_m",
+                                                         "prediction_error_std_m",
+                                                         "prediction_samples")})
         if evaluation.get("contact"):
             report["estimator"]["contact_precision"] = evaluation["contact"].get("precision")
             report["estimator"]["contact_recall"] = evaluation["contact"].get("recall")

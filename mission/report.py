@@ -28,6 +28,8 @@ def empty_report(mission: str, mode: str, seed: int) -> dict[str, Any]:
                      "yaw_rate_rmse_radps": None},
         "estimator": {"velocity_rmse_mps": None, "position_drift_pct": None,
                       "roll_pitch_rmse_deg": None, "yaw_drift_deg": None},
+        "planner": {"prediction_error_m": None, "prediction_error_std_m": None,
+                    "prediction_samples": None},
         "nodes": {n: dict.fromkeys(NODE_KEYS) for n in NODE_NAMES},
         "can": {b: {"load_pct": None, "frames": None, "errors": None, "dropped": None}
                 for b in CAN_BUSES},
@@ -40,7 +42,7 @@ def merge_node(report: dict[str, Any], name: str, stats: dict[str, Any]) -> None
     """Put one node's stats under ``nodes.<name>`` (contract keys first, extras kept)."""
     entry = report["nodes"].setdefault(name, dict.fromkeys(NODE_KEYS))
     for k, v in stats.items():
-        if k not in ("plant_metrics", "also", "can_bus"):
+        if k not in ("plant_metrics", "also", "can_bus", "evaluation"):
             entry[k] = v
 
 

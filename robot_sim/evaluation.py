@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from estimator.accuracy import accuracy
-from rwlink.messages import LocomotionState
+from rwlink.messages import LocomotionState, MpcPlanMsg
 
 from .plant import Truth
 
@@ -45,6 +45,34 @@ class LocomotionEvaluation:
         self._states: dict[int, LocomotionState] = {}
         self._lock = threading.Lock()
         self.max_ticks = max_ticks
+        # eq. 5.8: CoM predicted T ahead by each accepted plan, by the tick it is for
+        self._predicted: dict[int, np.ndarray] = {}
+        self.prediction_errors: list[float] = []
+        self.plans = 0
+
+    def on_plan(self, msg: MpcPlanMsg, tick_s: float, horizon_s: float = 0.8) -> None:
+        """An MPC plan (any thread): keep its CoM prediction ``horizon_s`` ahead."""
+        if msg.status not in ("solved", "max_iter") or horizon_s > msg.n * msg.dt_s:
+            return
+        com = np.asarray(msg.com_pos_W).reshape(msg.n + 1, 3)
+        s = horizon_s / msg.dt_s
+        k = min(int(s), msg.n - 1)
+        w = s - k
+        with self._lock:
+            self.plans += 1
+            target = int(round((msg.t0_s + horizon_s) / tick_s))
+            self._predicted[target] = (1.0 - w) * com[k] + w * com[k + 1]
+            while len(self._predicted) > 4096:
+                del self._predicted[min(self._predicted)]
+
+    def on_com(self, tick: int, com_W: np.ndarray) -> None:
+        """The realized whole-body CoM (3,) [m] at ``tick``."""
+        if not self._predicted:
+            return
+        with self._lock:
+            pred = self._predicted.pop(tick, None)
+        if pred is not None:
+            self.prediction_errors.append(float(np.linalg.norm(pred - com_W)))
 
     def on_truth(self, tick: int, t: Truth) -> None:
         if tick % self.every:
@@ -67,8 +95,13 @@ class LocomotionEvaluation:
         with self._lock:
             states = dict(self._states)
         ticks = sorted(t for t in states if t in self._truth)
+        errs = np.asarray(self.prediction_errors)
         out: dict[str, Any] = {"samples": len(ticks), "estimator": {}, "tracking": {},
-                               "contact": {}}
+                               "contact": {}, "planner": {
+                                   "prediction_error_m": float(errs.mean()) if errs.size else None,
+                                   "prediction_error_std_m": float(errs.std()) if errs.size else None,
+                                   "prediction_samples": int(errs.size),
+                                   "plans_scored": self.plans}}
         if len(ticks) < 2:
             return out
         s = [states[t] for t in ticks]

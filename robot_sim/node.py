@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from robot_sim.config import PlantConfig
@@ -31,6 +32,7 @@ from rwlink.messages import (
     JointCommand,
     JointState,
     LocomotionState,
+    MpcPlanMsg,
     SensorFrame,
     TruthState,
 )
@@ -62,6 +64,9 @@ class PlantNode:
         self.evaluation = LocomotionEvaluation(every)
         io.subscribe(key(ctx.run_id, "lpc", "controller", "state"), LocomotionState,
                      self.evaluation.on_state)
+        io.subscribe(key(ctx.run_id, "lpc", "planner", "plan"), MpcPlanMsg,
+                     lambda m: self.evaluation.on_plan(m, self.cfg.tick_s))
+        self._root_body = mujoco.mj_name2id(self.plant.model, mujoco.mjtObj.mjOBJ_BODY, "base")
         self.targets = JointTargets.zero()
         self.gates: dict[Participant, DueGate[Any]] = {}
         self.misses: dict[str, int] = collections.Counter()
@@ -121,6 +126,7 @@ class PlantNode:
         if k % PREVIEW_EVERY_TICKS == 0:
             self.pub_preview(truth)
         self.evaluation.on_truth(k, t)
+        self.evaluation.on_com(k, p.data.subtree_com[self._root_body])
         if k > 0:
             self.metrics.update(k, t.base_pos_m, t.base_quat_wxyz, t.base_linvel_mps,
                                 t.joint_tau_nm, t.joint_vel_radps, p.start_height_m,

@@ -211,7 +211,7 @@ ControllerMode = Literal["stand", "wbc", "fallback"]
 Forces4x3 = Annotated[list[float], msgspec.Meta(min_length=12, max_length=12)]
 
 
-class LocomotionState(_Msg, tag="rw.LocomotionState/1"):
+class LocomotionState(_Msg, tag="rw.LocomotionState/2"):
     """What the locomotion loop believes and wants at one tick (its own estimate only).
 
     est_*: the EKF's base position (3,) W [m], orientation quat wxyz B->W, linear
@@ -238,13 +238,75 @@ class LocomotionState(_Msg, tag="rw.LocomotionState/1"):
     mode: ControllerMode
     qp_failures: Annotated[int, msgspec.Meta(ge=0)]
     solve_ms: float
+    joint_pos_rad: Joints | None = None  # the drives' joint states (the planner's input)
+    joint_vel_radps: Joints | None = None
 
     def __post_init__(self) -> None:
+        for f in ("joint_pos_rad", "joint_vel_radps"):
+            if getattr(self, f) is not None:
+                _finite(self, f)
         _finite(self, "sim_time_s", "est_pos_m", "est_quat_wxyz", "est_linvel_mps",
                 "est_angvel_radps", "contact_force_n", "terrain_normal", "cmd_forward_mps",
                 "cmd_yaw_rate_radps", "ref_linvel_mps", "ref_yaw_rate_radps", "solve_ms")
 
 
+Floats = list[float]
+
+
+class MpcPlanMsg(_Msg, tag="rw.MpcPlan/1"):
+    """A whole-body MPC plan (planner -> locomotion loop), computed from the
+    LocomotionState of ``source_tick``, to be used from ``due_tick`` on.
+
+    Nodes at t0_s + k dt_s, k = 0..n (n intervals). Row-major flattened arrays:
+    x (n+1, 24), u (n, 24), contact (n, 4), forces_W (n, 4, 3) [N], base_pos_W (n+1, 3)
+    [m], base_quat_xyzw (n+1, 4), base_linvel_W (n+1, 3) [m/s], base_angvel_W (n+1, 3)
+    [rad/s], com_pos_W (n+1, 3) [m], joint_pos (n+1, 16) [rad], joint_vel (n, 16)
+    [rad/s], contact_vel_W (n, 4, 3) [m/s] (see planner.mpc.MpcPlan).
+    """
+
+    due_tick: Tick
+    source_tick: Tick
+    t0_s: float
+    dt_s: Annotated[float, msgspec.Meta(gt=0.0)]
+    n: Annotated[int, msgspec.Meta(ge=1, le=200)]
+    status: Name
+    iterations: Annotated[int, msgspec.Meta(ge=0)]
+    qp_iterations: Annotated[int, msgspec.Meta(ge=0)]
+    x: Floats
+    u: Floats
+    contact: list[bool]
+    forces_W: Floats
+    base_pos_W: Floats
+    base_quat_xyzw: Floats
+    base_linvel_W: Floats
+    base_angvel_W: Floats
+    com_pos_W: Floats
+    joint_pos: Floats
+    joint_vel: Floats
+    contact_vel_W: Floats
+    max_defect: float
+    max_contact_vel: float
+    solve_ms: float
+
+    #: (field, values per node, nodes: "n1" = n + 1 or "n")
+    LAYOUT = (("x", 24, "n1"), ("u", 24, "n"), ("contact", 4, "n"), ("forces_W", 12, "n"),
+              ("base_pos_W", 3, "n1"), ("base_quat_xyzw", 4, "n1"), ("base_linvel_W", 3, "n1"),
+              ("base_angvel_W", 3, "n1"), ("com_pos_W", 3, "n1"), ("joint_pos", 16, "n1"),
+              ("joint_vel", 16, "n"), ("contact_vel_W", 12, "n"))
+
+    def __post_init__(self) -> None:
+        if self.due_tick < self.source_tick:
+            raise ValueError("MpcPlanMsg due_tick precedes source_tick")
+        for f, width, nodes in self.LAYOUT:
+            want = width * (self.n + 1 if nodes == "n1" else self.n)
+            if len(getattr(self, f)) != want:
+                raise ValueError(f"field `{f}` of MpcPlanMsg has {len(getattr(self, f))} "
+                                 f"values, expected {want}")
+            if f != "contact":
+                _finite(self, f)
+        _finite(self, "t0_s", "dt_s", "max_defect", "max_contact_vel", "solve_ms")
+
+
 SCHEMAS = (*SCHEMAS, TickAck, ImuSample, JointState, BusDriveOutput, VelocityCommand,
-           LocomotionState)
+           LocomotionState, MpcPlanMsg)
 SCHEMA_BY_NAME: dict[str, type[_Msg]] = {s.__name__: s for s in SCHEMAS}

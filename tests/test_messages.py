@@ -26,6 +26,7 @@ from rwlink.messages import (
     JointCommand,
     JointState,
     LocomotionState,
+    MpcPlanMsg,
     SensorFrame,
     TickAck,
     TruthState,
@@ -73,6 +74,30 @@ def bus_outputs(draw: st.DrawFn) -> BusDriveOutput:
                           draw(vec(4)), draw(vec(4)), draw(vec(4, nonneg)), draw(vec(4, nonneg)))
 
 
+@st.composite
+def mpc_plans(draw: st.DrawFn) -> MpcPlanMsg:
+    n = draw(st.integers(min_value=1, max_value=4))
+    arrays = {}
+    for f, width, nodes in MpcPlanMsg.LAYOUT:
+        size = width * (n + 1 if nodes == "n1" else n)
+        arrays[f] = draw(st.lists(st.booleans() if f == "contact" else finite,
+                                  min_size=size, max_size=size))
+    source = draw(st.integers(min_value=0, max_value=2**62))
+    return MpcPlanMsg(source + draw(st.integers(0, 100)), source, draw(finite),
+                      draw(st.floats(min_value=1e-3, max_value=1.0)), n,
+                      draw(st.sampled_from(["solved", "diverged", "max_iter"])),
+                      draw(st.integers(0, 50)), draw(st.integers(0, 500)), **arrays,
+                      max_defect=draw(finite), max_contact_vel=draw(finite),
+                      solve_ms=draw(finite))
+
+
+def _example_plan(n: int = 2) -> MpcPlanMsg:
+    arrays = {f: ([True] if f == "contact" else [0.5]) * w * (n + 1 if nodes == "n1" else n)
+              for f, w, nodes in MpcPlanMsg.LAYOUT}
+    return MpcPlanMsg(16, 8, 0.02, 0.05, n, "solved", 1, 12, **arrays, max_defect=1e-3,
+                      max_contact_vel=1e-3, solve_ms=15.0)
+
+
 STRATEGIES: dict[type, st.SearchStrategy] = {
     SensorFrame: st.builds(SensorFrame, ticks, finite, vec(3), vec(3), joints, joints, joints),
     JointCommand: joint_commands(),
@@ -93,7 +118,9 @@ STRATEGIES: dict[type, st.SearchStrategy] = {
         LocomotionState, ticks, finite, vec(3), vec(4), vec(3), vec(3),
         st.lists(st.booleans(), min_size=4, max_size=4), vec(12), vec(3), finite, finite,
         vec(3), finite, st.sampled_from(["stand", "wbc", "fallback"]),
-        st.integers(min_value=0, max_value=2**62), finite),
+        st.integers(min_value=0, max_value=2**62), finite, st.none() | joints,
+        st.none() | joints),
+    MpcPlanMsg: mpc_plans(),
 }
 
 any_message = st.one_of(*(STRATEGIES[s] for s in SCHEMAS))
@@ -118,6 +145,7 @@ EXAMPLES: dict[type, msgspec.Struct] = {
                                      [1.0, 0.0, 0.0], [0.0] * 3, [True] * 4,
                                      [0.0, 0.0, 137.0] * 4, [0.0, 0.0, 1.0], 1.0, 0.0,
                                      [1.0, 0.0, 0.0], 0.0, "wbc", 0, 0.8),
+    MpcPlanMsg: _example_plan(),
 }
 
 
