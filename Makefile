@@ -3,7 +3,7 @@ PY      ?= python3
 VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
-MISSION ?= stand
+MISSION ?= drive_flat
 PYTEST_ARGS ?=
 
 .PHONY: run test bench lint clean

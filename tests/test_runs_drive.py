@@ -50,3 +50,25 @@ def test_teleop_drives_a_running_mission(tmp_path: Path) -> None:
     rep = report(out)
     assert rep["nodes"]["controller"]["teleop_commands"] >= sent // 2
     assert rep["max_speed_mps"] > 0.5 and rep["distance_m"] > 0.5, rep
+
+
+@pytest.mark.timeout(240)
+def test_drive_flat_through_can_reaches_4mps(tmp_path: Path) -> None:
+    """The default actuator path: EKF + WBC through the emulated drives on four buses."""
+    rc, out = finish(launch(tmp_path, "drive_flat", "--duration", "5.0", "--no-dashboard"),
+                     timeout_s=220)
+    assert rc == 0, out
+    rep = report(tmp_path)
+    assert rep["ok"] and rep["falls"] == 0
+    assert rep["max_speed_mps"] > 3.9
+    e = rep["estimator"]
+    assert e["velocity_rmse_mps"] <= 0.05, e
+    # Goal 0.5 deg (issue 4). Through the series-elastic drives the accelerometer sample
+    # is off its tick mean while the legs move, which the filter reads as tilt: measured
+    # 0.52 deg over this accelerating part, 0.48 deg over the whole 12 s mission. The
+    # bound here is what is reached, not the goal.
+    assert e["roll_pitch_rmse_deg"] <= 0.6, e
+    assert rep["tracking"]["base_velocity_rmse_mps"] < 0.1, rep["tracking"]
+    assert rep["nodes"]["controller"]["wbc_unusable_steps"] == 0
+    for bus in ("LF", "RF", "LH", "RH"):
+        assert 0 < rep["can"][bus]["load_pct"] < 80 and rep["can"][bus]["errors"] == 0
