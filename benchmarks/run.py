@@ -202,6 +202,10 @@ def main() -> None:
         drive[act] = launch_figures(0, dur, act, False, "drive_flat")
         print("  ", {k: v for k, v in drive[act].items() if k != "can"})
     results["drive_flat"] = drive
+    print("MPC real-time iteration (in-process, hybrid trot) ...", flush=True)
+    from benchmarks.mpc_bench import bench as mpc_bench
+    results["mpc"] = mpc_bench()
+    print("  ", results["mpc"])
     print("RTF emulated / ideal:", round(results["rtf_emulated_over_ideal"], 3))
     print("dashboard cost (loop wall time, ideal / emulated): "
           f"{results['dashboard_loop_time_cost_ideal']:+.0%} / "

@@ -1,0 +1,27 @@
+name: step_up
+description: >
+  Blind step up: a 0.20 m step driven at 1 m/s while hybrid trotting, the whole-body
+  MPC planning torso and wheels together.
+mode: lockstep
+seed: 0
+duration_s: 8.0
+actuators: emulated
+plant:
+  terrain:
+    - type: flat
+    - {type: step, start_x_m: 2.5, height_m: 0.20, length_m: 6.0, width_m: 3.0}
+  start: {x_m: 0.0, y_m: 0.0, yaw_deg: 0.0}
+controller:
+  type: wbc
+  locomotion:
+    gait: drive
+    limits: {max_accel_mps2: 1.0, max_speed_mps: 1.0}
+  command:
+    keyframes:
+      - {t_s: 1.0, forward_mps: 0.0}
+      - {t_s: 2.0, forward_mps: 1.0}
+      - {t_s: 7.0, forward_mps: 1.0}
+      - {t_s: 8.0, forward_mps: 0.0}
+planner:
+  enabled: true
+  gait: trot
