@@ -32,8 +32,10 @@ from robot_sim.description import RobotDescription, wheel_contact_point, wheel_s
 class PlanTracker:
     """Turns an MpcPlan into WbcReferences (one or two Pinocchio passes per tick)."""
 
-    def __init__(self, desc: RobotDescription, model: pin.Model) -> None:
+    def __init__(self, desc: RobotDescription, model: pin.Model,
+                 force_feedforward: bool = True) -> None:
         self.desc, self.model = desc, model
+        self.force_feedforward = force_feedforward  # hand the planned forces to the WBC
         self.data = model.createData()
         self.frames = [model.getFrameId(wheel_site_name(leg)) for leg in desc.leg_names]
         self.last_shift_m = 0.0  # the last re-anchoring shift along the normal [m]
@@ -115,7 +117,8 @@ class PlanTracker:
             wv, cv = wv + dv, cv
         zero = np.zeros((4, 3))
         ref = WbcReference(base, s.base_quat_xyzw, base_vel, s.base_angvel_W,
-                           acc, alpha, wp, wv, zero, cp, cv, zero)
+                           acc, alpha, wp, wv, zero, cp, cv, zero,
+                           s.forces_W if self.force_feedforward else None)
         return ref, planned
 
 

@@ -100,7 +100,9 @@ def build_levels(dyn: Dynamics, contact: np.ndarray, ref: WbcReference,
     if contact.any():
         p1_ineq.append(T.friction_pyramid(dyn, contact, params.friction_mu,
                                           params.min_normal_force_n))
-    p3 = [T.contact_force_minimization(params.force_weight)]
+    forces = None if ref.contact_force_W is None else np.where(
+        contact[:, None], np.asarray(ref.contact_force_W, dtype=float), 0.0)
+    p3 = [T.contact_force_minimization(params.force_weight, forces)]
     if contact.any():
         p3.insert(0, T.ground_leg_motion(dyn, contact, ref.contact_pos_W, ref.contact_vel_W,
                                          ref.contact_acc_W, g, params.ground_weight))
@@ -124,9 +126,11 @@ def _valid_input(inp: WbcInput) -> str:
     r = inp.reference
     values = [np.asarray(inp.q, dtype=float), np.asarray(inp.v, dtype=float),
               np.asarray(inp.terrain_normal, dtype=float)]
-    values += [np.asarray(getattr(r, name), dtype=float).ravel() for name in _REF_FIELDS]
+    values += [np.asarray(getattr(r, name), dtype=float).ravel() for name in _REF_FIELDS
+               if getattr(r, name) is not None]
     if not np.isfinite(np.concatenate(values)).all():  # one check; name the culprit after
-        for name, a in zip(("q", "v", "terrain_normal", *(f"reference.{f}" for f in _REF_FIELDS)),
+        names = [f"reference.{f}" for f in _REF_FIELDS if getattr(r, f) is not None]
+        for name, a in zip(("q", "v", "terrain_normal", *names),
                            values, strict=True):
             if not np.isfinite(a).all():
                 return f"{name} is not finite"

@@ -38,6 +38,8 @@ class WbcReference:
         swing legs (eq 3.11).
     contact_pos_W, contact_vel_W, contact_acc_W (4, 3): leg-fixed contact point
         references, used along the rolling direction for ground legs (eq 3.13).
+    contact_force_W (4, 3) [N] or None: planned contact forces (an MPC plan's); the
+        contact-force task at priority 3 pulls the forces towards them instead of zero.
     """
 
     base_pos_W: np.ndarray
@@ -52,6 +54,7 @@ class WbcReference:
     contact_pos_W: np.ndarray
     contact_vel_W: np.ndarray
     contact_acc_W: np.ndarray
+    contact_force_W: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

@@ -193,11 +193,15 @@ def ground_leg_motion(dyn: Dynamics, contact: np.ndarray, pos_W: np.ndarray,
     return EqualityTask("ground_leg_motion", weight * A, weight * (cx * a).sum(axis=1))
 
 
-def contact_force_minimization(weight: float) -> EqualityTask:
-    """weight * lambda = 0 (12 rows): picks the internal forces, reduces slippage."""
+def contact_force_minimization(weight: float,
+                               reference_W: np.ndarray | None = None) -> EqualityTask:
+    """weight * lambda = weight * lambda_ref (12 rows): picks the internal forces, reduces
+    slippage; lambda_ref (4, 3) [N] planned forces (e.g. an MPC plan's), default zero."""
     A = np.zeros((3 * N_LEGS, NX))
     A[:, _LAM] = weight * np.eye(3 * N_LEGS)
-    return EqualityTask("contact_force_minimization", A, np.zeros(3 * N_LEGS))
+    b = np.zeros(3 * N_LEGS) if reference_W is None else weight * np.asarray(
+        reference_W, dtype=float).reshape(3 * N_LEGS)
+    return EqualityTask("contact_force_minimization", A, b)
 
 
 def joint_torques(dyn: Dynamics, xi: np.ndarray) -> np.ndarray:

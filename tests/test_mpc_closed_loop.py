@@ -1,0 +1,256 @@
+"""Whole-body MPC and WBC in closed loop (thesis section 6.5.2) on the in-process plant.
+
+Plant (ideal actuators) + LocomotionCore (EKF in the loop, never ground truth) at
+400 Hz; the WholeBodyMpc runs every 8 ticks (50 Hz) from the core's estimate and its
+plan reaches ``core.use_plan`` 8 ticks (20 ms) later (modeled latency). The MPC's
+reference comes from the same velocity command (the core's plan frame, anchored to
+the ground under the estimated wheels); its contact sequence from a ContactScheduler
+or from the online gait generator (planner.gait_generation).
+
+Prediction error (thesis eq 5.8): for each plan, |predicted_com(plan, 0.8 s) - CoM|
+with the CoM measured on the plant after the tick at t0 + 0.8 s as MuJoCo's
+``data.subtree_com[0]`` (the whole-robot CoM, not the MPC's constant offset).
+
+Bounds are what this loop reaches (see each test); numbers measured on this machine.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+from controller.command_profile import CommandProfile, Keyframe
+from controller.gait import ContactScheduler, gait_by_name
+from controller.impedance import ImpedanceGains
+from controller.locomotion_core import LocomotionCore, LocomotionParams, pin_state
+from controller.plan_tracking import anchored_plan_frame
+from controller.wbc import VelocityCommand
+from planner.gait_generation import GaitGenerationParams, GaitGenerator, plan_frame_offsets
+from planner.mpc import MpcParams, WholeBodyMpc, predicted_com, reference_from_command
+from robot_sim.config import PlantConfig
+from robot_sim.description import load_description
+from robot_sim.plant import JointTargets, Plant
+
+DT = 0.0025
+MPC_EVERY = 8  # ticks between MPC solves (50 Hz)
+LATENCY = 8  # ticks from the MPC's state to the plan reaching the core (20 ms)
+PREDICT_S = 0.8  # eq 5.8 look-ahead [s]
+T_GO = 1.0  # command starts [s] (after the stand and a settle)
+
+#: The hybrid trot the MPC plans with: the library trot's 0.85 s stride with duty 0.6
+#: (0.085 s of four-leg support at each pair swap). With the library's duty 0.5 the pairs
+#: swap at one instant and the loop falls within ~1 s (measured): a late touch-down
+#: leaves no wheel on the ground.
+TROT = dataclasses.replace(gait_by_name("trot"), duty_factor=(0.6, 0.6, 0.6, 0.6))
+
+
+@dataclass
+class LoopRun:
+    """What one closed-loop run did (sim time; wall time of the solvers)."""
+
+    t_end_s: float
+    fell: bool
+    solves: int
+    statuses: dict[str, int]
+    plans_tracked: int
+    stale_ticks: int
+    vel_err: np.ndarray  # (k,) |v_ref - v_true| in the plane [m/s], WBC ticks after T_GO
+    pred_err: np.ndarray  # (plans,) eq 5.8 errors [m]
+    wbc_ms: np.ndarray  # (ticks,) core.step wall time [ms]
+    mpc_ms: np.ndarray  # (solves,) [ms]
+    lift_offs: int  # planned lift-offs the core tracked (contact True -> False)
+    stale_down: np.ndarray  # (stale ticks,) bool: all four wheels touch the ground (truth)
+    yaw_end_rad: float
+    unusable: int = 0
+    notes: dict = field(default_factory=dict)
+
+    @property
+    def vel_rmse(self) -> float:
+        return float(np.sqrt(np.mean(self.vel_err**2))) if self.vel_err.size else float("nan")
+
+    def summary(self) -> str:
+        return (f"t_end={self.t_end_s:.2f}s fell={self.fell} solves={self.solves} {self.statuses} "
+                f"tracked={self.plans_tracked} stale={self.stale_ticks} vel_rmse={self.vel_rmse:.3f} "
+                f"pred={np.mean(self.pred_err):.3f}+-{np.std(self.pred_err):.3f}m "
+                f"wbc_ms p50={np.percentile(self.wbc_ms, 50):.2f} p99={np.percentile(self.wbc_ms, 99):.2f} "
+                f"mpc_ms p50={np.median(self.mpc_ms):.1f} lift_offs={self.lift_offs} "
+                f"yaw={self.yaw_end_rad:.2f}")
+
+
+def run_loop(contacts: str, speed_mps: float, hold_s: float, yaw_rate_radps: float = 0.0,
+             withhold: tuple[float, float] | None = None, seed: int = 0) -> LoopRun:
+    """Ramp to (speed, yaw rate) at 1 m/s^2 from T_GO, hold for hold_s.
+
+    contacts: "drive", "trot" (TROT on a scheduler) or "generator" (gait generation).
+    withhold: (start, end) [s]: plans computed then are not handed to the core.
+    """
+    desc = load_description()
+    plant = Plant(PlantConfig(), np.random.default_rng(seed))
+    ramp_s = max(speed_mps, abs(yaw_rate_radps), 1e-3)
+    t_end = T_GO + ramp_s + hold_s
+    prof = CommandProfile((Keyframe(T_GO), Keyframe(T_GO + ramp_s, speed_mps, yaw_rate_radps),
+                           Keyframe(t_end, speed_mps, yaw_rate_radps)))
+    core = LocomotionCore(desc, ImpedanceGains(), prof, params=LocomotionParams())
+    mpc = WholeBodyMpc(MpcParams())
+    p, const = mpc.params, mpc.model.const
+    gen_params = GaitGenerationParams(dt_s=p.dt_s, horizon_s=p.horizon_s - p.dt_s)
+    generator = GaitGenerator(gen_params) if contacts == "generator" else None
+    sched = None
+    pending: list = []
+    preds: list = []
+    com_at: dict[int, np.ndarray] = {}
+    wbc_ms, mpc_ms, vel_err = [], [], []
+    statuses: dict[str, int] = {}
+    lift_offs, last_contact, stale_down, stale_before = 0, np.ones(4, bool), [], 0
+    fell = False
+    K = int(round(t_end / DT))
+    t = 0.0
+    for k in range(K):
+        t = k * DT
+        s = plant.sense()
+        c0 = time.perf_counter()
+        o = core.step(t, DT, s.imu_accel_mps2, s.imu_gyro_radps, s.joint_pos_rad,
+                      s.joint_vel_radps, s.joint_tau_nm)
+        wbc_ms.append((time.perf_counter() - c0) * 1e3)
+        plant.step(JointTargets(o.q_des, o.dq_des, o.tau_ff, o.kp, o.kd))
+        truth = plant.truth()
+        com_at[k] = plant.data.subtree_com[0].copy()
+        if plant.fallen(truth):
+            fell = True
+            break
+        withheld = withhold is not None and withhold[0] <= t < withhold[1]
+        if core.stale_plan_ticks > stale_before:  # this tick fell back: are the wheels down?
+            stale_down.append(bool(np.all(truth.wheel_contact)))
+        stale_before = core.stale_plan_ticks
+        lift_offs += int(np.sum(last_contact & ~o.contact_plan))
+        last_contact = o.contact_plan
+        while pending and pending[0][0] <= k:
+            plan = pending.pop(0)[1]
+            if not withheld:
+                core.use_plan(plan)
+        if o.reference is not None and t >= T_GO:
+            vel_err.append(np.linalg.norm(o.reference.base_linvel_W[:2] - truth.base_linvel_mps[:2]))
+        if o.mode != "wbc" or k % MPC_EVERY:
+            continue
+        est, normal = o.estimate, o.estimate.terrain_normal
+        q, v = pin_state(est, s.joint_pos_rad, s.joint_vel_radps)
+        x0 = mpc.model.state_from_pin(q, v)
+        tracker = core._tracker
+        frame = core.plan if tracker is None else anchored_plan_frame(tracker, core.plan, q,
+                                                                       est.contact, normal)
+        ref = reference_from_command(frame, VelocityCommand(*o.command), const, mpc.N, p.dt_s, t,
+                                     normal, core.params.limits)
+        if generator is not None:
+            contact_pts = tracker.contact_points(q, normal) if tracker is not None else None
+            if contact_pts is None:
+                offsets = gen_params.nominal_P
+            else:
+                yaw = float(np.arctan2(2 * (est.base_quat_wxyz[0] * est.base_quat_wxyz[3]
+                                            + est.base_quat_wxyz[1] * est.base_quat_wxyz[2]),
+                                       1 - 2 * (est.base_quat_wxyz[2] ** 2 + est.base_quat_wxyz[3] ** 2)))
+                offsets = plan_frame_offsets(contact_pts, q[:3], yaw)
+            cmd = o.command
+            d = generator.step(t, offsets, np.array([cmd[0], 0.0, cmd[1]]))
+            contact = d.sequence.contact
+        else:
+            if sched is None:
+                sched = ContactScheduler(gait_by_name("drive") if contacts == "drive" else TROT, t)
+            contact = sched.horizon(t, p.horizon_s, p.dt_s)
+        c0 = time.perf_counter()
+        plan = mpc.solve(x0, t, ref, contact, normal)
+        mpc_ms.append((time.perf_counter() - c0) * 1e3)
+        statuses[plan.status] = statuses.get(plan.status, 0) + 1
+        pending.append((k + LATENCY, plan))
+        preds.append((k + int(round(PREDICT_S / DT)), predicted_com(plan, PREDICT_S)))
+    pred_err = np.array([np.linalg.norm(c - com_at[kk]) for kk, c in preds if kk in com_at])
+    tr = plant.truth()
+    w, x, y, z = tr.base_quat_wxyz
+    return LoopRun(t, fell, len(mpc_ms), statuses, core.plans_tracked, core.stale_plan_ticks,
+                   np.array(vel_err), pred_err, np.array(wbc_ms), np.array(mpc_ms), lift_offs,
+                   np.array(stale_down, bool), float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))),
+                   core.unusable_steps)
+
+
+def test_drive_tracks_mpc_plans():
+    """'drive' contacts at 1 m/s for 3 s: no fall, every plan handed over is tracked (none
+    stale), plan-frame velocity RMSE < 0.1 m/s, prediction error (eq 5.8) < 0.15 m mean."""
+    r = run_loop("drive", 1.0, 3.0)
+    print(r.summary())
+    assert not r.fell, r.summary()
+    assert r.stale_ticks == 0
+    assert r.plans_tracked >= r.solves - LATENCY // MPC_EVERY - 1
+    assert r.statuses.get("solved", 0) >= 0.95 * r.solves
+    assert r.lift_offs == 0
+    assert r.vel_rmse < 0.1
+    assert np.mean(r.pred_err) < 0.15
+
+
+def _trot_checks(r: LoopRun) -> None:
+    assert not r.fell, r.summary()
+    assert r.stale_ticks == 0
+    assert r.lift_offs >= 20, r.summary()  # a trot, not driving
+    assert r.statuses.get("solved", 0) >= 0.8 * r.solves, r.summary()
+
+
+def test_hybrid_trot_1mps():
+    """Hybrid trot (TROT) at 1 m/s: trots from the first plan (0.5 s) to 5 s, i.e. 4.5 s
+    (3 s at speed) without falling: short of the 6 s goal. Measured on longer runs: falls
+    between 6 and 7 s (once at 7.03 s, trotting 6.5 s); the result varies from run to run
+    (the trot is marginal). Bounds: RMSE < 0.5 m/s, eq 5.8 mean < 0.3 m."""
+    r = run_loop("trot", 1.0, 3.0)
+    print(r.summary())
+    _trot_checks(r)
+    assert r.vel_rmse < 0.5
+    assert np.mean(r.pred_err) < 0.3
+
+
+def test_hybrid_trot_2mps():
+    """Hybrid trot at 2 m/s: 6.5 s of trotting (4 s at speed) without falling. Measured on
+    a 9 s run: no fall once, a fall at 8.7 s another time; vel RMSE 0.034 m/s, eq 5.8
+    0.120 +- 0.064 m (thesis: 0.061 +- 0.044 m). Bounds: RMSE < 0.1 m/s, eq 5.8 mean <
+    0.2 m, std < 0.15 m."""
+    r = run_loop("trot", 2.0, 4.0)
+    print(r.summary())
+    _trot_checks(r)
+    assert r.vel_rmse < 0.1
+    assert np.mean(r.pred_err) < 0.2
+    assert np.std(r.pred_err) < 0.15
+
+
+def test_stale_plan_falls_back_to_driving():
+    """Plans withheld for 0.5 s while trotting at 2 m/s: the core drives on its own
+    references ('drive': every wheel planned down; a leg caught mid-swing reaches down),
+    does not fall, has all four wheels on the ground over the last half of the stale
+    ticks, and tracks plans again afterwards. Measured: 177 stale ticks."""
+    r = run_loop("trot", 2.0, 2.0, withhold=(3.5, 4.0))
+    print(r.summary())
+    assert not r.fell, r.summary()
+    assert r.stale_ticks >= 0.9 * 0.5 / DT - MPC_EVERY * 2
+    assert r.stale_down[len(r.stale_down) // 2:].all(), r.stale_down.astype(int)
+    assert r.plans_tracked >= r.solves - 0.5 / (MPC_EVERY * DT) - 3  # resumed after
+
+
+def test_gait_generation_drives_straight_without_steps():
+    """Gait generator, straight at 1 m/s for 3 s: pure driving (no planned lift-off)."""
+    r = run_loop("generator", 1.0, 3.0)
+    print(r.summary())
+    assert not r.fell
+    assert r.lift_offs == 0
+    assert r.vel_rmse < 0.1
+
+
+def test_gait_generation_steps_in_a_sharp_turn():
+    """Gait generator, 0.5 m/s with 0.6 rad/s: the legs run out of reach and step (>= 8
+    lift-offs) and the robot turns (> 0.8 rad) without falling for 1.2 s at the command.
+    Not reached: a sustained turn. Longer runs fall 2.3-3.7 s into the turn (measured
+    3.32 s and 4.66 s sim time), with the MPC diverging or infeasible in 20-55 % of the
+    solves once the stepping starts."""
+    r = run_loop("generator", 0.5, 1.2, yaw_rate_radps=0.6)
+    print(r.summary())
+    assert not r.fell, r.summary()
+    assert r.lift_offs >= 8, r.summary()
+    assert r.yaw_end_rad > 0.8
