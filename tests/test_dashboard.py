@@ -28,6 +28,8 @@ from mission.dashboard.recording import close_recording, open_recording
 from mission.dashboard.robot_meshes import RobotPoser, load_robot_visual
 from mission.dashboard.terrain import elements_from_mission, terrain_shapes
 from mission.view import recording_path, viewer_command
+from planner.mpc.plan import STATUSES, MpcPlan
+from planner.plan_message import to_message
 from robot_sim.description import LEGS, load_description, pin_model, wheel_link_name
 from rwlink.codec import encode
 from rwlink.keys import key, truth_key
@@ -38,6 +40,7 @@ from rwlink.messages import (
     ImuSample,
     JointCommand,
     LocomotionState,
+    MpcPlanMsg,
     SensorFrame,
     TruthState,
 )
@@ -149,6 +152,50 @@ def loco(k: int) -> LocomotionState:
         0 if k < 300 else 1, 0.7)
 
 
+PLAN_N = 20        # intervals of a synthetic plan
+PLAN_DT_S = 0.05
+PLAN_FORCE_N = 100.0
+PLAN_COM_OFFSET = np.array([0.0, 0.0, -0.09])
+
+
+def plan_status_at(k: int) -> str:
+    """Rejected solves for ticks 160..199; one max_iter (routine, not an event) at 40."""
+    return "qp_failed" if 160 <= k < 200 else "max_iter" if k == 40 else "solved"
+
+
+def plan_contact(tick: int) -> list[bool]:
+    """A trot with overlaps, by tick (no rounding at phase boundaries): LF/RH, then RF/LH,
+    period 160 ticks (0.4 s)."""
+    ph = tick % 160
+    return [ph < 96, ph >= 64, ph >= 64, ph < 96]
+
+
+def plan_msg(k: int) -> MpcPlanMsg:
+    """A plan made at tick k: the base from :func:`truth` (k) on at 0.4 m/s along x, the CoM
+    9 cm below it, contacts by :func:`plan_contact` per node, 100 N up per contact."""
+    g = truth(k)
+    t0, n = g.sim_time_s, PLAN_N
+    nodes = np.arange(n + 1)[:, None]
+    base = np.asarray(g.base_pos_m) + 0.4 * PLAN_DT_S * nodes * np.array([1.0, 0.0, 0.0])
+    w, x, y, z = g.base_quat_wxyz
+    contact = np.array([plan_contact(k + round(j * PLAN_DT_S / TICK_S)) for j in range(n)])
+    forces = np.zeros((n, 4, 3))
+    forces[..., 2] = PLAN_FORCE_N * contact
+
+    def zeros(width: int, nn: int) -> list[float]:
+        return [0.0] * (width * nn)
+
+    return MpcPlanMsg(
+        due_tick=k + 8, source_tick=k, t0_s=t0, dt_s=PLAN_DT_S, n=n, status=plan_status_at(k),
+        iterations=1 + k % 3, qp_iterations=12, x=zeros(24, n + 1), u=zeros(24, n),
+        contact=contact.reshape(-1).tolist(), forces_W=forces.reshape(-1).tolist(),
+        base_pos_W=base.reshape(-1).tolist(), base_quat_xyzw=[x, y, z, w] * (n + 1),
+        base_linvel_W=zeros(3, n + 1), base_angvel_W=zeros(3, n + 1),
+        com_pos_W=(base + PLAN_COM_OFFSET).reshape(-1).tolist(), joint_pos=zeros(16, n + 1),
+        joint_vel=zeros(16, n), contact_vel_W=zeros(12, n), max_defect=1e-6,
+        max_contact_vel=1e-3, solve_ms=10.0 + k % 7)
+
+
 def sensors(k: int) -> SensorFrame:
     return SensorFrame(k, k * TICK_S, [0.0, 0.0, 9.81], [0.0, 0.0, 0.1], [0.1] * 16, [0.0] * 16,
                        [0.0] * 16)
@@ -254,8 +301,13 @@ def test_missing_topics_still_record(tmp_path):
     assert not set(LOCO_PATHS) & set(rows)
     assert not any(p.startswith(("/contacts/estimated", f"/{c.TS_LOCO}")) for p in rows)
     assert {f"/contacts/truth/{leg}" for leg in LEGS} <= set(rows)
+    assert not any(p.startswith(PLAN_PREFIXES) for p in rows)  # no planner either
 
 
+PLAN_PREFIXES = (f"/{c.PLAN}", f"/{c.TS_PLANNER}", f"/{c.CONTACT_SCHEDULE}/planned")
+PLAN_PATHS = (f"/{c.PLAN_BASE}", f"/{c.PLAN_COM}", f"/{c.PLAN_FORCES}",
+              *(f"/{c.TS_PLANNER}/{s}" for s in ("status_ok", "solve_ms", "iterations")),
+              *(f"/contacts/planned/{leg}" for leg in LEGS))
 LOCO_PATHS = (
     f"/{c.BASE_ESTIMATE}", f"/{c.CONTACT_FORCES_EST}", f"/{c.TERRAIN_NORMAL_EST}",
     f"/{c.BASE_VELOCITY_CMD}", f"/{c.BASE_VELOCITY_REF}", f"/{c.BASE_VELOCITY_EST}",
@@ -290,6 +342,7 @@ def test_locomotion_state_is_recorded(tmp_path, visual):
     assert not missing, f"entities missing from the recording: {sorted(missing)}"
     assert {f"/contacts/truth/{leg}" for leg in LEGS} <= set(rows)
     assert "/ts/legs/LF/q" in rows and "/world/robot/base" in rows  # the old paths stay
+    assert not any(p.startswith(PLAN_PREFIXES) for p in rows)  # a WBC run without a planner
     # series: every LocomotionState (scalar_hz 0); 3D at pose_hz (50 of 100 Hz)
     assert rows["/ts/locomotion/solve_ms"] == 100
     assert rows["/contacts/estimated/RF"] == 100
@@ -349,6 +402,162 @@ def test_locomotion_state_is_recorded(tmp_path, visual):
     assert any("stand -> wbc" in x for x in text) and any("wbc -> fallback" in x for x in text)
 
 
+def plan_run(core: DashboardCore, n: int = 400, quiet_after: int | None = None) -> int:
+    """:func:`loco_run`'s stream plus a plan every 8th tick (50 Hz), each arriving after its
+    source tick's state; no plans from tick ``quiet_after`` on (planner stopped)."""
+    events: list = []
+    for k in range(n):
+        events.append((core.on_truth, truth(k)))
+        if k % 4 == 0:
+            events.append((core.on_locomotion, loco(k)))
+        if k % 8 == 0 and (quiet_after is None or k < quiet_after):
+            events.append((core.on_plan, plan_msg(k)))
+    return feed(core, events)
+
+
+def test_mpc_plans_are_recorded(tmp_path, visual):
+    rrd = tmp_path / "recording.rrd"
+    rec, core = make_core(rrd, visual)
+    plan_run(core, n=640, quiet_after=400)  # plans for 1 s, then 0.6 s without
+    close_recording(rec)
+    rows = entity_rows(rrd_chunks(rrd))
+    missing = set(PLAN_PATHS) - set(rows)
+    assert not missing, f"entities missing from the recording: {sorted(missing)}"
+    assert not set(LOCO_PATHS) - set(rows) and "/ts/legs/LF/q" in rows  # the rest stays
+    ks = list(range(0, 400, 8))  # the 50 plans' source ticks
+
+    # series: every plan (scalar_hz 0), stamped at t0
+    t, v = series(rrd, f"/{c.TS_PLANNER}/status_ok")
+    np.testing.assert_allclose(t, np.array(ks) * TICK_S, atol=1e-9)
+    want = [float(plan_status_at(k) in ("solved", "max_iter")) for k in ks]
+    assert [x[0] for x in v] == want and want.count(0.0) == 5  # ticks 160..192
+    _, v = series(rrd, f"/{c.TS_PLANNER}/solve_ms")
+    np.testing.assert_allclose(np.array(v)[:, 0], [10.0 + k % 7 for k in ks])
+    _, v = series(rrd, f"/{c.TS_PLANNER}/iterations")
+    np.testing.assert_allclose(np.array(v)[:, 0], [1 + k % 3 for k in ks])
+    # planned contact lanes: the plan's first node, leg i at i + 0.8 * contact
+    for i, leg in enumerate(LEGS):
+        t, v = series(rrd, f"/contacts/planned/{leg}")
+        assert len(t) == 50
+        np.testing.assert_allclose(np.array(v)[:, 0],
+                                   [i + 0.8 * plan_contact(round(x / TICK_S))[i] for x in t],
+                                   atol=1e-9)
+        assert len(set(np.array(v)[:, 0])) == 2  # the lane switches
+
+    # 3D: one plan every 0.2 s of sim time (plan_hz 5), each the whole horizon
+    t3, strips = series(rrd, f"/{c.PLAN_BASE}", "LineStrips3D:strips")
+    np.testing.assert_allclose(t3, [0.0, 0.2, 0.4, 0.6, 0.8], atol=1e-9)
+    assert rows[f"/{c.PLAN_COM}"] == rows[f"/{c.PLAN_FORCES}"] == 5
+    _, com = series(rrd, f"/{c.PLAN_COM}", "LineStrips3D:strips")
+    _, colors = series(rrd, f"/{c.PLAN_BASE}", "LineStrips3D:colors")
+    for x, strip, com_strip, col in zip(t3, strips, com, colors, strict=True):
+        msg = plan_msg(round(x / TICK_S))
+        base = np.array(msg.base_pos_W).reshape(PLAN_N + 1, 3)
+        assert len(strip) == 1  # one strip per time
+        np.testing.assert_allclose(np.array(strip[0]), base, atol=1e-5)  # float32
+        np.testing.assert_allclose(np.array(com_strip[0]), base + PLAN_COM_OFFSET, atol=1e-5)
+        # a rejected solve's fallback plan (t = 0.4: tick 160) is drawn red
+        assert (col[0] == 0xDC1E1EFF) == (msg.status == "qp_failed"), (x, hex(col[0]))
+    # forces of the first node, from the nominal stance under the planned base: on the
+    # ground, 0.2 m (100 N at 2 mm/N) up for the legs planned in contact
+    tf, origins = series(rrd, f"/{c.PLAN_FORCES}", "Arrows3D:origins")
+    _, vectors = series(rrd, f"/{c.PLAN_FORCES}", "Arrows3D:vectors")
+    np.testing.assert_allclose(tf, t3)
+    for x, o, vec in zip(tf, origins, vectors, strict=True):
+        o, vec = np.array(o), np.array(vec)
+        assert o.shape == (4, 3)
+        np.testing.assert_allclose(o[:, 2], 0.0, atol=1e-6)
+        np.testing.assert_allclose(o[:, :2].mean(0), truth(round(x / TICK_S)).base_pos_m[:2],
+                                   atol=0.05)
+        np.testing.assert_allclose(vec[:, 2], 0.2 * np.array(plan_contact(round(x / TICK_S))),
+                                   atol=1e-6)
+        np.testing.assert_allclose(vec[:, :2], 0.0, atol=1e-9)
+
+    # the planner stopped (last plan at tick 392): its drawing cleared plan_stale_s later
+    tc, _ = series(rrd, f"/{c.PLAN}", "Clear:is_recursive")
+    np.testing.assert_allclose(tc, [392 * TICK_S + core.cfg.plan_stale_s], atol=1e-9)
+    # status changes go to the event log (solved <-> max_iter does not)
+    text = [x if isinstance(x, str) else " ".join(x)
+            for x in series(rrd, f"/{c.MISSION_EVENTS}", "TextLog:text")[1]]
+    planner_events = [x for x in text if x.startswith("planner:")]
+    assert len(planner_events) == 3, planner_events
+    assert "first plan (solved)" in planner_events[0]
+    assert "solved -> qp_failed" in planner_events[1]
+    assert "qp_failed -> solved" in planner_events[2]
+
+
+@pytest.fixture(scope="module")
+def solved_plan() -> MpcPlan:
+    """One real MPC solve (trot, 1 m/s from the stand), as in test_planner_link."""
+    from controller.gait import ContactScheduler, gait_by_name
+    from controller.wbc import PlanState, VelocityCommand
+    from planner.mpc import MpcParams, WholeBodyMpc, reference_from_command
+
+    desc = load_description()
+    mpc = WholeBodyMpc(MpcParams())
+    q = desc.q_stand_pin()
+    ref = reference_from_command(PlanState.from_base(q, desc.stand_base_height_m),
+                                 VelocityCommand(1.0, 0.0), mpc.model.const, mpc.N,
+                                 mpc.params.dt_s, 0.0)
+    contact = ContactScheduler(gait_by_name("trot"), 0.0).horizon(0.0, mpc.params.horizon_s,
+                                                                   mpc.params.dt_s)
+    plan = mpc.solve(mpc.model.state_from_pin(q, np.zeros(22)), 0.0, ref, contact)
+    assert plan.ok, plan.status
+    return plan
+
+
+def test_a_solved_plan_is_drawn_as_planned(tmp_path, visual, solved_plan):
+    """A real plan through its wire form: the strips are its trajectories, the arrows its
+    first node's forces standing on the ground, the lanes its first node's contacts."""
+    plan = solved_plan
+    rrd = tmp_path / "recording.rrd"
+    rec, core = make_core(rrd, visual)
+    feed(core, [(core.on_truth, truth(0)), (core.on_plan, to_message(plan, 8, 0, 17.5)),
+                *((core.on_truth, truth(k)) for k in range(1, 80))])
+    close_recording(rec)
+    _, base = series(rrd, f"/{c.PLAN_BASE}", "LineStrips3D:strips")
+    _, com = series(rrd, f"/{c.PLAN_COM}", "LineStrips3D:strips")
+    np.testing.assert_allclose(np.array(base[0][0]), plan.base_pos_W, atol=1e-5)
+    np.testing.assert_allclose(np.array(com[0][0]), plan.com_pos_W, atol=1e-5)
+    assert np.ptp(plan.base_pos_W[:, 0]) > 0.3  # the plan moves forward: a real strip
+    _, origins = series(rrd, f"/{c.PLAN_FORCES}", "Arrows3D:origins")
+    _, vectors = series(rrd, f"/{c.PLAN_FORCES}", "Arrows3D:vectors")
+    np.testing.assert_allclose(np.array(vectors[0]), 0.002 * plan.forces_W[0], atol=1e-5)
+    # the planned base stands at stand height, level: the stance's points on the ground
+    np.testing.assert_allclose(np.array(origins[0])[:, 2], 0.0, atol=0.02)
+    # the legs in contact carry the weight, the others none
+    fz = plan.forces_W[0][:, 2]
+    assert np.all(fz[plan.contact[0]] > 50.0) and np.allclose(fz[~plan.contact[0]], 0.0)
+    for i, leg in enumerate(LEGS):
+        _, v = series(rrd, f"/contacts/planned/{leg}")
+        assert v[0][0] == pytest.approx(i + 0.8 * plan.contact[0][i])
+    _, v = series(rrd, f"/{c.TS_PLANNER}/solve_ms")
+    assert v[0][0] == pytest.approx(17.5)
+
+
+def test_plan_ok_statuses_match_the_planner():
+    """The dashboard's status_ok agrees with MpcPlan.ok for every status the planner has."""
+    for status in STATUSES:
+        ok = MpcPlan.ok.fget(type("P", (), {"status": status})())
+        assert (status in c.PLAN_OK_STATUSES) == ok, status
+
+
+def test_plan_decimation_follows_plan_hz(tmp_path):
+    """plan_hz 0: every plan drawn; no kinematics: strips, no force arrows."""
+    rrd = tmp_path / "recording.rrd"
+    rec, core = make_core(rrd, None, DashboardConfig(meshes=False, plan_hz=0.0))
+    core.poser = None
+    core._stance_B = None
+    plan_run(core, n=200)
+    close_recording(rec)
+    rows = entity_rows(rrd_chunks(rrd))
+    assert rows[f"/{c.PLAN_BASE}"] == rows[f"/{c.TS_PLANNER}/solve_ms"] == 25
+    assert f"/{c.PLAN_FORCES}" not in rows
+    assert f"/{c.PLAN}" not in rows  # plans until the end: never cleared
+    with pytest.raises(ValueError, match="plan_hz"):
+        DashboardConfig(plan_hz=-1.0)
+
+
 def test_estimator_error_with_truth_preview(tmp_path):
     """Truth at 50 Hz (every 8th tick), LocomotionState at 100 Hz: every other one pairs."""
     rrd = tmp_path / "recording.rrd"
@@ -375,11 +584,11 @@ def test_locomotion_state_without_truth(tmp_path):
 
 
 def test_dashboard_core_is_cheap(tmp_path, visual):
-    """The default dashboard (truth/preview at 50 Hz, LocomotionState at 100 Hz,
-    heartbeats; meshes and FK on) costs well under 10 % of a real-time run: CPU time of
-    the process (Rerun's encoder threads included) per second of sim time, after the
-    first second (static content and series declarations are one-off). For scale: the
-    same without LocomotionState costs about two thirds of this."""
+    """The default dashboard (truth/preview at 50 Hz, LocomotionState at 100 Hz, MPC
+    plans at 50 Hz, heartbeats; meshes and FK on) costs well under 10 % of a real-time
+    run: CPU time of the process (Rerun's encoder threads included) per second of sim
+    time, after the first second (static content and series declarations are one-off).
+    For scale: the same without LocomotionState and plans costs about half of this."""
     rrd = tmp_path / "recording.rrd"
     rec, core = make_core(rrd, visual)
 
@@ -390,6 +599,8 @@ def test_dashboard_core_is_cheap(tmp_path, visual):
                 ev.append((core.on_truth, truth(k)))
             if k % 4 == 0:
                 ev.append((core.on_locomotion, loco(k)))
+            if k % 8 == 0:
+                ev.append((core.on_plan, plan_msg(k)))
             if k % 40 == 0:
                 ev.append((core.on_heartbeat, Heartbeat("plant", "running", k, k, k * TICK_S)))
         return ev
@@ -403,6 +614,7 @@ def test_dashboard_core_is_cheap(tmp_path, visual):
         cpu.append(time.process_time() - c0)
     close_recording(rec)
     assert core.counters.messages["locomotion"] == 400
+    assert core.counters.messages["plan"] == 200
     cpu_per_s = min(cpu)
     assert cpu_per_s < 0.1, f"dashboard core: {cpu_per_s * 1e3:.0f} ms CPU per sim second"
 
@@ -550,12 +762,15 @@ def test_node_records_a_run_over_zenoh_and_stops_on_control(tmp_path):
             pub_imu = hub.declare_publisher(key(run_id, "world", "plant", "imu"))
             pub_hb = hub.declare_publisher(key(run_id, "world", "plant", "heartbeat"))
             pub_loco = hub.declare_publisher(key(run_id, "lpc", "controller", "state"))
+            pub_plan = hub.declare_publisher(key(run_id, "lpc", "planner", "plan"))
             time.sleep(0.2)  # let the subscriptions meet
             for k in range(240):
                 pub_truth.put(encode(truth(k)))
                 pub_imu.put(encode(ImuSample(k, k * TICK_S, [0.0, 0.0, 9.8], [0.0] * 3)))
                 if k % 4 == 0:
                     pub_loco.put(encode(loco(k)))
+                if k % 8 == 0:
+                    pub_plan.put(encode(plan_msg(k)))
                 if k % 40 == 0:
                     pub_hb.put(encode(Heartbeat("plant", "running", k // 40 + 1, k, k * TICK_S)))
                 time.sleep(0.002)
@@ -568,7 +783,7 @@ def test_node_records_a_run_over_zenoh_and_stops_on_control(tmp_path):
                 return None
 
             stats = wait_for(lambda: (s := dash_stats()) and s["decode_errors"] >= 1
-                             and s["messages"] >= 540 and s, 10.0, what="the messages to arrive")
+                             and s["messages"] >= 570 and s, 10.0, what="the messages to arrive")
             assert stats["deadline_misses"] == 0
             assert {"rate_hz", "solve_ms_p50", "solve_ms_p99", "decode_errors"} <= set(stats)
             hub.put(key(run_id, "operator", "mission", "control"),
@@ -592,6 +807,8 @@ def test_node_records_a_run_over_zenoh_and_stops_on_control(tmp_path):
             "/ts/locomotion/estimator_error/position", "/contacts/estimated/RH",
             f"/{c.BASE_VELOCITY_REF}"} <= set(rows)
     assert rows["/ts/locomotion/solve_ms"] == 60
+    assert rows[f"/{c.TS_PLANNER}/solve_ms"] == 30 and rows["/contacts/planned/LF"] == 30
+    assert rows[f"/{c.PLAN_BASE}"] == 3  # t0 = 0, 0.2, 0.4 (plans until 0.58 s)
     assert not any(p.startswith("/ts/command") for p in rows)  # no controller in this run
 
 

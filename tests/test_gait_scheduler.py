@@ -86,15 +86,21 @@ def test_horizon_shape_and_validation() -> None:
         sched.horizon(0.0, 1.0, 0.0)
 
 
+#: The scheduler's switching rules, checked on a trot whose pairs swap at one instant
+#: (duty 0.5: swings of exactly half the 0.85 s stride, 0.425 s), the hardest case.
+TROT50 = dataclasses.replace(GAITS["trot"], name="trot50", duty_factor=(0.5, 0.5, 0.5, 0.5))
+
+
 def test_trot_switch_waits_for_the_end_of_the_swing() -> None:
     trot = GAITS["trot"]
     sched = ContactScheduler(trot, t0_s=0.0)
-    t_cmd = 0.25 * trot.cycle_s  # LF and RH mid-swing
+    t_end = float(trot.swing_duration_s[LF])  # LF and RH swing first, over [0, t_end]
+    t_cmd = 0.5 * t_end  # LF and RH mid-swing
     new = sched.switch(GAITS["drive"], t_cmd)
-    assert new.segments[-1].start_s == pytest.approx(0.5 * trot.cycle_s, abs=1e-12)
+    assert new.segments[-1].start_s == pytest.approx(t_end, abs=1e-12)
     assert sched.segments[-1].gait is trot  # the original is unchanged
-    assert not new.at(0.49 * trot.cycle_s).contact[[LF, RH]].any()
-    assert new.at(0.5 * trot.cycle_s).contact.all()
+    assert not new.at(0.98 * t_end).contact[[LF, RH]].any()
+    assert new.at(t_end).contact.all()
 
 
 def test_switch_from_drive_is_immediate_and_starts_at_a_liftoff() -> None:
@@ -102,12 +108,12 @@ def test_switch_from_drive_is_immediate_and_starts_at_a_liftoff() -> None:
     seg = sched.segments[-1]
     assert seg.start_s == 1.234
     plan = sched.at(1.234)
-    assert plan.n_swing == 2 and (plan.phase == 0.0).all()
+    assert plan.n_swing == 2 and (plan.phase[~plan.contact] == 0.0).all()  # lifting off now
 
 
 def test_pending_switch_is_superseded() -> None:
     trot = GAITS["trot"]
-    sched = ContactScheduler(trot).switch(GAITS["drive"], 0.1)  # effective at 0.425
+    sched = ContactScheduler(trot).switch(GAITS["drive"], 0.1)  # effective at the touch-down
     sched = sched.switch(GAITS["walk"], 0.2)
     assert [s.gait.name for s in sched.segments] == ["trot", "walk"]
     _check_schedule(sched, 0.0, 6.0)
@@ -119,8 +125,8 @@ def test_switch_to_the_same_gait_keeps_the_phase() -> None:
 
 
 def test_trot_to_faster_trot_continues_the_pair_alternation() -> None:
-    fast = dataclasses.replace(GAITS["trot"], name="fast_trot", cycle_s=0.6)
-    sched = ContactScheduler(GAITS["trot"], 0.0).switch(fast, 0.3)
+    fast = dataclasses.replace(TROT50, name="fast_trot", cycle_s=0.6)
+    sched = ContactScheduler(TROT50, 0.0).switch(fast, 0.3)
     t_sw = sched.segments[-1].start_s
     assert t_sw == pytest.approx(0.425)
     # LF/RH just landed at t_sw: the other pair must be the one lifting off.
@@ -166,22 +172,22 @@ def test_random_switches_between_all_gaits_stay_within_the_gait_limits(seed: int
 def test_pace_to_trot_holds_the_just_landed_leg_for_the_minimum_stance() -> None:
     pace = GAITS["pace"]
     # Commanded mid-swing of the left pair: the switch waits for its touch-down at s = 0.5.
-    sched = ContactScheduler(pace, 0.0).switch(GAITS["trot"], 0.2)
+    sched = ContactScheduler(pace, 0.0).switch(TROT50, 0.2)
     t_land = 0.5 * pace.cycle_s
-    assert [s.gait.name for s in sched.segments] == ["pace", "transition", "trot"]
+    assert [s.gait.name for s in sched.segments] == ["pace", "transition", "trot50"]
     assert sched.segments[1].start_s == pytest.approx(t_land)
     assert sched.segments[2].start_s == pytest.approx(t_land + sched.min_stance_s)
     assert sched.at(t_land + 0.5 * sched.min_stance_s).contact.all()
     _check_schedule(sched, 0.0, 3.0)
     # Without a minimum stance the trot starts at the touch-down instant.
-    direct = ContactScheduler(pace, 0.0, min_stance_s=0.0).switch(GAITS["trot"], 0.2)
-    assert [s.gait.name for s in direct.segments] == ["pace", "trot"]
+    direct = ContactScheduler(pace, 0.0, min_stance_s=0.0).switch(TROT50, 0.2)
+    assert [s.gait.name for s in direct.segments] == ["pace", "trot50"]
 
 
 def test_quick_drive_trot_drive_trot_lifts_the_rested_pair_first() -> None:
-    sched = ContactScheduler(GAITS["drive"]).switch(GAITS["trot"], 0.0)
+    sched = ContactScheduler(GAITS["drive"]).switch(TROT50, 0.0)
     sched = sched.switch(GAITS["drive"], 0.1)  # LF/RH land at 0.425, RF/LH never lift
-    sched = sched.switch(GAITS["trot"], 0.43)  # 5 ms after that landing
+    sched = sched.switch(TROT50, 0.43)  # 5 ms after that landing
     plan = sched.at(0.43)
     np.testing.assert_array_equal(plan.contact, [True, False, False, True])
     assert plan.time_to_event_s[[LF, RH]].min() >= sched.min_stance_s
@@ -189,7 +195,7 @@ def test_quick_drive_trot_drive_trot_lifts_the_rested_pair_first() -> None:
 
 
 def test_quick_switch_with_no_rested_pair_holds_for_the_minimum_stance() -> None:
-    sched = ContactScheduler(GAITS["drive"]).switch(GAITS["trot"], 0.0)
+    sched = ContactScheduler(GAITS["drive"]).switch(TROT50, 0.0)
     sched = sched.switch(GAITS["drive"], 0.1)  # LF/RH land at 0.425
     # Either lateral pair of the pace contains LF or RH, which landed 5 ms ago.
     sched = sched.switch(GAITS["pace"], 0.43)

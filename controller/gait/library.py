@@ -165,9 +165,11 @@ def _legs(**by_leg: float) -> tuple[float, float, float, float]:
 GAITS: Mapping[str, Gait] = MappingProxyType({
     # No events: the stride only drives the phase clock (Table 4.1: t_f = 1.7 s).
     "drive": Gait("drive", 1.7, _legs(LF=0.0, RF=0.0, LH=0.0, RH=0.0), _legs(LF=1.0, RF=1.0, LH=1.0, RH=1.0)),
-    # Diagonal pairs LF+RH / RF+LH; t_f = 0.85 s (Table 4.1). Duty 0.5 (assumed): two legs
-    # always grounded, the pairs swap at one instant.
-    "trot": Gait("trot", 0.85, _legs(LF=0.0, RF=0.5, LH=0.5, RH=0.0), _legs(LF=0.5, RF=0.5, LH=0.5, RH=0.5)),
+    # Diagonal pairs LF+RH / RF+LH; t_f = 0.85 s (Table 4.1). Duty 0.6 (assumed): 0.085 s on
+    # all four wheels at each pair swap. Measured with duty 0.5 (the pairs swapping at one
+    # instant): the landing pair is not felt yet when the other lifts, and the robot fell
+    # within ~1 s, with or without the MPC.
+    "trot": Gait("trot", 0.85, _legs(LF=0.0, RF=0.5, LH=0.5, RH=0.0), _legs(LF=0.6, RF=0.6, LH=0.6, RH=0.6)),
     # Static walk, lateral sequence LH, LF, RH, RF; t_f = 2.0 s (Table 4.1). Duty 0.8 (assumed):
     # 0.4 s swings separated by 0.1 s of four-leg support, so never more than one leg in the air.
     "walk": Gait("walk", 2.0, _legs(LF=0.25, RF=0.75, LH=0.0, RH=0.5), _legs(LF=0.8, RF=0.8, LH=0.8, RH=0.8)),

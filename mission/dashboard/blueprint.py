@@ -1,11 +1,13 @@
 """The dashboard's layout, sent with every recording (``default_blueprint``).
 
 Left: the 3D scene (robot, terrain, contacts, rolling directions; the estimator's base,
-contact forces and terrain normal), under it the gait diagram (per-leg stance/swing lanes,
-truth) and the contact schedule (estimated vs true contact per leg). Right: tabs of time
+contact forces and terrain normal; the MPC plan's base and CoM trajectories and contact
+forces), under it the gait diagram (per-leg stance/swing lanes, truth) and the contact
+schedule (estimated vs planned vs true contact per leg). Right: tabs of time
 series (locomotion, open by default; base, legs, IMU, drives, nodes) and, under them, the
 mission panel and its event log. Views of the locomotion state stay empty in runs without
-it (impedance controller); their truth lines still show.
+it (impedance controller), those of the plan in runs without a planner; their truth lines
+still show.
 """
 
 from __future__ import annotations
@@ -34,14 +36,20 @@ def locomotion_tab() -> rrb.Container:
         _ts("WBC solve time [ms]", f"{c.TS_LOCO}/solve_ms"),
         _ts("controller mode (0 stand, 1 wbc, 2 fallback) and QP failures",
             f"{c.TS_LOCO}/mode", f"{c.TS_LOCO}/qp_failures"),
+        _ts("MPC planner: solve time [ms], SQP iterations, plan ok (1) / rejected (0)",
+            f"{c.TS_PLANNER}/solve_ms", f"{c.TS_PLANNER}/iterations",
+            f"{c.TS_PLANNER}/status_ok"),
         name="locomotion", grid_columns=2)
 
 
 def contact_schedule_view() -> rrb.TimeSeriesView:
-    """Per leg i a lane i .. i + 0.8: estimated contact (thin) over true contact (wide)."""
+    """Per leg i a lane i .. i + 0.8: estimated contact (thin), contact planned for the
+    plan's first node (medium) and true contact (wide)."""
     return rrb.TimeSeriesView(
-        name="contact schedule: estimated (blue) vs truth (grey); LF 0, RF 1, LH 2, RH 3",
-        origin=f"/{c.CONTACT_SCHEDULE}", contents=["+ $origin/**"],
+        name="contact schedule: estimated (blue), planned (orange), truth (grey); "
+             "LF 0, RF 1, LH 2, RH 3",
+        origin=f"/{c.CONTACT_SCHEDULE}",
+        contents=[f"+ $origin/{src}/*" for src in ("truth", "estimated", "planned")],
         axis_y=rrb.ScalarAxis(range=(-0.2, len(c.LEGS)), zoom_lock=True),
         plot_legend=rrb.PlotLegend(visible=False))
 
@@ -127,9 +135,10 @@ def can_tab() -> rrb.Container:
 
 
 def scene_view() -> rrb.Spatial3DView:
+    """Everything under ``world``: robot, terrain, the estimate and the MPC plan."""
     return rrb.Spatial3DView(
         name="3D", origin=f"/{c.WORLD}",
-        contents=["+ $origin/**"],
+        contents=["+ $origin/**"],  # includes world/plan (base, com, forces)
     )
 
 

@@ -18,6 +18,13 @@ normal at ``pose_hz``, its series at ``scalar_hz``. Estimator errors pair each s
 ``LocomotionState`` with the ground truth of the same tick (either may arrive first;
 a pair whose truth never comes, e.g. with 50 Hz ``truth/preview``, is skipped).
 
+The whole-body MPC's plans (``MpcPlanMsg``, ~50 Hz, ~22 kB each; absent in runs without
+a planner) are stamped at their first node's time ``t0_s``. The planned base and CoM
+trajectories over the horizon and the first node's contact forces are drawn at
+``plan_hz`` (5 Hz: a plan every 0.2 s); the planner's status, solve time, iterations and
+the contact planned for t0 (a lane beside the estimated and true ones) at ``scalar_hz``.
+A plan drawing older than ``plan_stale_s`` (planner stopped) is cleared.
+
 Entity paths are the constants below; the blueprint (:mod:`.blueprint`) is laid out on them.
 """
 
@@ -31,6 +38,7 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
+from planner.plan_message import from_message
 from robot_sim.terrain import Element, height_at
 from rwlink.messages import (
     BusDriveOutput,
@@ -39,6 +47,7 @@ from rwlink.messages import (
     JointCommand,
     JointState,
     LocomotionState,
+    MpcPlanMsg,
     SensorFrame,
     TruthState,
 )
@@ -60,6 +69,10 @@ CONTACTS = "world/contacts"              # contact points of the wheels in conta
 CONTACT_FORCES_EST = "world/contact_forces/estimate"  # estimated contact forces (Arrows3D)
 TERRAIN_NORMAL_EST = "world/terrain_normal/estimate"  # estimated terrain normal (Arrows3D)
 WHEEL_DIRECTIONS = "world/wheel_directions"  # rolling direction of each wheel (Arrows3D)
+PLAN = "world/plan"                      # the latest sampled MPC plan (cleared when stale)
+PLAN_BASE = "world/plan/base"            # planned base (torso) positions, t0..t0+T (LineStrips3D)
+PLAN_COM = "world/plan/com"              # planned CoM positions, t0..t0+T (LineStrips3D)
+PLAN_FORCES = "world/plan/forces"        # planned contact forces, first node (Arrows3D)
 TERRAIN = "world/terrain"                # /<i>_<kind> Boxes3D / Cylinders3D (static)
 # -- time series -------------------------------------------------------------------------
 TS = "ts"
@@ -72,13 +85,16 @@ TS_NODES = "ts/nodes"      # /<node>/<stat>        (stats: rate_hz, deadline_mis
 TS_CAN = "ts/can"          # /<BUS>/{load_pct, errors, dropped}  (drive nodes' stats)
 TS_HEALTH = "ts/drive_health"  # /<JOINT>/{state, errors, temperature_c} (drive nodes' stats)
 TS_LOCO = "ts/locomotion"  # estimator_error/{position, velocity}, solve_ms, qp_failures, mode
+TS_PLANNER = "ts/planner"  # status_ok (1/0), solve_ms, iterations              (MpcPlanMsg)
+#: Plan statuses whose arrays are fresh (``planner.mpc.plan.MpcPlan.ok``).
+PLAN_OK_STATUSES = ("solved", "max_iter")
 #: Controller modes as numbers for plotting.
 MODE_CODE = {"stand": 0, "wbc": 1, "fallback": 2}
 #: Drive firmware states as numbers for plotting (higher is better).
 DRIVE_STATE_CODE = {"FAULT": -1, "DISABLED": 0, "READY": 1, "OPERATIONAL": 2}
 # -- discrete and text -------------------------------------------------------------------
 GAIT = "gait"              # /<LEG> StateChange "stance" | "swing" (wheel contact, truth)
-CONTACT_SCHEDULE = "contacts"  # /{estimated,truth}/<LEG> Scalars: leg i at i + 0.8 * contact
+CONTACT_SCHEDULE = "contacts"  # /{estimated,truth,planned}/<LEG> Scalars: i + 0.8 * contact
 NODES = "nodes"            # /<node> StateChange (heartbeat state)
 MISSION_INFO = "mission/info"      # TextDocument (markdown), static
 MISSION_EVENTS = "mission/events"  # TextLog: node transitions, stop, dropped payloads
@@ -106,6 +122,11 @@ _FORCE_RGBA = (230, 60, 200, 255)        # estimated contact force, leg in conta
 _NORMAL_RGBA = (255, 200, 0, 255)
 _CONTACT_EST_RGBA = (0, 120, 215, 255)   # contact schedule lanes: estimate thin, truth wide
 _CONTACT_TRUTH_RGBA = (120, 120, 120, 140)
+_CONTACT_PLAN_RGBA = (235, 120, 0, 255)  # planned contact lane: orange
+_PLAN_BASE_RGBA = (235, 120, 0, 255)     # planned base trajectory (fresh plan)
+_PLAN_COM_RGBA = (150, 60, 220, 255)     # planned CoM trajectory (fresh plan)
+_PLAN_FORCE_RGBA = (235, 120, 0, 255)    # planned contact force, leg planned in contact
+_PLAN_REJECTED_RGBA = (220, 30, 30, 255)  # a rejected solve's fallback plan: red
 #: Ghost box of the estimated base: the URDF's base collision box (0.58 x 0.14 x 0.18 m).
 BASE_BOX_HALF_M = (0.29, 0.07, 0.09)
 CONTACT_LANE = 0.8  # height of a leg's contact lane (leg i: i .. i + 0.8)
@@ -118,7 +139,9 @@ class DashboardConfig:
     plane_half_extent_m: drawn size of huge ground planes; arrow_horizon_s: a rolling
     arrow is as long as the wheel rolls in this time (clipped to 0.05..1 m);
     force_scale_m_per_n: drawn length of an estimated contact force [m/N];
-    normal_length_m: drawn length of the estimated terrain normal [m]."""
+    normal_length_m: drawn length of the estimated terrain normal [m];
+    plan_hz: MPC plan drawing rate (sim time), 0 = every plan; plan_stale_s: a drawn plan
+    is cleared this long after the last plan (sim time) [s], 0 = never."""
 
     flush_s: float = 0.25
     pose_hz: float = 50.0
@@ -128,6 +151,13 @@ class DashboardConfig:
     arrow_horizon_s: float = 0.5
     force_scale_m_per_n: float = 0.002
     normal_length_m: float = 0.4
+    plan_hz: float = 5.0
+    plan_stale_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("pose_hz", "scalar_hz", "plan_hz", "plan_stale_s"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"DashboardConfig.{name}={getattr(self, name)}: must be >= 0")
 
     @staticmethod
     def from_params(params: dict[str, Any]) -> DashboardConfig:
@@ -280,6 +310,14 @@ class DashboardCore:
         self._mode: str | None = None
         self._loco_styled = False
         self._stance_B = self._nominal_stance() if poser is not None else None
+        # MPC plans: sampled series, sampled 3D drawing, last plan time (for clearing)
+        self._plan: list[MpcPlanMsg] = []
+        self._plan_3d: list[MpcPlanMsg] = []
+        self._plan_sampler = _Sampler(1.0 / self.cfg.plan_hz if self.cfg.plan_hz > 0 else 0.0)
+        self._plan_ok: bool | None = None
+        self._plan_status: str | None = None
+        self._plan_latest_t = -math.inf  # t0 of the latest plan
+        self._plan_drawn = False  # a plan drawing is shown (not cleared)
         self._started = False
 
     # -- static content ------------------------------------------------------------------
@@ -308,6 +346,11 @@ class DashboardCore:
         desc = self.poser.desc
         self.poser.poses(np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), desc.q_stand_joints)
         return self.poser.wheels()[2].copy()
+
+    def _stance_points(self, pos: np.ndarray, R: np.ndarray) -> np.ndarray:
+        """The nominal stance's contact points (k, 4, 3) in W under base poses ``pos``
+        (k, 3) [m], ``R`` (k, 3, 3): where forces without contact points are drawn from."""
+        return pos[:, None, :] + np.einsum("nij,lj->nli", R, self._stance_B)
 
     # -- helpers -------------------------------------------------------------------------
     def _take(self, stream: str, t: float) -> bool:
@@ -369,6 +412,26 @@ class DashboardCore:
             self._loco.append(m)
         if self._loco_pose_sampler.take(t):
             self._loco_pose.append(m)
+
+    def on_plan(self, m: MpcPlanMsg) -> None:
+        """A whole-body MPC plan (see module docstring), stamped at ``t0_s``."""
+        self.counters.count("plan")
+        t = m.t0_s
+        self._advance(t)
+        ok = m.status in PLAN_OK_STATUSES
+        if ok != self._plan_ok:  # solved <-> max_iter flips are routine: not events
+            if self._plan_ok is None:
+                self.event(t, f"planner: first plan ({m.status})", "INFO" if ok else "WARN")
+            else:
+                self.event(t, f"planner: {self._plan_status} -> {m.status} "
+                              f"(solve {m.solve_ms:.1f} ms)", "INFO" if ok else "WARN")
+            self._plan_ok = ok
+        self._plan_status = m.status
+        self._plan_latest_t = t
+        if self._take("plan", t):
+            self._plan.append(m)
+        if self._plan_sampler.take(t):
+            self._plan_3d.append(m)
 
     def on_sensors(self, m: SensorFrame) -> None:
         self.counters.count("sensors")
@@ -478,6 +541,13 @@ class DashboardCore:
         if self._loco_pose:
             n += self._flush_loco_poses(self._loco_pose)
             self._loco_pose = []
+        if self._plan:
+            n += self._flush_plan(self._plan)
+            self._plan = []
+        if self._plan_3d:
+            n += self._flush_plan_3d(self._plan_3d)
+            self._plan_3d = []
+        n += self._clear_stale_plan()
         if self._imu:
             t = _time(np.fromiter((s[0] for s in self._imu), float, len(self._imu)))
             n += self._send(f"{TS_IMU}/accel", ("ax", "ay", "az"), t, np.array([s[1] for s in self._imu]))
@@ -690,8 +760,7 @@ class DashboardCore:
         normal = np.array([m.terrain_normal for m in ms])
         normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
         if self._stance_B is not None:
-            R = quat_wxyz_to_matrix(quat)
-            feet = pos[:, None, :] + np.einsum("nij,lj->nli", R, self._stance_B)  # (k, 4, 3)
+            feet = self._stance_points(pos, quat_wxyz_to_matrix(quat))  # (k, 4, 3)
             force = np.array([m.contact_force_n for m in ms]).reshape(k, 4, 3)
             flags = np.array([m.contact for m in ms], dtype=bool)
             col = np.where(flags[..., None], np.array(_FORCE_RGBA), np.array(_IN_AIR_RGBA))
@@ -706,6 +775,67 @@ class DashboardCore:
         rec.send_columns(TERRAIN_NORMAL_EST, indexes=idx, columns=rr.Arrows3D.columns(
             origins=ground, vectors=normal * self.cfg.normal_length_m))
         return n + k
+
+    def _flush_plan(self, ms: list[MpcPlanMsg]) -> int:
+        k = len(ms)
+        t = _time(np.fromiter((m.t0_s for m in ms), float, k))
+        scal = np.array([(m.status in PLAN_OK_STATUSES, m.solve_ms, m.iterations) for m in ms],
+                        dtype=np.float64)
+        n = self._send(f"{TS_PLANNER}/status_ok", ("plan ok (1) / rejected (0)",), t,
+                       scal[:, 0:1], lambda: rr.SeriesLines(
+                           names=["plan ok (1) / rejected (0)"], interpolation_mode="StepAfter"))
+        n += self._send(f"{TS_PLANNER}/solve_ms", ("MPC solve [ms]",), t, scal[:, 1:2])
+        n += self._send(f"{TS_PLANNER}/iterations", ("SQP iterations",), t, scal[:, 2:3])
+        contact0 = np.array([m.contact[:4] for m in ms], dtype=np.float64)  # node 0
+        for i, leg in enumerate(LEGS):
+            n += self._send(f"{CONTACT_SCHEDULE}/planned/{leg}", (f"{leg} planned",), t,
+                            (i + CONTACT_LANE * contact0[:, i])[:, None],
+                            lambda leg=leg: _lane_style(f"{leg} planned", _CONTACT_PLAN_RGBA,
+                                                        3.0))
+        return n
+
+    def _flush_plan_3d(self, ms: list[MpcPlanMsg]) -> int:
+        """Each sampled plan's base and CoM line strips (one strip per time) and, with
+        kinematics, its first node's contact forces from the nominal stance under the
+        planned base; a rejected solve's (fallback) plan is drawn red."""
+        plans = [from_message(m) for m in ms]
+        k = len(plans)
+        idx = [_time(np.fromiter((p.t0_s for p in plans), float, k))]
+        ones = np.ones(k, dtype=np.int64)
+        ok = np.array([p.ok for p in plans])
+        rec = self.rec
+        for path, field_, rgba, radius in ((PLAN_BASE, "base_pos_W", _PLAN_BASE_RGBA, 0.012),
+                                           (PLAN_COM, "com_pos_W", _PLAN_COM_RGBA, 0.008)):
+            col = np.where(ok[:, None], np.array(rgba), np.array(_PLAN_REJECTED_RGBA))
+            rec.send_columns(path, indexes=idx, columns=rr.LineStrips3D.columns(
+                strips=[getattr(p, field_) for p in plans], radii=np.full(k, radius),
+                colors=col.astype(np.uint8)).partition(ones))
+        n = 2 * k
+        if self._stance_B is not None:
+            pos = np.array([p.base_pos_W[0] for p in plans])
+            R = quat_wxyz_to_matrix(np.array([p.base_quat_xyzw[0] for p in plans])[:, [3, 0, 1, 2]])
+            feet = self._stance_points(pos, R)
+            force = np.array([p.forces_W[0] for p in plans])  # (k, 4, 3)
+            flags = np.array([p.contact[0] for p in plans], dtype=bool)
+            col = np.where(flags[..., None], np.array(_PLAN_FORCE_RGBA), np.array(_IN_AIR_RGBA))
+            rec.send_columns(PLAN_FORCES, indexes=idx, columns=rr.Arrows3D.columns(
+                origins=feet.reshape(-1, 3),
+                vectors=(force * self.cfg.force_scale_m_per_n).reshape(-1, 3),
+                colors=col.reshape(-1, 4).astype(np.uint8)).partition(np.full(k, 4)))
+            n += k
+        self._plan_drawn = True
+        return n
+
+    def _clear_stale_plan(self) -> int:
+        """Once no plan came for ``plan_stale_s`` (planner stopped or silent), clear the
+        drawing from then on: a frozen plan must not look live."""
+        t_clear = self._plan_latest_t + self.cfg.plan_stale_s
+        if not self._plan_drawn or self.cfg.plan_stale_s <= 0 or self.latest_t < t_clear:
+            return 0
+        self.rec.send_columns(PLAN, indexes=[_time([t_clear])],
+                              columns=rr.Clear.columns(is_recursive=[True]))
+        self._plan_drawn = False
+        return 1
 
     @staticmethod
     def _rule_arrays(msgs: list) -> tuple[np.ndarray, ...]:
@@ -759,11 +889,18 @@ def mission_markdown(mission: dict[str, Any] | None, run_id: str = "") -> str:
               "stance's wheel contact points under the *estimated* base, not from the true "
               "wheels) and the estimated terrain "
               "normal (yellow).",
+              "* The MPC plan (runs with a planner only), a plan every 0.2 s, in the estimator's "
+              "world frame: the planned base (orange) and CoM (purple) trajectories over the "
+              "horizon (`world/plan`; red: a "
+              "rejected solve's fallback plan) and the first node's contact forces (orange "
+              "arrows, from the nominal stance under the planned base); cleared when plans stop.",
               "* Gait: per-leg wheel contact (stance / swing) from ground truth; the contact "
-              "schedule plots, per leg, estimated contact (thin blue) over true contact (wide "
-              "grey): leg i's lane is i (no contact) .. i + 0.8 (contact), LF = 0 ... RH = 3.",
+              "schedule plots, per leg, estimated contact (thin blue), the contact planned for "
+              "the plan's first node (orange) and true contact (wide grey): leg i's lane is i "
+              "(no contact) .. i + 0.8 (contact), LF = 0 ... RH = 3.",
               "* Locomotion tab: forward speed and yaw rate command vs WBC reference vs truth, "
-              "estimator errors (same tick), WBC solve time, QP failures, controller mode.",
+              "estimator errors (same tick), WBC solve time, QP failures, controller mode, "
+              "MPC planner status (1 ok, 0 rejected), solve time and SQP iterations.",
               "* Time series on the `sim_time` timeline (seconds of simulated time).",
               "* Events: node state changes, stop requests, dropped payloads."]
     return "\n".join(lines)

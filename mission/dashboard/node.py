@@ -11,7 +11,7 @@ Params (``NodeSpec.params``): ``viewer`` ("none" | "spawn" | "serve"), ``grpc_po
 ``web_port``, ``rrd`` (file name in the run folder, default ``recording.rrd``),
 ``stats_period_s`` (wall period of the nodes' stats queries; 0: never), and the
 :class:`~mission.dashboard.core.DashboardConfig` fields (``flush_s``, ``pose_hz``,
-``scalar_hz``, ``meshes``, ``plane_half_extent_m``).
+``scalar_hz``, ``meshes``, ``plane_half_extent_m``, ``plan_hz``, ``plan_stale_s``).
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from rwlink.messages import (
     JointCommand,
     JointState,
     LocomotionState,
+    MpcPlanMsg,
     SensorFrame,
     TruthState,
 )
@@ -55,13 +56,15 @@ def topics(run: str, detail: bool = True) -> list[tuple[str, type, str]]:
     """(key, schema, kind) of everything the dashboard listens to.
 
     ``detail`` False: ground truth at 50 Hz (``truth/preview``), the locomotion loop's
-    state and heartbeats only. Every 400 Hz topic the dashboard subscribes to costs its
+    state, the MPC's plans and heartbeats only. Every 400 Hz topic the dashboard subscribes to costs its
     publisher one more delivery per tick, which on a 2-core machine shows in the run's
     real-time factor; the locomotion state comes every ``state_every_ticks`` (4: 100 Hz)
-    and only from the WBC (absent with the impedance controller: nothing is drawn).
+    and only from the WBC (absent with the impedance controller: nothing is drawn); the
+    plans (~22 kB at 50 Hz) only from a planner (absent without one).
     """
     out = [(truth_key(run, "state" if detail else "preview"), TruthState, "truth"),
-           (key(run, "lpc", "controller", "state"), LocomotionState, "locomotion")]
+           (key(run, "lpc", "controller", "state"), LocomotionState, "locomotion"),
+           (key(run, "lpc", "planner", "plan"), MpcPlanMsg, "plan")]
     if detail:
         out += [
             (key(run, "world", "plant", "sensors"), SensorFrame, "sensors"),
@@ -154,7 +157,7 @@ class DashboardNode:
         handlers = {"truth": core.on_truth, "sensors": core.on_sensors, "imu": core.on_imu,
                     "joint_state": core.on_joint_state, "command": core.on_command,
                     "drive": core.on_drive, "heartbeat": core.on_heartbeat,
-                    "locomotion": core.on_locomotion}
+                    "locomotion": core.on_locomotion, "plan": core.on_plan}
         t0 = time.perf_counter()
         n = 0
         while True:
