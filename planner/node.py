@@ -15,11 +15,12 @@ import time
 import numpy as np
 
 from controller.gait import ContactScheduler, gait_by_name
+from controller.plan_tracking import PlanTracker, anchored_plan_frame
 from controller.wbc import DriveLimits, PlanState, VelocityCommand
 from mission.config import ControllerConfig, PlannerConfig
 from planner.mpc import MpcParams, WholeBodyMpc, predicted_com, reference_from_command
 from planner.plan_message import to_message
-from robot_sim.description import load_description
+from robot_sim.description import load_description, pin_model
 from rwlink.clock import Schedule
 from rwlink.config import from_dict
 from rwlink.keys import key
@@ -39,12 +40,14 @@ class PlannerCore:
         self.cfg, self.limits, self.tick_s = cfg, limits, tick_s
         self.desc = load_description()
         self.mpc = WholeBodyMpc(MpcParams())
+        self.tracker = PlanTracker(self.desc, pin_model(self.desc.wheel))
         self.scheduler: ContactScheduler | None = None
         self.generator = None
         self.speed = 0.0
         self.yaw_rate = 0.0
         self.plans = 0
         self.rejected = 0
+        self.statuses: dict[str, int] = {}
 
     def _contacts(self, t_s: float, q: np.ndarray, cmd: tuple[float, float]) -> np.ndarray:
         p = self.mpc.params
@@ -67,15 +70,22 @@ class PlannerCore:
         yaw = math.atan2(R[1, 0], R[0, 0])
         x0 = self.mpc.model.state_from_pin(q, v, yaw)
         # The plan frame starts under the estimated base at each solve (the loop drives on
-        # velocity commands); speed and yaw rate carry over, so rate limits hold.
+        # velocity commands), on the ground under the wheels felt in contact (the EKF's
+        # height drifts while trotting; the leg kinematics do not); speed and yaw rate
+        # carry over, so the command's rate limits hold across solves.
         ps = PlanState(np.array([q[0], q[1], q[2] - self.desc.stand_base_height_m]), yaw,
                        self.speed, self.yaw_rate)
+        ps = anchored_plan_frame(self.tracker, ps, q, np.asarray(msg.contact, dtype=bool),
+                                 np.asarray(msg.terrain_normal))
         cmd = (msg.cmd_forward_mps, msg.cmd_yaw_rate_radps)
         p = self.mpc.params
         ref = reference_from_command(ps, VelocityCommand(*cmd), self.mpc.model.const,
                                      self.mpc.N, p.dt_s, msg.sim_time_s, msg.terrain_normal,
                                      self.limits)
-        contact = self._contacts(msg.sim_time_s, q, cmd)
+        if msg.mode == "wbc":
+            contact = self._contacts(msg.sim_time_s, q, cmd)
+        else:  # the loop still stands (or fell back): plan with all wheels down; the gait
+            contact = np.ones((self.mpc.N, 4), dtype=bool)  # starts with the WBC
         plan = self.mpc.solve(x0, msg.sim_time_s, ref, contact, msg.terrain_normal)
         # The reference's speed and yaw rate one planner period later carry over to the
         # next solve, so that the command's rate limits hold across solves.
@@ -86,6 +96,7 @@ class PlannerCore:
         self.yaw_rate = float(np.interp(k, nodes, ref.x[:, 8]))
         self.plans += 1
         self.rejected += 0 if plan.ok else 1
+        self.statuses[plan.status] = self.statuses.get(plan.status, 0) + 1
         return plan
 
 
@@ -146,7 +157,7 @@ def run(ctx: NodeContext) -> None:
 
         def stats() -> dict:
             s = node.summary()
-            s.update(plans=core.plans, rejected_plans=core.rejected,
+            s.update(plans=core.plans, rejected_plans=core.rejected, statuses=core.statuses,
                      gait=cfg.gait, prediction_horizon_s=PREDICTION_HORIZON_S)
             return s
 

@@ -35,6 +35,10 @@ from robot_sim.config import PlantConfig
 from robot_sim.description import load_description
 from robot_sim.plant import JointTargets, Plant
 
+#: Closed loops of 5-9 s sim at 400 Hz with an MPC at 50 Hz: up to ~90 s wall on a busy
+#: 2-core machine.
+pytestmark = pytest.mark.timeout(300)
+
 DT = 0.0025
 MPC_EVERY = 8  # ticks between MPC solves (50 Hz)
 LATENCY = 8  # ticks from the MPC's state to the plan reaching the core (20 ms)
@@ -169,10 +173,10 @@ def run_loop(contacts: str, speed_mps: float, hold_s: float, yaw_rate_radps: flo
     pred_err = np.array([np.linalg.norm(c - com_at[kk]) for kk, c in preds if kk in com_at])
     tr = plant.truth()
     w, x, y, z = tr.base_quat_wxyz
+    yaw = float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
     return LoopRun(t, fell, len(mpc_ms), statuses, core.plans_tracked, core.stale_plan_ticks,
                    np.array(vel_err), pred_err, np.array(wbc_ms), np.array(mpc_ms), lift_offs,
-                   np.array(stale_down, bool), float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))),
-                   core.unusable_steps)
+                   np.array(stale_down, bool), yaw, core.unusable_steps)
 
 
 def test_drive_tracks_mpc_plans():
