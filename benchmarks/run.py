@@ -197,16 +197,29 @@ def main() -> None:
     results["wbc"] = wbc_bench()
     print("  ", results["wbc"])
     drive: dict[str, object] = {}
-    for act, dur in (("ideal", 12.0), ("emulated", 4.0)):
-        print(f"drive_flat mission, {act} actuators, {dur:.0f} s ...", flush=True)
-        drive[act] = launch_figures(0, dur, act, False, "drive_flat")
-        print("  ", {k: v for k, v in drive[act].items() if k != "can"})
+    for act, dur, dash in (("ideal", 12.0, False), ("ideal", 12.0, True),
+                           ("emulated", 4.0, False), ("emulated", 4.0, True)):
+        name = f"{act}{'_dashboard' if dash else ''}"
+        print(f"drive_flat mission, {act} actuators, dashboard {'on' if dash else 'off'}, "
+              f"{dur:.0f} s ...", flush=True)
+        drive[name] = launch_figures(0, dur, act, dash, "drive_flat")
+        print("  ", {k: v for k, v in drive[name].items() if k != "can"})
     results["drive_flat"] = drive
+    for act in ("ideal", "emulated"):
+        on, off = drive[f"{act}_dashboard"], drive[act]
+        results[f"dashboard_loop_time_cost_drive_flat_{act}"] = (
+            on["loop_wall_time_s"] / off["loop_wall_time_s"] - 1.0)  # type: ignore[index,operator]
+    results["rtf_emulated_over_ideal_drive_flat"] = (
+        drive["emulated"]["rtf"] / drive["ideal"]["rtf"])  # type: ignore[index,operator]
     print("MPC real-time iteration (in-process, hybrid trot) ...", flush=True)
     from benchmarks.mpc_bench import bench as mpc_bench
     results["mpc"] = mpc_bench()
     print("  ", results["mpc"])
-    print("RTF emulated / ideal:", round(results["rtf_emulated_over_ideal"], 3))
+    print("RTF emulated / ideal (stand, drive_flat):", round(results["rtf_emulated_over_ideal"], 3),
+          round(results["rtf_emulated_over_ideal_drive_flat"], 3))
+    print("dashboard cost on drive_flat (loop wall time, ideal / emulated): "
+          f"{results['dashboard_loop_time_cost_drive_flat_ideal']:+.0%} / "
+          f"{results['dashboard_loop_time_cost_drive_flat_emulated']:+.0%}")
     print("dashboard cost (loop wall time, ideal / emulated): "
           f"{results['dashboard_loop_time_cost_ideal']:+.0%} / "
           f"{results['dashboard_loop_time_cost_emulated']:+.0%}")
