@@ -72,3 +72,22 @@ def test_drive_flat_through_can_reaches_4mps(tmp_path: Path) -> None:
     assert rep["nodes"]["controller"]["wbc_unusable_steps"] == 0
     for bus in ("LF", "RF", "LH", "RH"):
         assert 0 < rep["can"][bus]["load_pct"] < 80 and rep["can"][bus]["errors"] == 0
+
+
+@pytest.mark.timeout(240)
+def test_planner_missions_are_reproducible_and_report_the_prediction_error(tmp_path: Path) -> None:
+    """The MPC in its own process, its plans waited for in lockstep: two runs started
+    together give the same ground truth; the plant scores eq. 5.8."""
+    args = ("hybrid_trot", "--duration", "2.5", *IDEAL)
+    a, b = tmp_path / "a", tmp_path / "b"
+    pa, pb = launch(a, *args), launch(b, *args)
+    (rca, oa), (rcb, ob) = finish(pa, 220), finish(pb, 220)
+    assert rca == 0 and rcb == 0, oa + ob
+    ra, rb = report(a), report(b)
+    assert ra["ground_truth_digest"] == rb["ground_truth_digest"]
+    pl = ra["nodes"]["planner"]
+    assert pl["plans"] >= 2.5 * 50 and pl["rate_hz"] == pytest.approx(50.0, rel=0.05)
+    ctrl = ra["nodes"]["controller"]
+    assert ctrl["plans_tracked"] >= pl["plans"] - 2 and ctrl["stale_plan_ticks"] == 0
+    assert ra["planner"]["prediction_samples"] > 50
+    assert 0.0 < ra["planner"]["prediction_error_m"] < 0.5
