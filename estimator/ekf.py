@@ -120,25 +120,43 @@ def process_jacobian(x: NominalState, accel: np.ndarray, gyro: np.ndarray,
     """Error-state transition F (27, 27) of :func:`propagate` at ``x`` (first order, exact
     in the sense of ``f(x [+] d) [-] f(x) = F d + O(|d|^2)``; u, gyro_map (base frame)
     as in :func:`propagate`, None: zero)."""
+    phi = (gyro - x.b_g) * dt
+    u_W = None if u is None else contact_velocity(x, gyro, u, gyro_map)
+    return _process_jacobian(x, accel, dt, phi, x.R @ so3.exp(phi), u_W,
+                             gyro_map is not None and u is not None, gyro_map)
+
+
+def _process_jacobian(x: NominalState, accel: np.ndarray, dt: float, phi: np.ndarray,
+                      R1: np.ndarray, u_W: np.ndarray | None, with_map: bool,
+                      gyro_map: np.ndarray | None) -> np.ndarray:
+    """:func:`process_jacobian` given phi = (w - b_g) dt, R1 = R exp(phi) and the contact
+    velocities u_W (4, 3) W (None: zero), shared with the propagation."""
     F = _EYE.copy()
-    if u is not None:
+    R = x.R
+    if u_W is not None:
         # c+ = c + R v_B dt with R = exp(dtheta) R_hat: dc+ = -dt [R v_B]x dtheta, and
         # v_B = u + G (w - b_g): dc+ = -dt R G db_g.
-        u_W = contact_velocity(x, gyro, u, gyro_map)
-        for i in range(N_LEGS):
-            F[15 + 3 * i:18 + 3 * i, TH_] = (-dt) * so3.skew(u_W[i])
-            if gyro_map is not None:
-                F[15 + 3 * i:18 + 3 * i, BG_] = (-dt) * (x.R @ gyro_map[i])
-    Ra = x.R @ (accel - x.b_a)
-    phi = (gyro - x.b_g) * dt
+        F[15:, TH_] = (-dt) * _skew_rows(u_W)
+        if with_map:
+            F[15:, BG_] = (-dt) * np.matmul(R, gyro_map).reshape(3 * N_LEGS, 3)
+    Ra = R @ (accel - x.b_a)
     S = so3.skew(Ra)
     F[P_, V_] = dt * _EYE3
     F[P_, TH_] = (-0.5 * dt * dt) * S
-    F[P_, BA_] = (-0.5 * dt * dt) * x.R
+    F[P_, BA_] = (-0.5 * dt * dt) * R
     F[V_, TH_] = -dt * S
-    F[V_, BA_] = -dt * x.R
-    F[TH_, BG_] = -dt * ((x.R @ so3.exp(phi)) @ so3.right_jacobian(phi))
+    F[V_, BA_] = -dt * R
+    F[TH_, BG_] = -dt * (R1 @ so3.right_jacobian(phi))
     return F
+
+
+def _skew_rows(w: np.ndarray) -> np.ndarray:
+    """The cross-product matrices of the rows of w (k, 3), stacked (3 k, 3)."""
+    k = w.shape[0]
+    S = np.zeros((k, 9))
+    S[:, 1], S[:, 2], S[:, 5] = -w[:, 2], w[:, 1], -w[:, 0]
+    S[:, 3], S[:, 6], S[:, 7] = w[:, 2], -w[:, 1], w[:, 0]
+    return S.reshape(3 * k, 3)
 
 
 def kinematic_measurement(x: NominalState) -> np.ndarray:
@@ -186,8 +204,15 @@ class ErrorStateEkf:
         """Propagate by dt [s] with the IMU sample (3,) each, the base-frame contact
         velocities u (4, 3) and their gyro map (4, 3, 3) (:func:`contact_velocity`) and the
         discrete process noise Q (27, 27)."""
-        F = process_jacobian(self.x, accel, gyro, dt, u, gyro_map)
-        self.x = propagate(self.x, accel, gyro, u, dt, gravity, gyro_map)
+        # propagate and process_jacobian, sharing the contact velocities and R exp(phi).
+        x = self.x
+        phi = (gyro - x.b_g) * dt
+        R1 = x.R @ so3.exp(phi)
+        u_W = contact_velocity(x, gyro, u, gyro_map)
+        F = _process_jacobian(x, accel, dt, phi, R1, u_W, gyro_map is not None, gyro_map)
+        a = x.R @ (accel - x.b_a) + gravity
+        self.x = NominalState(x.p + x.v * dt + 0.5 * dt * dt * a, x.v + a * dt, R1,
+                              x.b_a.copy(), x.b_g.copy(), x.c + u_W * dt)
         P = F @ self.P @ F.T
         P += Q
         self.P = 0.5 * (P + P.T)

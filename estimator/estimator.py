@@ -47,9 +47,6 @@ from .terrain_plane import Plane, TerrainPlaneEstimator, control_frame, fit_plan
 N_JOINTS = 16
 _EYE3 = np.eye(3)
 _LEG_JOINTS = np.array([j for j in range(N_JOINTS) if j % 4 != 3])  # HAA, HFE, KFE
-# Error-state indices (4, 3, 3) of the contact blocks of a (27, 27) matrix.
-_C_ROWS = 15 + 3 * np.arange(4)[:, None, None] + np.arange(3)[None, :, None]
-_C_COLS = np.transpose(_C_ROWS, (0, 2, 1))
 
 
 @dataclass(frozen=True)
@@ -147,6 +144,7 @@ class StateEstimator:
         q[BA_] = n.accel_bias_walk ** 2
         q[BG_] = n.gyro_bias_walk ** 2
         self._q_rate = np.diag(q)  # process noise per second, contact blocks excluded
+        self._kin_noise_cache: dict[tuple[int, float], np.ndarray] = {}
 
     # ------------------------------------------------------------------ initialization
     def initialize(self, q_joints: np.ndarray, accel: np.ndarray | None = None,
@@ -240,8 +238,9 @@ class StateEstimator:
         omega_B = (imu[1] - x.b_g) if imu is not None else self._omega_B
         self._omega_B = omega_B
         n_W = self.terrain.plane.normal
+        n_B = R.T @ n_W
         v_pin = np.concatenate([R.T @ x.v, omega_B, dqj])
-        kin = self.kin.compute(qj, v_pin, R.T @ self.gravity_W, R.T @ n_W)
+        kin = self.kin.compute(qj, v_pin, R.T @ self.gravity_W, n_B)
 
         # Contact forces and flags from the momentum observer.
         residual = self.observer.step(kin.M, kin.C, kin.nle, v_pin, tauj, dt)
@@ -258,27 +257,33 @@ class StateEstimator:
         # Only the tangential part is slip: a wheel on the ground cannot move along the
         # normal, so the normal part of J_c v is the estimate's own (mostly vertical base
         # velocity) error, common to all legs; counting it would drop every leg at once.
-        slip_vel = tangential(kin.contact_jac_B @ v_pin, R.T @ n_W)
+        slip_vel = tangential(kin.contact_jac_B @ v_pin, n_B)
         slip_speed = np.sqrt((slip_vel * slip_vel).sum(axis=1))
         slipping = self.slip.update(slip_speed, flags)
         used = flags & ~slipping
         touchdown = used & ~self._used
+        all_used = bool(used.all())
         self._used = used
 
         # Prediction.
         if imu is not None:
             # The rolling velocity split into its joint-rate part and its base-rate part
             # (the filter propagates the latter with gyro - b_g, ekf module doc).
-            gmap = np.where(used[:, None, None], kin.rolling_gyro_map_B, 0.0)
-            u_B = np.where(used[:, None], kin.rolling_vel_B, 0.0) - gmap @ omega_B
+            if all_used:  # the common case: no masking needed
+                gmap, u_B = kin.rolling_gyro_map_B, kin.rolling_vel_B
+            else:
+                gmap = np.where(used[:, None, None], kin.rolling_gyro_map_B, 0.0)
+                u_B = np.where(used[:, None], kin.rolling_vel_B, 0.0)
+            u_B = u_B - gmap @ omega_B
             Q = self._process_noise(dt, used, kin.rolling_dir_B @ R.T, dqj)
             ekf.predict(imu[0], imu[1], u_B, dt, self.gravity_W, Q, gmap)
 
         # Touch-down: the contact point restarts at its kinematic position.
-        x = ekf.x
-        kin_W = x.p + kin.contact_B @ x.R.T
-        for i in np.flatnonzero(touchdown):
-            ekf.reset_contact(int(i), kin_W[i], p.noise.touchdown_std_m)
+        if touchdown.any():
+            x = ekf.x
+            kin_W = x.p + kin.contact_B @ x.R.T
+            for i in np.flatnonzero(touchdown):
+                ekf.reset_contact(int(i), kin_W[i], p.noise.touchdown_std_m)
 
         # Kinematic update with the legs in contact.
         legs = np.flatnonzero(used)
@@ -287,30 +292,43 @@ class StateEstimator:
             pred = (x.c[legs] - x.p) @ x.R
             res = (kin.contact_B[legs] - pred).ravel()
             H = kinematic_jacobian(x, legs)
-            Rn = (p.noise.kinematics_std_m ** 2) * np.eye(3 * legs.size)
+            Rn = self._kin_noise(legs.size)
             ekf.update(res, H, Rn)
 
         x = ekf.x
-        kin_W = x.p + kin.contact_B @ x.R.T
-        self._contact_pts = np.where(used[:, None], x.c, kin_W)
+        if all_used:
+            self._contact_pts = x.c
+        else:
+            kin_W = x.p + kin.contact_B @ x.R.T
+            self._contact_pts = np.where(used[:, None], x.c, kin_W)
         self.terrain.update(x.c, used)
         return self._output(time_s)
 
     # ------------------------------------------------------------------ helpers
+    def _kin_noise(self, n_legs: int) -> np.ndarray:
+        """Kinematic measurement noise (3 n, 3 n), built once per leg count (read only)."""
+        var = self.params.noise.kinematics_std_m ** 2
+        Rn = self._kin_noise_cache.get((n_legs, var))
+        if Rn is None:
+            Rn = var * np.eye(3 * n_legs)
+            Rn.setflags(write=False)
+            self._kin_noise_cache[(n_legs, var)] = Rn
+        return Rn
+
     def _process_noise(self, dt: float, flags: np.ndarray, roll_dir_W: np.ndarray,
                        dq: np.ndarray) -> np.ndarray:
         n = self.params.noise
         Q = self._q_rate * dt  # base and bias part, contact blocks zero
         # Specific-force error that grows with leg motion (EkfNoise.accel_motion_noise).
-        rate2 = float(dq[_LEG_JOINTS] @ dq[_LEG_JOINTS])
+        dq_legs = dq[_LEG_JOINTS]
+        rate2 = float(dq_legs @ dq_legs)
         Q[V_, V_] += (n.accel_motion_noise ** 2 * rate2 * dt) * _EYE3
         lat = n.contact_slip_lateral ** 2 * dt
         extra = (n.contact_slip_rolling ** 2 - n.contact_slip_lateral ** 2) * dt
         swing = n.contact_swing ** 2 * dt
-        blocks = np.where(flags[:, None, None],
-                          lat * _EYE3 + extra * roll_dir_W[:, :, None] * roll_dir_W[:, None, :],
-                          swing * _EYE3)
-        Q[_C_ROWS, _C_COLS] = blocks
+        blocks = lat * _EYE3 + extra * roll_dir_W[:, :, None] * roll_dir_W[:, None, :]
+        for i, used in enumerate(flags.tolist()):  # slices: cheaper than fancy indexing
+            Q[15 + 3 * i:18 + 3 * i, 15 + 3 * i:18 + 3 * i] = blocks[i] if used else swing * _EYE3
         return Q
 
     def _output(self, time_s: float) -> EstimatorOutput:
@@ -319,7 +337,7 @@ class StateEstimator:
         flags = self.detector.flags.copy()
         slipping = self.slip.flags.copy()
         pts = self._contact_pts
-        centre = pts.mean(axis=0)
+        centre = (pts[0] + pts[1] + pts[2] + pts[3]) / 4.0  # pts.mean(axis=0), cheaper
         origin = centre - (plane.normal @ centre - plane.offset) * plane.normal
         return EstimatorOutput(
             time_s=float(time_s), base_pos_m=x.p.copy(),
@@ -339,18 +357,26 @@ def tangential(vel: np.ndarray, normal: np.ndarray) -> np.ndarray:
     return vel - (vel @ normal)[:, None] * normal
 
 
+def _finite(a: np.ndarray) -> bool:
+    # A finite sum proves every element finite (NaN and inf propagate); only an
+    # overflowing sum needs the elementwise check. ~3x cheaper than isfinite().all().
+    return math.isfinite(a.sum()) or bool(np.isfinite(a).all())
+
+
 def _valid_imu(accel, gyro) -> tuple[np.ndarray, np.ndarray] | None:
     if accel is None or gyro is None:
         return None
     a = np.asarray(accel, dtype=float)
     g = np.asarray(gyro, dtype=float)
-    if a.shape != (3,) or g.shape != (3,) or not (np.isfinite(a).all() and np.isfinite(g).all()):
+    if a.shape != (3,) or g.shape != (3,) or not (_finite(a) and _finite(g)):
         return None
     return a, g
 
 
 def _valid_joints(q, dq, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    arrs = [np.asarray(v, dtype=float) for v in (q, dq, tau)]
-    if any(a.shape != (N_JOINTS,) or not np.isfinite(a).all() for a in arrs):
-        return None
-    return arrs[0], arrs[1], arrs[2]
+    arrs = (np.asarray(q, dtype=float), np.asarray(dq, dtype=float),
+            np.asarray(tau, dtype=float))
+    for a in arrs:
+        if a.shape != (N_JOINTS,) or not _finite(a):
+            return None
+    return arrs

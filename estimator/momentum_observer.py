@@ -22,6 +22,10 @@ from __future__ import annotations
 import numpy as np
 
 NV = 22
+# Flat indices into a (4, 3, 22) Jacobian stack of leg i's columns of its own joints
+# 6 + 4 i ... 9 + 4 i: (4, 3, 4).
+_LEG_BLOCKS = (np.arange(4)[:, None, None] * 3 * NV + np.arange(3)[None, :, None] * NV
+               + 6 + 4 * np.arange(4)[:, None, None] + np.arange(4)[None, None, :])
 
 
 class MomentumObserver:
@@ -65,11 +69,7 @@ def leg_contact_forces(residual: np.ndarray, contact_jac: np.ndarray) -> np.ndar
 
     Per leg i: least squares of ``J_i[:, leg joints]^T f = residual[leg joints]``.
     """
-    legs = np.arange(4)
-    # (4, 3, 4): leg i's Jacobian columns of its own joints 6 + 4 i ... 9 + 4 i
-    A = contact_jac[:, :, 6:].reshape(4, 3, 4, 4)[legs, :, legs, :]
-    b = residual[6:].reshape(4, 4)
+    A = contact_jac.reshape(-1).take(_LEG_BLOCKS)  # (4, 3, 4), see _LEG_BLOCKS
+    b = residual[6:].reshape(4, 4, 1)
     # Normal equations of J_leg^T f = b: (J J^T) f = J b, batched.
-    AAt = A @ np.transpose(A, (0, 2, 1))
-    Ab = np.einsum("kij,kj->ki", A, b)
-    return np.linalg.solve(AAt, Ab[:, :, None])[:, :, 0]
+    return np.linalg.solve(A @ np.transpose(A, (0, 2, 1)), A @ b)[:, :, 0]

@@ -96,7 +96,7 @@ class ContactScheduler:
             gait's own.)
     """
 
-    __slots__ = ("_segments", "_starts", "min_stance_s")
+    __slots__ = ("_segments", "_starts", "_swing_fractions", "min_stance_s")
 
     def __init__(self, gait: Gait, t0_s: float = 0.0, *, min_stance_s: float = DEFAULT_MIN_STANCE_S) -> None:
         if not (math.isfinite(min_stance_s) and min_stance_s >= 0):
@@ -107,6 +107,8 @@ class ContactScheduler:
     def _set_segments(self, segments: tuple[GaitSegment, ...]) -> None:
         self._segments = segments
         self._starts = [seg.start_s for seg in segments]
+        # Per segment, the gait's swing fractions as floats (a property computed per call).
+        self._swing_fractions = [tuple(seg.gait.swing_fraction.tolist()) for seg in segments]
 
     def _with_segments(self, segments: tuple[GaitSegment, ...]) -> ContactScheduler:
         new = type(self).__new__(type(self))
@@ -135,20 +137,24 @@ class ContactScheduler:
         i = self._index(t_s)
         seg = self._segments[i]
         g = seg.gait
-        phi = g.leg_phase(seg.cycle_phase(t_s))
-        sf = g.swing_fraction
-        contact = phi >= sf - PHASE_EPS
-        phase = np.zeros(N_LEGS)
-        tte = np.full(N_LEGS, math.inf)
-        for leg in range(N_LEGS):
-            if not contact[leg]:
+        phi_a = g.leg_phase(seg.cycle_phase(t_s))
+        sf = self._swing_fractions[i]
+        phi = phi_a.tolist()
+        contact = phi_a >= np.asarray(sf) - PHASE_EPS
+        phase = [0.0] * N_LEGS
+        tte = [math.inf] * N_LEGS
+        for leg, on in enumerate(contact.tolist()):
+            if not on:
                 phase[leg] = phi[leg] / sf[leg]
                 tte[leg] = (sf[leg] - phi[leg]) * g.cycle_s
             else:
                 if sf[leg] > 0.0:
                     phase[leg] = min(max((phi[leg] - sf[leg]) / g.duty_factor[leg], 0.0), 1.0)
                 tte[leg] = self._next_liftoff(i, leg, t_s) - t_s
-        return ContactPlan(float(t_s), g.name, contact, np.clip(phase, 0.0, 1.0), np.maximum(tte, 0.0))
+        # Clipped as floats: np.clip on a list costs more than the whole loop above.
+        return ContactPlan(float(t_s), g.name, contact,
+                           np.array([min(max(v, 0.0), 1.0) for v in phase]),
+                           np.array([max(v, 0.0) for v in tte]))
 
     def _next_liftoff(self, i: int, leg: int, t_s: float) -> float:
         """Sim time [s] of the first lift-off of a grounded leg at or after t_s, from segment i on."""
@@ -156,7 +162,7 @@ class ContactScheduler:
             seg = self._segments[i]
             g = seg.gait
             nxt = self._starts[i + 1] if i + 1 < len(self._segments) else math.inf
-            if g.swing_fraction[leg] > 0.0:
+            if self._swing_fractions[i][leg] > 0.0:
                 phi = float(g.leg_phase(seg.cycle_phase(t_s))[leg])
                 t_lo = t_s + wrap_phase(1.0 - phi) * g.cycle_s if phi > PHASE_EPS else t_s
                 if t_lo < nxt - PHASE_EPS * g.cycle_s:

@@ -8,6 +8,7 @@ drivable without the wheels skidding.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,8 +24,21 @@ def quat_xyzw_from_matrix(R: np.ndarray) -> np.ndarray:
 
 def matrix_from_quat_xyzw(quat: np.ndarray) -> np.ndarray:
     """Rotation matrix (3, 3) of a quaternion (4,) xyzw (normalised first)."""
-    x, y, z, w = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
-    return pin.Quaternion(w, x, y, z).toRotationMatrix()
+    x, y, z, w = np.asarray(quat, dtype=float).tolist()
+    s = math.sqrt(x * x + y * y + z * z + w * w)
+    return pin.Quaternion(w / s, x / s, y / s, z / s).toRotationMatrix()
+
+
+def _unit3(v: np.ndarray) -> tuple[float, float, float]:
+    """A 3-vector normalised, as floats (np.linalg.norm costs ~5 us at this size)."""
+    x, y, z = np.asarray(v, dtype=float).tolist()
+    s = math.sqrt(x * x + y * y + z * z)
+    return x / s, y / s, z / s
+
+
+def _skew(x: float, y: float, z: float) -> np.ndarray:
+    """Cross-product matrix (3, 3): ``_skew(*w) @ r == cross(w, r)``."""
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,17 +135,24 @@ class PlanState:
 def plan_rotation(yaw_rad: float, normal: np.ndarray) -> np.ndarray:
     """Plan frame R_WP (3, 3): z along the terrain normal, x the heading projected on
     the terrain plane."""
-    n = np.asarray(normal, dtype=float)
-    n = n / np.linalg.norm(n)
-    h = np.array([np.cos(yaw_rad), np.sin(yaw_rad), 0.0])
-    x = h - (h @ n) * n
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(n, x), n])
+    return _plan_rotation(yaw_rad, *_unit3(normal))
+
+
+def _plan_rotation(yaw_rad: float, nx: float, ny: float, nz: float) -> np.ndarray:
+    # Scalar arithmetic: numpy's per-call overhead dominates on 3-vectors.
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    d = c * nx + s * ny
+    x0, x1, x2 = c - d * nx, s - d * ny, -d * nz
+    k = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+    x0, x1, x2 = x0 / k, x1 / k, x2 / k
+    return np.array([[x0, ny * x2 - nz * x1, nx],
+                     [x1, nz * x0 - nx * x2, ny],
+                     [x2, nx * x1 - ny * x0, nz]])
 
 
 def _rate_limit(value: float, target: float, max_rate: float, dt: float) -> tuple[float, float]:
-    rate = float(np.clip((target - value) / dt, -max_rate, max_rate))
-    return value + rate * dt, rate
+    rate = min(max((target - value) / dt, -max_rate), max_rate)
+    return value + rate * dt, float(rate)
 
 
 def hold_reference(plan: PlanState, geometry: StanceGeometry,
@@ -141,28 +162,31 @@ def hold_reference(plan: PlanState, geometry: StanceGeometry,
 
 
 def _reference(plan: PlanState, accel: float, yaw_accel: float, geometry: StanceGeometry,
-               normal) -> WbcReference:
-    n = np.asarray(normal, dtype=float)
-    n = n / np.linalg.norm(n)
-    R = plan_rotation(plan.yaw_rad, n)
+               normal, R: np.ndarray | None = None) -> WbcReference:
+    nx, ny, nz = _unit3(normal)
+    n = np.array([nx, ny, nz])
+    if R is None:
+        R = _plan_rotation(plan.yaw_rad, nx, ny, nz)
     x = R[:, 0]
+    y = R[:, 1]  # n x x
     base = plan.pos_W + geometry.base_height_m * n
     vel = plan.speed_mps * x
-    omega = plan.yaw_rate_radps * n
-    acc = accel * x + plan.speed_mps * plan.yaw_rate_radps * np.cross(n, x)
+    wz = plan.yaw_rate_radps
+    omega = wz * n
+    acc = accel * x + plan.speed_mps * wz * y
     alpha = yaw_accel * n
-
-    def points(offsets_P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        r = offsets_P @ R.T
-        w = np.broadcast_to(omega, r.shape)
-        v = vel + np.cross(w, r)
-        a = acc + np.cross(np.broadcast_to(alpha, r.shape), r) + np.cross(w, np.cross(w, r))
-        return base + r, v, a
-
-    wp, wv, wa = points(geometry.wheel_offsets_P)
-    cp, cv, ca = points(geometry.contact_offsets_P)
+    # Rigid-body point kinematics of all 8 offsets at once: v = vel + omega x r,
+    # a = acc + alpha x r + omega x (omega x r), the cross products as matrices.
+    Sw = _skew(wz * nx, wz * ny, wz * nz)
+    Sa = _skew(yaw_accel * nx, yaw_accel * ny, yaw_accel * nz)
+    r = np.concatenate((geometry.wheel_offsets_P, geometry.contact_offsets_P)) @ R.T
+    v = r @ Sw.T
+    v += vel
+    a = r @ (Sa + Sw @ Sw).T
+    a += acc
+    p = r + base
     return WbcReference(base, quat_xyzw_from_matrix(R), vel, omega, acc, alpha,
-                        wp, wv, wa, cp, cv, ca)
+                        p[:4], v[:4], a[:4], p[4:], v[4:], a[4:])
 
 
 def drive_reference(plan: PlanState, cmd: VelocityCommand, limits: DriveLimits,
@@ -175,22 +199,24 @@ def drive_reference(plan: PlanState, cmd: VelocityCommand, limits: DriveLimits,
     contact point (v + omega x r), so its rolling-direction velocity is the base
     twist there. Returns (new plan state, reference at the new state).
     """
-    target_v = float(np.clip(cmd.forward_mps, -limits.max_speed_mps, limits.max_speed_mps))
-    target_w = float(np.clip(cmd.yaw_rate_radps, -limits.max_yaw_rate_radps,
-                             limits.max_yaw_rate_radps))
+    target_v = min(max(float(cmd.forward_mps), -limits.max_speed_mps), limits.max_speed_mps)
+    target_w = min(max(float(cmd.yaw_rate_radps), -limits.max_yaw_rate_radps),
+                   limits.max_yaw_rate_radps)
     speed, accel = _rate_limit(plan.speed_mps, target_v, limits.max_accel_mps2, dt_s)
     yaw_rate, yaw_accel = _rate_limit(plan.yaw_rate_radps, target_w,
                                       limits.max_yaw_accel_radps2, dt_s)
-    n = np.asarray(normal, dtype=float)
-    n = n / np.linalg.norm(n)
-    x = plan_rotation(plan.yaw_rad, n)[:, 0]
+    nx, ny, nz = _unit3(normal)
+    turning = bool(yaw_rate or plan.yaw_rate_radps)
+    R0 = _plan_rotation(plan.yaw_rad, nx, ny, nz)
     # Midpoint rule: the plan advances with the mean speed and heading of the step.
-    x_mid = plan_rotation(plan.yaw_rad + 0.5 * (plan.yaw_rate_radps + yaw_rate) * 0.5 * dt_s,
-                          n)[:, 0] if yaw_rate or plan.yaw_rate_radps else x
+    x_mid = _plan_rotation(plan.yaw_rad + 0.5 * (plan.yaw_rate_radps + yaw_rate) * 0.5 * dt_s,
+                           nx, ny, nz)[:, 0] if turning else R0[:, 0]
     new = PlanState(plan.pos_W + 0.5 * (plan.speed_mps + speed) * dt_s * x_mid,
                     plan.yaw_rad + 0.5 * (plan.yaw_rate_radps + yaw_rate) * dt_s,
                     speed, yaw_rate)
-    return new, _reference(new, accel, yaw_accel, geometry, n)
+    # Not turning: the new heading is the old one, and so is the plan rotation.
+    R1 = R0 if new.yaw_rad == plan.yaw_rad else None
+    return new, _reference(new, accel, yaw_accel, geometry, (nx, ny, nz), R1)
 
 
 __all__ = [
