@@ -16,7 +16,6 @@ input, infeasible priority 1) is replaced by the impedance hold for that tick, a
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -37,7 +36,7 @@ from controller.wbc import (
 )
 from controller.wbc.references import WbcReference
 from estimator import EstimatorOutput, StateEstimator
-from robot_sim.description import RobotDescription, pin_model
+from robot_sim.description import RobotDescription, pin_model, rot_from_wxyz
 from rwlink.errors import ConfigError
 
 #: WBC statuses whose torques may be sent (see WbcCommand): "infeasible" torques are
@@ -108,20 +107,9 @@ def pin_state(est: EstimatorOutput, q_joints: np.ndarray,
     """Pinocchio (q (23,), v (22,)) from an estimate and the joint states (16,)."""
     w, x, y, z = est.base_quat_wxyz.tolist()
     q = np.concatenate([est.base_pos_m, (x, y, z, w), q_joints])
-    R = _rot_wxyz(est.base_quat_wxyz)
+    R = rot_from_wxyz(est.base_quat_wxyz)
     v = np.concatenate([R.T @ est.base_linvel_mps, est.base_angvel_radps, dq_joints])
     return q, v
-
-
-def _rot_wxyz(qw: np.ndarray) -> np.ndarray:
-    # Scalar arithmetic: numpy's per-call overhead dominates on a 4-vector.
-    w, x, y, z = np.asarray(qw, dtype=float).tolist()
-    s = math.sqrt(w * w + x * x + y * y + z * z)
-    w, x, y, z = w / s, x / s, y / s, z / s
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 class LocomotionCore:

@@ -43,12 +43,13 @@ def drive(run_dir: Path, forward_mps: float, yaw_rate_radps: float, duration_s: 
         raise ConfigError(f"teleop command rejected: {e}") from None
     run_id, cfg = run_identity(run_dir)
     sent = 0
+    payload = encode(cmd)
     with zenoh.open(cfg) as session:
         pub = session.declare_publisher(teleop_key(run_id))
         try:
             t_end = time.monotonic() + duration_s
             while time.monotonic() < t_end:
-                pub.put(encode(cmd))
+                pub.put(payload)
                 sent += 1
                 time.sleep(1.0 / rate_hz)
             pub.put(encode(VelocityCommand(0.0, 0.0)))

@@ -18,9 +18,11 @@ from controller.gait import ContactScheduler, gait_by_name
 from controller.plan_tracking import PlanTracker, anchored_plan_frame
 from controller.wbc import DriveLimits, PlanState, VelocityCommand
 from mission.config import ControllerConfig, PlannerConfig
-from planner.mpc import MpcParams, WholeBodyMpc, predicted_com, reference_from_command
+from planner.mpc import MpcParams, WholeBodyMpc, reference_from_command
+from planner.mpc.plan import OK_STATUSES
 from planner.plan_message import to_message
-from robot_sim.description import load_description, pin_model
+from robot_sim.description import load_description, pin_model, rot_from_wxyz
+from robot_sim.description.conventions import rot_from_q_pin
 from rwlink.clock import Schedule
 from rwlink.config import from_dict
 from rwlink.keys import key
@@ -46,8 +48,12 @@ class PlannerCore:
         self.speed = 0.0
         self.yaw_rate = 0.0
         self.plans = 0
-        self.rejected = 0
         self.statuses: dict[str, int] = {}
+
+    @property
+    def rejected(self) -> int:
+        """Solves whose plan was not accepted (the previous safe plan went out instead)."""
+        return sum(n for s, n in self.statuses.items() if s not in OK_STATUSES)
 
     def _contacts(self, t_s: float, q: np.ndarray, cmd: tuple[float, float]) -> np.ndarray:
         p = self.mpc.params
@@ -65,7 +71,7 @@ class PlannerCore:
                             else self.desc.q_stand_joints)
         dq = np.asarray(msg.joint_vel_radps if msg.joint_vel_radps is not None else np.zeros(16))
         q = np.concatenate([msg.est_pos_m, [x, y, z, w], joints])
-        R = _rot(msg.est_quat_wxyz)
+        R = rot_from_wxyz(msg.est_quat_wxyz)
         v = np.concatenate([R.T @ np.asarray(msg.est_linvel_mps), msg.est_angvel_radps, dq])
         yaw = math.atan2(R[1, 0], R[0, 0])
         x0 = self.mpc.model.state_from_pin(q, v, yaw)
@@ -95,7 +101,6 @@ class PlannerCore:
         self.speed = float(np.interp(k, nodes, np.sum(ref.x[:, 9:11] * heading, axis=1)))
         self.yaw_rate = float(np.interp(k, nodes, ref.x[:, 8]))
         self.plans += 1
-        self.rejected += 0 if plan.ok else 1
         self.statuses[plan.status] = self.statuses.get(plan.status, 0) + 1
         return plan
 
@@ -121,7 +126,7 @@ class GeneratedContacts:
         from robot_sim.description import wheel_contacts_pin
 
         pin.framesForwardKinematics(self.model, self.data, q)
-        R = _rot([q[6], q[3], q[4], q[5]])
+        R = rot_from_q_pin(q)
         yaw = math.atan2(R[1, 0], R[0, 0])
         offsets = plan_frame_offsets(wheel_contacts_pin(self.model, self.data, self.desc),
                                      q[:3], yaw)
@@ -130,14 +135,6 @@ class GeneratedContacts:
         times = t_s + dt_s * np.arange(n)
         idx = np.clip(np.searchsorted(seq.times_s, times + 1e-9) - 1, 0, len(seq.times_s) - 1)
         return np.asarray(seq.contact, dtype=bool)[idx]
-
-
-def _rot(qw) -> np.ndarray:  # noqa: ANN001
-    w, x, y, z = np.asarray(qw, dtype=float) / np.linalg.norm(qw)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def run(ctx: NodeContext) -> None:
@@ -165,4 +162,4 @@ def run(ctx: NodeContext) -> None:
         node.run()
 
 
-__all__ = ["PlannerCore", "predicted_com", "run"]
+__all__ = ["GeneratedContacts", "PlannerCore", "run"]

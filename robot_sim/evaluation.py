@@ -17,8 +17,10 @@ from typing import Any
 import numpy as np
 
 from estimator.accuracy import accuracy
+from planner.mpc.plan import OK_STATUSES
 from rwlink.messages import LocomotionState, MpcPlanMsg
 
+from .description import rot_from_wxyz
 from .plant import Truth
 
 #: Below this driven distance position drift is reported in m only, not in %.
@@ -26,9 +28,8 @@ MIN_DRIFT_DISTANCE_M = 1.0
 
 
 def _yaw_rate_W(quat_wxyz: np.ndarray, angvel_B: np.ndarray) -> float:
-    w, x, y, z = quat_wxyz / np.linalg.norm(quat_wxyz)
-    row_z = np.array([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
-    return float(row_z @ angvel_B)
+    """World-z component [rad/s] of a body-frame angular velocity (3,)."""
+    return float(rot_from_wxyz(quat_wxyz)[2] @ angvel_B)
 
 
 class LocomotionEvaluation:
@@ -52,7 +53,7 @@ class LocomotionEvaluation:
 
     def on_plan(self, msg: MpcPlanMsg, tick_s: float, horizon_s: float = 0.8) -> None:
         """An MPC plan (any thread): keep its CoM prediction ``horizon_s`` ahead."""
-        if msg.status not in ("solved", "max_iter") or horizon_s > msg.n * msg.dt_s:
+        if msg.status not in OK_STATUSES or horizon_s > msg.n * msg.dt_s:
             return
         com = np.asarray(msg.com_pos_W).reshape(msg.n + 1, 3)
         s = horizon_s / msg.dt_s

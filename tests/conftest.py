@@ -36,3 +36,26 @@ def no_leaks():
     assert not _children(), "test leaked child processes"
     assert not extra, f"test leaked threads: {[t.name for t in extra]}"
     assert not list(session._LIVE), "test leaked open NodeIO sessions"
+
+
+@pytest.fixture(scope="session")
+def solved_plan():  # noqa: ANN201 - planner.mpc.MpcPlan
+    """One real MPC solve: hybrid trot at 1 m/s from the stand (t0 = 0 s)."""
+    import numpy as np
+
+    from controller.gait import ContactScheduler, gait_by_name
+    from controller.wbc import PlanState, VelocityCommand
+    from planner.mpc import MpcParams, WholeBodyMpc, reference_from_command
+    from robot_sim.description import load_description
+
+    desc = load_description()
+    mpc = WholeBodyMpc(MpcParams())
+    q = desc.q_stand_pin()
+    ref = reference_from_command(PlanState.from_base(q, desc.stand_base_height_m),
+                                 VelocityCommand(1.0, 0.0), mpc.model.const, mpc.N,
+                                 mpc.params.dt_s, 0.0)
+    contact = ContactScheduler(gait_by_name("trot"), 0.0).horizon(0.0, mpc.params.horizon_s,
+                                                                   mpc.params.dt_s)
+    plan = mpc.solve(mpc.model.state_from_pin(q, np.zeros(22)), 0.0, ref, contact)
+    assert plan.ok, plan.status
+    return plan

@@ -486,26 +486,6 @@ def test_mpc_plans_are_recorded(tmp_path, visual):
     assert "qp_failed -> solved" in planner_events[2]
 
 
-@pytest.fixture(scope="module")
-def solved_plan() -> MpcPlan:
-    """One real MPC solve (trot, 1 m/s from the stand), as in test_planner_link."""
-    from controller.gait import ContactScheduler, gait_by_name
-    from controller.wbc import PlanState, VelocityCommand
-    from planner.mpc import MpcParams, WholeBodyMpc, reference_from_command
-
-    desc = load_description()
-    mpc = WholeBodyMpc(MpcParams())
-    q = desc.q_stand_pin()
-    ref = reference_from_command(PlanState.from_base(q, desc.stand_base_height_m),
-                                 VelocityCommand(1.0, 0.0), mpc.model.const, mpc.N,
-                                 mpc.params.dt_s, 0.0)
-    contact = ContactScheduler(gait_by_name("trot"), 0.0).horizon(0.0, mpc.params.horizon_s,
-                                                                   mpc.params.dt_s)
-    plan = mpc.solve(mpc.model.state_from_pin(q, np.zeros(22)), 0.0, ref, contact)
-    assert plan.ok, plan.status
-    return plan
-
-
 def test_a_solved_plan_is_drawn_as_planned(tmp_path, visual, solved_plan):
     """A real plan through its wire form: the strips are its trajectories, the arrows its
     first node's forces standing on the ground, the lanes its first node's contacts."""
@@ -583,40 +563,25 @@ def test_locomotion_state_without_truth(tmp_path):
     assert not any(p.startswith(("/contacts/truth", "/ts/base/velocity/truth")) for p in rows)
 
 
-def test_dashboard_core_is_cheap(tmp_path, visual):
-    """The default dashboard (truth/preview at 50 Hz, LocomotionState at 100 Hz, MPC
-    plans at 50 Hz, heartbeats; meshes and FK on) costs well under 10 % of a real-time
-    run: CPU time of the process (Rerun's encoder threads included) per second of sim
-    time, after the first second (static content and series declarations are one-off).
-    For scale: the same without LocomotionState and plans costs about half of this."""
+def test_dashboard_core_takes_the_default_feed(tmp_path, visual):
+    """The default feed (truth/preview at 50 Hz, LocomotionState at 100 Hz, MPC plans at
+    50 Hz, heartbeats; meshes and FK on) for 4 s of sim time: every message is taken.
+    Its cost is measured by ``make bench`` (runs with and without the dashboard), not
+    asserted here: timings on this machine are too noisy for a test."""
     rrd = tmp_path / "recording.rrd"
     rec, core = make_core(rrd, visual)
-
-    def second(s: int) -> list:
-        ev: list = []
-        for k in range(400 * s, 400 * (s + 1)):
-            if k % 8 == 0:
-                ev.append((core.on_truth, truth(k)))
-            if k % 4 == 0:
-                ev.append((core.on_locomotion, loco(k)))
-            if k % 8 == 0:
-                ev.append((core.on_plan, plan_msg(k)))
-            if k % 40 == 0:
-                ev.append((core.on_heartbeat, Heartbeat("plant", "running", k, k, k * TICK_S)))
-        return ev
-
-    feed(core, second(0))
-    cpu = []
-    for s in range(1, 4):  # the best of three seconds: the cost, not the machine's load
-        events = second(s)
-        c0 = time.process_time()
-        feed(core, events)
-        cpu.append(time.process_time() - c0)
+    events: list = []
+    for k in range(4 * 400):
+        if k % 8 == 0:
+            events += [(core.on_truth, truth(k)), (core.on_plan, plan_msg(k))]
+        if k % 4 == 0:
+            events.append((core.on_locomotion, loco(k)))
+        if k % 40 == 0:
+            events.append((core.on_heartbeat, Heartbeat("plant", "running", k, k, k * TICK_S)))
+    feed(core, events)
     close_recording(rec)
-    assert core.counters.messages["locomotion"] == 400
-    assert core.counters.messages["plan"] == 200
-    cpu_per_s = min(cpu)
-    assert cpu_per_s < 0.1, f"dashboard core: {cpu_per_s * 1e3:.0f} ms CPU per sim second"
+    assert core.counters.messages["locomotion"] == 4 * 100
+    assert core.counters.messages["plan"] == 4 * 50
 
 
 def test_empty_run_still_writes_a_valid_recording(tmp_path):

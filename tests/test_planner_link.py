@@ -8,11 +8,8 @@ import time
 import numpy as np
 import pytest
 
-from controller.gait import ContactScheduler, gait_by_name
 from controller.loop_shell import PlanInbox
-from controller.wbc import PlanState, VelocityCommand
 from mission.config import load_mission, replace
-from planner.mpc import MpcParams, WholeBodyMpc, reference_from_command
 from planner.plan_message import from_message, to_message
 from robot_sim.description import load_description
 from rwlink.codec import Codec, encode
@@ -20,17 +17,9 @@ from rwlink.errors import ConfigError, DecodeError
 from rwlink.messages import LocomotionState, MpcPlanMsg
 
 
-@pytest.fixture(scope="module")
-def plan():
-    desc = load_description()
-    mpc = WholeBodyMpc(MpcParams())
-    q = desc.q_stand_pin()
-    ref = reference_from_command(PlanState.from_base(q, desc.stand_base_height_m),
-                                 VelocityCommand(1.0, 0.0), mpc.model.const, mpc.N,
-                                 mpc.params.dt_s, 0.0)
-    contact = ContactScheduler(gait_by_name("trot"), 0.0).horizon(0.0, mpc.params.horizon_s,
-                                                                   mpc.params.dt_s)
-    return mpc.solve(mpc.model.state_from_pin(q, np.zeros(22)), 0.0, ref, contact)
+@pytest.fixture
+def plan(solved_plan):  # noqa: ANN001, ANN201 - the shared solve (conftest)
+    return solved_plan
 
 
 def test_plan_round_trip_is_exact(plan):

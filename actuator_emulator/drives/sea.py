@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from actuator_emulator.drives.coupling import DriveBank, DriveCouplingOutput
+from actuator_emulator.drives.coupling import DriveBank, DriveCouplingOutput, setpoint_band
 from actuator_emulator.drives.firmware import Mode
 from actuator_emulator.drives.params import FirmwareParams, SeaParams
 
@@ -103,7 +103,6 @@ class SeaDriveBank(DriveBank):
         tau_ff, q_des, dq_des, kp, kd = law
         m, ts = self.substeps, self._ts
         sqrt, tanh = math.sqrt, math.tanh
-        mlim = -lim
         theta, dtheta = self.theta.tolist(), self.dtheta.tolist()
         q_out, dq_out, torque, current, i2_out, sat_out = [], [], [], [], [], []
         t_end, pmt, i2_den = m * h, self._plant_mean_t, m * self._kt_n ** 2
@@ -111,12 +110,8 @@ class SeaDriveBank(DriveBank):
         # the law is hoisted out of the substep loop.
         for j in range(self.n):
             qj, dqj = q[j], dq[j]
-            a0 = tau_ff[j] + kp[j] * (q_des[j] - qj) + kd[j] * (dq_des[j] - dqj)
-            slope = -kp[j] * dqj
-            x = (vlim - dqj) / band
-            hi = lim * (-1.0 if x < -1.0 else 1.0 if x > 1.0 else x)
-            x = (vlim + dqj) / band
-            lo = mlim * (-1.0 if x < -1.0 else 1.0 if x > 1.0 else x)
+            a0, slope, lo, hi = setpoint_band(tau_ff[j], kp[j], kd[j], q_des[j], dq_des[j],
+                                              qj, dqj, lim, vlim, band)
             vary = slope != 0.0
             if not vary:
                 tau_set = lo if a0 < lo else a0

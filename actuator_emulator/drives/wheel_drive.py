@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from actuator_emulator.drives.coupling import DriveBank, DriveCouplingOutput
+from actuator_emulator.drives.coupling import DriveBank, DriveCouplingOutput, setpoint_band
 from actuator_emulator.drives.firmware import Mode
 from actuator_emulator.drives.params import FirmwareParams, WheelDriveParams
 
@@ -53,12 +53,8 @@ class WheelDriveBank(DriveBank):
         # Plain floats per drive; the tick's constants hoisted out of the substep loop.
         for j in range(self.n):
             qj, dqj = q[j], dq[j]
-            a0 = tau_ff[j] + kp[j] * (q_des[j] - qj) + kd[j] * (dq_des[j] - dqj)
-            slope = -kp[j] * dqj
-            x = (vlim - dqj) / band
-            hi = lim * (-1.0 if x < -1.0 else 1.0 if x > 1.0 else x)
-            x = (vlim + dqj) / band
-            lo = mlim * (-1.0 if x < -1.0 else 1.0 if x > 1.0 else x)
+            a0, slope, lo, hi = setpoint_band(tau_ff[j], kp[j], kd[j], q_des[j], dq_des[j],
+                                              qj, dqj, lim, vlim, band)
             fric = fc * math.tanh(dqj / eps) + b * dqj
             vary = slope != 0.0
             if not vary:

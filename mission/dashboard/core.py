@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
+from planner.mpc.plan import OK_STATUSES
 from planner.plan_message import from_message
 from robot_sim.terrain import Element, height_at
 from rwlink.messages import (
@@ -87,7 +88,7 @@ TS_HEALTH = "ts/drive_health"  # /<JOINT>/{state, errors, temperature_c} (drive 
 TS_LOCO = "ts/locomotion"  # estimator_error/{position, velocity}, solve_ms, qp_failures, mode
 TS_PLANNER = "ts/planner"  # status_ok (1/0), solve_ms, iterations              (MpcPlanMsg)
 #: Plan statuses whose arrays are fresh (``planner.mpc.plan.MpcPlan.ok``).
-PLAN_OK_STATUSES = ("solved", "max_iter")
+PLAN_OK_STATUSES = OK_STATUSES
 #: Controller modes as numbers for plotting.
 MODE_CODE = {"stand": 0, "wbc": 1, "fallback": 2}
 #: Drive firmware states as numbers for plotting (higher is better).

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
+from robot_sim.description import rot_from_wxyz
 from robot_sim.terrain import Element, terrain_from_config
 
 TERRAIN_ROOT = "world/terrain"
@@ -57,7 +58,7 @@ def terrain_shapes(elements: Iterable[Element], plane_half_extent_m: float = 25.
                 hx = min(p.size[0] or plane_half_extent_m, plane_half_extent_m)
                 hy = min(p.size[1] or plane_half_extent_m, plane_half_extent_m)
                 # slab below the surface: the plane's normal is its local z
-                R = _rot_wxyz(p.quat)
+                R = rot_from_wxyz(p.quat)
                 c = np.asarray(p.pos) - R[:, 2] * PLANE_SLAB_M / 2
                 s.box_centers.append(tuple(c))
                 s.box_half_sizes.append((hx, hy, PLANE_SLAB_M / 2))
@@ -78,15 +79,6 @@ def terrain_shapes(elements: Iterable[Element], plane_half_extent_m: float = 25.
             s.box_labels.append(p.part)
         out.append(s)
     return out
-
-
-def _rot_wxyz(q: tuple[float, float, float, float]) -> np.ndarray:
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 def elements_from_mission(mission: dict[str, Any] | None) -> tuple[Element, ...]:

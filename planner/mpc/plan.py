@@ -35,6 +35,8 @@ from .qp_build import node_normal_B
 
 Status = Literal["solved", "max_iter", "qp_failed", "diverged", "non_finite", "invalid_input"]
 STATUSES: tuple[str, ...] = ("solved", "max_iter", "qp_failed", "diverged", "non_finite", "invalid_input")
+#: Statuses of a plan fresh from its own solve (the others carry the previous safe plan).
+OK_STATUSES: tuple[str, ...] = ("solved", "max_iter")
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,7 +86,7 @@ class MpcPlan:
 
     @property
     def ok(self) -> bool:
-        return self.status in ("solved", "max_iter")
+        return self.status in OK_STATUSES
 
     @property
     def n_intervals(self) -> int:
@@ -212,5 +214,5 @@ def fallback_plan(model: KinodynamicModel, previous: MpcPlan | None, x0: np.ndar
     return make_plan(model, t0_s, dt_s, np.tile(x_hold, (N + 1, 1)), us, contact, normal_W, status)
 
 
-__all__ = ["STATUSES", "MpcPlan", "PlanSample", "Status", "fallback_plan", "make_plan", "predicted_com",
-           "resample_trajectory", "sample_plan"]
+__all__ = ["OK_STATUSES", "STATUSES", "MpcPlan", "PlanSample", "Status", "fallback_plan",
+           "make_plan", "predicted_com", "resample_trajectory", "sample_plan"]

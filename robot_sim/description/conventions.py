@@ -15,11 +15,13 @@ Quaternions are normalized before use in rotations; their sign is kept.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
 def _rot_from_wxyz(qw: float, qx: float, qy: float, qz: float) -> np.ndarray:
-    n = np.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)  # scalars: no numpy per call
     w, x, y, z = qw / n, qx / n, qy / n, qz / n
     return np.array(
         [
@@ -28,6 +30,12 @@ def _rot_from_wxyz(qw: float, qx: float, qy: float, qz: float) -> np.ndarray:
             [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
         ]
     )
+
+
+def rot_from_wxyz(quat_wxyz) -> np.ndarray:  # noqa: ANN001 - any 4-sequence
+    """Rotation (3, 3) of a quaternion wxyz (4,) (normalized first)."""
+    w, x, y, z = (float(c) for c in quat_wxyz)
+    return _rot_from_wxyz(w, x, y, z)
 
 
 def rot_from_q_pin(q: np.ndarray) -> np.ndarray:
