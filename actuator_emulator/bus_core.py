@@ -166,7 +166,15 @@ class BusEmulator:
 
         ``counter``: the command stamp to apply (None: the newest of each drive, as in
         realtime). A drive without that command gets none this tick (its watchdog runs).
+        Same as :meth:`begin_tick` then :meth:`finish_tick`.
         """
+        self.begin_tick(t_s, q, dq, counter)
+        return self.finish_tick()
+
+    def begin_tick(self, t_s: float, q: np.ndarray, dq: np.ndarray, counter: int | None) -> None:
+        """The tick instant t_s (arguments as :meth:`step`): the drives take the command and
+        sample their state; :meth:`state_frames` then reports the state at t_s, before the
+        (costlier) integration over the tick in :meth:`finish_tick`."""
         q, dq = np.asarray(q, float), np.asarray(dq, float)
         sea, wheel = self._banks(q)
         self.torque_nm = np.concatenate([sea.status.joint_torque_nm if sea.status else
@@ -179,8 +187,14 @@ class BusEmulator:
         take = lambda c, idx: DriveCommand(*(getattr(c, k)[idx] for k in  # noqa: E731
                                              ("mode", "tau_ff", "q_des", "dq_des", "kp", "kd",
                                               "valid")))
-        out_s = sea.tick(t_s, q[SEA], dq[SEA], take(cmd, SEA), words[SEA])
-        out_w = wheel.tick(t_s, q[WHEEL], dq[WHEEL], take(cmd, WHEEL), words[WHEEL])
+        sea.begin(t_s, q[SEA], dq[SEA], take(cmd, SEA), words[SEA])
+        wheel.begin(t_s, q[WHEEL], dq[WHEEL], take(cmd, WHEEL), words[WHEEL])
+
+    def finish_tick(self) -> DriveCouplingOutput:
+        """Integrate the tick :meth:`begin_tick` opened: what the drives apply over it."""
+        assert self.sea is not None and self.wheel is not None
+        out_s = self.sea.finish()
+        out_w = self.wheel.finish()
         return DriveCouplingOutput.scatter(4, [(SEA, out_s), (WHEEL, out_w)])
 
     def prepare(self, q: np.ndarray) -> None:

@@ -1,17 +1,31 @@
-"""Process shell of one bus's drive emulators: Zenoh to the plant, CAN to the master.
+"""Process shell of the drive emulators: Zenoh to the plant, CAN to the master.
 
-Per tick k (lockstep): the plant's joint state of tick k arrives; the drives
-wait for the master's command of tick k-1 (stamped (k-1) mod 256; at k = 0 the
-bring-up command, stamped 255), advance over [k, k+1] and send the plant what
-they apply; the master's SYNC(k) is answered with the drives' STATE at tick k.
-In realtime nobody waits: the newest command applies, the watchdog runs.
-Every frame on the bus is logged with sim time to ``can/<bus>.log``.
+One process serves the four leg buses (LF, RF, LH, RH; ``params["buses"]`` may name
+fewer), each with its own :class:`BusEmulator` core, CAN bus and ``can/<bus>.log``, and
+reports each bus as its own node ``drives_<bus>`` (output, stats and liveliness under
+``rw/<run>/world/drives_<bus>/...``), the way a component container hosts nodes.
+Why one process: profiling the one-process-per-bus layout showed the drive physics at
+~5 % of a drive process's CPU and the rest in per-process overhead -- a Zenoh session
+and its threads, two Zenoh deliveries and their wake-ups per tick, select wake-ups;
+four of those on two cores cost more than the whole locomotion loop.
+
+Per tick k (lockstep): the plant's joint state of tick k arrives; the drives wait for
+the master's command of tick k-1 (stamped (k-1) mod 256; at k = 0 the bring-up command,
+stamped 255) on every bus, take it and sample their state at the tick instant; the
+STATE(k) frames go out right away (the master's SYNC(k) finds them on the bus, and the
+locomotion loop computes while the drives integrate), followed by one Zenoh
+``states_sent`` message: the master's barrier, one wake-up instead of one per frame;
+then the drives integrate over [k, k+1] and send the plant what they apply. In
+realtime nobody waits: the newest command applies, the watchdog runs. Every frame on a
+bus is logged with sim time to ``can/<bus>.log``.
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import time
+from contextlib import ExitStack
 from typing import Any
 
 import numpy as np
@@ -32,68 +46,159 @@ from rwlink.session import NodeIO
 log = logging.getLogger(__name__)
 
 
-class DriveBusNode:
-    def __init__(self, ctx: NodeContext, io: NodeIO, canbus: Any, canlog: CanRunLog) -> None:
-        self.ctx, self.io, self.canbus, self.canlog = ctx, io, canbus, canlog
-        self.bus: str = ctx.params["bus"]
-        b = BUS_NAMES.index(self.bus)
-        self.joints = np.arange(4 * b, 4 * b + 4)
+def bus_node_name(bus: str) -> str:
+    """The node name a bus's drives report under (``drives_LF`` ...)."""
+    return f"drives_{bus}"
+
+
+class BusShell:
+    """One bus of the drives process: its core, CAN bus, log and per-bus bookkeeping."""
+
+    def __init__(self, bus: str, core: BusEmulator, canbus: Any, canlog: CanRunLog,
+                 publish: Any) -> None:
+        self.bus, self.core, self.canbus, self.canlog, self.publish = (bus, core, canbus,
+                                                                       canlog, publish)
+        b = BUS_NAMES.index(bus)
+        self.joints = slice(4 * b, 4 * b + 4)
+        self.answered: dict[int, BusDriveOutput] = {}
+        self.sync_answered = False
+        self.bus_time_s = 0.0
+        self.waits = 0
+        self.step_ms: list[float] = []
+
+    def send(self, frames: list, sim_time_s: float) -> None:
+        for m in frames:
+            self.canbus.send(m)
+            self.account(m, sim_time_s, rx=False)
+
+    def account(self, msg: Any, sim_time_s: float, rx: bool) -> None:
+        self.canlog.write(self.bus, msg, sim_time_s, rx=rx)
+        self.bus_time_s += frame_time_s(len(msg.data), fd=msg.is_fd)
+
+    def answer_syncs(self, tick: int, sim_time_s: float) -> None:
+        """Answer a SYNC only once the drives are at its tick (else the state is stale).
+
+        SYNC 255 before tick 255 is the master's bring-up poll: always answered, since
+        the drives may already wait at tick 0 while the master has yet to see them up.
+        """
+        core = self.core
+        if not core.sim_ready:
+            return
+        mine = tick & 0xFF
+        bring_up = 255 in core.syncs and tick < 255
+        if mine in core.syncs or bring_up:
+            counter = 255 if bring_up else mine
+            core.syncs.discard(counter)
+            if counter == mine and not bring_up and not self.sync_answered:
+                self.sync_answered = True  # STATE(k) already went out with the tick
+                return
+            self.send(core.state_frames(counter, sim_time_s), sim_time_s)  # a re-sent SYNC
+
+    def remember(self, msg: BusDriveOutput) -> None:
+        self.answered[msg.due_tick] = msg
+        if len(self.answered) > 64:
+            del self.answered[min(self.answered)]
+
+    def stats(self, tick: int, sim_time_s: float, tick_s: float,
+              zenoh_decode_errors: int) -> dict[str, Any]:
+        c = self.core.counters
+        span = sim_time_s + tick_s
+        return {
+            "rate_hz": len(self.step_ms) / span if self.step_ms else None,
+            "deadline_misses": 0,
+            **solve_ms_percentiles(self.step_ms),
+            "decode_errors": c.decode_errors + zenoh_decode_errors,
+            "can_bus": {
+                "bus": self.bus,
+                "load_pct": 100.0 * self.bus_time_s / span if tick >= 0 else None,
+                "frames": c.frames_rx + c.frames_tx,
+                "errors": c.decode_errors,
+                "dropped": self.waits,
+            },
+            "drives": self.core.health(),
+        }
+
+
+class DrivesNode:
+    """The drives of ``buses`` in one loop (one Zenoh session, one thread)."""
+
+    def __init__(self, ctx: NodeContext, io: NodeIO, canbuses: dict[str, Any],
+                 canlog: CanRunLog) -> None:
+        self.ctx, self.io = ctx, io
         desc = load_description()
-        self.codec = CanCodec()
-        self.core = BusEmulator(self.bus, self.codec, desc.position_lower[self.joints],
-                                desc.position_upper[self.joints], ctx.rng(0), ctx.tick_s)
-        self.mux = Multiplexer({self.bus: canbus})
+        codec = CanCodec()
+        self.shells: dict[str, BusShell] = {}
+        self._decls: list[Any] = []
+        self._announced = False
+        for bus, canbus in canbuses.items():
+            b = BUS_NAMES.index(bus)
+            j = slice(4 * b, 4 * b + 4)
+            core = BusEmulator(bus, codec, desc.position_lower[j], desc.position_upper[j],
+                               ctx.rng(b), ctx.tick_s)
+            publish = io.publisher(key(ctx.run_id, ctx.host, bus_node_name(bus), "output"))
+            self.shells[bus] = BusShell(bus, core, canbus, canlog, publish)
+        self.mux = Multiplexer(dict(canbuses))
         io.subscribe(key(ctx.run_id, "world", "plant", "joint_state"), JointState, self.mux.post)
         # Lockstep barrier: the master announces on Zenoh that its COMMAND frames of a
         # tick are out, so the drives wait for one wake-up instead of one per frame.
         master_host, _, master_node = str(ctx.params.get("master", "lpc/controller")).partition("/")
         io.subscribe(key(ctx.run_id, master_host, master_node, "commands_sent"), TickAck,
                      self.mux.post)
-        self.publish = io.publisher("output")
+        self.publish_states_sent = io.publisher("states_sent")
         self.tick = -1  # last tick advanced
         self.sim_time_s = 0.0
-        self.answered: dict[int, BusDriveOutput] = {}
-        self._sync_answered = False
-        self.bus_time_s = 0.0
-        self.waits = 0
-        self.step_ms: list[float] = []
-        io.serve_stats(self.stats)
+        for bus, sh in self.shells.items():
+            self._serve_stats(bus_node_name(bus), sh)
+
+    def _serve_stats(self, node: str, sh: BusShell) -> None:
+        ctx, io = self.ctx, self.io
+        k = key(ctx.run_id, ctx.host, node, "stats")
+
+        def on_query(query: Any) -> None:
+            try:
+                try:
+                    body = json.dumps(sh.stats(
+                        self.tick, self.sim_time_s, ctx.tick_s,
+                        io.counters.decode_errors)).encode()
+                except Exception as e:  # never let a stats bug kill the queryable
+                    log.exception("stats failed")
+                    query.reply_err(str(e).encode())
+                    return
+                query.reply(k, body)
+            finally:
+                query.drop()
+
+        self._decls.append(io.session.declare_queryable(k, on_query))
+
+    def _announce(self) -> None:
+        """Liveliness of each bus node (the plant waits for its participants' tokens);
+        declared from the loop, after the subscriptions, as NodeIO.heartbeat does."""
+        if self._announced:
+            return
+        self._announced = True
+        for bus in self.shells:
+            self._decls.append(self.io.session.liveliness().declare_token(
+                key(self.ctx.run_id, self.ctx.host, bus_node_name(bus), "alive")))
+
+    def close(self) -> None:
+        """Undeclare the per-bus tokens and queryables, release the pipe (safe twice)."""
+        decls, self._decls = self._decls, []
+        for d in reversed(decls):
+            try:
+                d.undeclare()
+            except Exception:  # already gone with the session
+                pass
+        self.mux.close()
 
     # -- CAN ----------------------------------------------------------------------
-    def _send(self, frames: list) -> None:
-        for m in frames:
-            self.canbus.send(m)
-            self._account(m, rx=False)
-
-    def _account(self, msg: Any, rx: bool) -> None:
-        self.canlog.write(self.bus, msg, self.sim_time_s, rx=rx)
-        self.bus_time_s += frame_time_s(len(msg.data), fd=msg.is_fd)
-
-    def _on_can(self, msg: Any) -> None:
-        self._account(msg, rx=True)
-        kind = self.core.on_frame(msg)
+    def _on_can(self, bus: str, msg: Any) -> None:
+        sh = self.shells[bus]
+        sh.account(msg, self.sim_time_s, rx=True)
+        kind = sh.core.on_frame(msg)
         if kind is FrameKind.COMMAND and self.tick < 0:
             # Bring-up runs before the clock: state transitions need no physics.
-            self.core.apply_control_words_now()
-        self._answer_syncs()
-
-    def _answer_syncs(self) -> None:
-        """Answer a SYNC only once the drives are at its tick (else the state is stale).
-
-        SYNC 255 before tick 255 is the master's bring-up poll: always answered, since
-        the drives may already wait at tick 0 while the master has yet to see them up.
-        """
-        if not self.core.sim_ready:
-            return
-        mine = self.tick & 0xFF
-        bring_up = 255 in self.core.syncs and self.tick < 255
-        if mine in self.core.syncs or bring_up:
-            counter = 255 if bring_up else mine
-            self.core.syncs.discard(counter)
-            if counter == mine and not bring_up and not self._sync_answered:
-                self._sync_answered = True  # STATE(k) already went out with the tick
-                return
-            self._send(self.core.state_frames(counter, self.sim_time_s))  # a re-sent SYNC
+            sh.core.apply_control_words_now()
+        sh.answer_syncs(self.tick, self.sim_time_s)
 
     # -- the loop -----------------------------------------------------------------
     def run(self) -> None:
@@ -101,6 +206,7 @@ class DriveBusNode:
         lockstep = self.ctx.mode == "lockstep"
         while not io.stop_requested.is_set():
             io.heartbeat("running" if self.tick >= 0 else "ready", self.tick, self.sim_time_s)
+            self._announce()
             states: list[JointState] = []
             # Once the clock runs, the next joint state starts the next step; the frames
             # that arrive meanwhile (SYNC, COMMAND) are read then, without a wake-up each.
@@ -109,12 +215,14 @@ class DriveBusNode:
                 io.heartbeat("running" if self.tick >= 0 else "ready", self.tick,
                              self.sim_time_s)
                 if ev[0] == "can":
-                    self._on_can(ev[2])
+                    self._on_can(ev[1], ev[2])
                 elif isinstance(ev[1], TickAck):
                     continue  # a wake-up only; the frames themselves are what count
-                elif ev[1].tick in self.answered:
-                    self.publish(self.answered[ev[1].tick])  # the plant is still waiting
-                elif ev[1].tick > self.tick:
+                elif ev[1].tick <= self.tick:
+                    for sh in self.shells.values():  # the plant is still waiting
+                        if ev[1].tick in sh.answered:
+                            sh.publish(sh.answered[ev[1].tick])
+                else:
                     states.append(ev[1])
             if not states:
                 continue
@@ -126,47 +234,64 @@ class DriveBusNode:
                 self._advance(states[-1], lockstep)
 
     def _advance(self, js: JointState, lockstep: bool) -> None:
-        q = np.asarray(js.q_rad)[self.joints]
-        dq = np.asarray(js.dq_radps)[self.joints]
-        self.core.prepare(q)
-        self.sim_time_s = js.sim_time_s
+        q, dq = np.asarray(js.q_rad), np.asarray(js.dq_radps)
+        shells = self.shells.values()
+        for sh in shells:
+            sh.core.prepare(q[sh.joints])
+        self.sim_time_s = t = js.sim_time_s
         counter = (js.tick - 1) & 0xFF
         if lockstep and not self._await_commands(counter, js.tick):
             return
-        t0 = time.perf_counter()
-        out = self.core.step(js.sim_time_s, q, dq, counter if lockstep else None)
-        self.step_ms.append((time.perf_counter() - t0) * 1e3)
-        msg = BusDriveOutput(js.tick, js.tick, self.bus, out.q_des.tolist(), out.dq_des.tolist(),
-                             out.tau_ff.tolist(), out.kp.tolist(), out.kd.tolist())
-        self.publish(msg)
-        self.answered[js.tick] = msg
-        if len(self.answered) > 64:
-            del self.answered[min(self.answered)]
         self.tick = js.tick
-        # The drives sample at the tick (the SYNC instant) and transmit right away, so
-        # the master's SYNC(k) finds STATE(k) already on the bus instead of costing a
+        c = counter if lockstep else None
+        # Sample at the tick (the SYNC instant) and transmit right away, on every bus,
+        # so the master's SYNC(k) finds STATE(k) already there instead of costing a
         # round trip; a SYNC(k) repeated because STATE(k) got lost is answered again.
-        self._sync_answered = False
-        self._send(self.core.state_frames(self.tick & 0xFF, self.sim_time_s))
-        self._answer_syncs()
+        for sh in shells:
+            t0 = time.perf_counter()
+            sh.core.begin_tick(t, q[sh.joints], dq[sh.joints], c)
+            frames = sh.core.state_frames(self.tick & 0xFF, t)
+            sh.step_ms.append((time.perf_counter() - t0) * 1e3)
+            sh.sync_answered = False
+            sh.send(frames, t)
+        if lockstep:  # the master's barrier: STATE(k) of every bus is in its sockets now
+            self.publish_states_sent(TickAck(js.tick, js.tick))
+        outs = []
+        for sh in shells:
+            t0 = time.perf_counter()
+            out = sh.core.finish_tick()
+            sh.step_ms[-1] += (time.perf_counter() - t0) * 1e3
+            outs.append((sh, BusDriveOutput(js.tick, js.tick, sh.bus, out.q_des.tolist(),
+                                            out.dq_des.tolist(), out.tau_ff.tolist(),
+                                            out.kp.tolist(), out.kd.tolist())))
+        # Back to back once all are ready: the plant's clock waits for all four anyway,
+        # and a wake-up per output would compete with the drives for the CPU.
+        for sh, msg in outs:
+            sh.publish(msg)
+            sh.remember(msg)
+        for sh in shells:
+            sh.answer_syncs(self.tick, t)
 
     def _await_commands(self, counter: int, tick: int) -> bool:
-        """Lockstep: wait for the four commands stamped ``counter`` (False: stopping)."""
+        """Lockstep: wait for every bus's four commands stamped ``counter`` (False: stopping)."""
         io = self.io
         first = True
-        while not (self.core.has_commands(counter)
-                   and (tick > 0 or self.core.all_operational())):
+        while not all(sh.core.has_commands(counter)
+                      and (tick > 0 or sh.core.all_operational())
+                      for sh in self.shells.values()):
             if io.stop_requested.is_set():
                 return False
             if first:
-                self.waits += 1
+                for sh in self.shells.values():
+                    if not sh.core.has_commands(counter):
+                        sh.waits += 1
                 first = False
             io.heartbeat("waiting", tick, self.sim_time_s, f"commands {counter}")
             later = []
             # Woken by the master's barrier (or a joint state); CAN is drained then.
             for ev in self.mux.poll(0.02, wake_on_can=False):
                 if ev[0] == "can":
-                    self._on_can(ev[2])
+                    self._on_can(ev[1], ev[2])
                 elif isinstance(ev[1], TickAck):
                     continue
                 else:
@@ -174,33 +299,16 @@ class DriveBusNode:
             self.mux.deferred.extend(later)
         return True
 
-    def stats(self) -> dict[str, Any]:
-        c = self.core.counters
-        span = self.sim_time_s + self.ctx.tick_s
-        return {
-            "rate_hz": len(self.step_ms) / span if self.step_ms else None,
-            "deadline_misses": 0,
-            **solve_ms_percentiles(self.step_ms),
-            "decode_errors": c.decode_errors + self.io.counters.decode_errors,
-            "can_bus": {
-                "bus": self.bus,
-                "load_pct": 100.0 * self.bus_time_s / span if self.tick >= 0 else None,
-                "frames": c.frames_rx + c.frames_tx,
-                "errors": c.decode_errors,
-                "dropped": self.waits,
-            },
-            "drives": self.core.health(),
-        }
-
 
 def run(ctx: NodeContext) -> None:
     codec = CanCodec()
-    with NodeIO(ctx.zenoh, ctx.run_id, ctx.host, ctx.node) as io, \
-            open_mission_bus(ctx.mission.get("can", {}), ctx.run_id, ctx.params["bus"],
-                             "drive", rx_ids=codec.ids_sent_by("MASTER")) as canbus, \
-            CanRunLog(ctx.run_dir, [ctx.params["bus"]]) as canlog:
-        node = DriveBusNode(ctx, io, canbus, canlog)
-        try:
-            node.run()
-        finally:
-            node.mux.close()
+    buses = list(ctx.params.get("buses") or [ctx.params["bus"]])
+    with ExitStack() as stack:
+        io = stack.enter_context(NodeIO(ctx.zenoh, ctx.run_id, ctx.host, ctx.node))
+        canbuses = {b: stack.enter_context(open_mission_bus(
+            ctx.mission.get("can", {}), ctx.run_id, b, "drive",
+            rx_ids=codec.ids_sent_by("MASTER"))) for b in buses}
+        canlog = stack.enter_context(CanRunLog(ctx.run_dir, buses))
+        node = DrivesNode(ctx, io, canbuses, canlog)
+        stack.callback(node.close)
+        node.run()

@@ -62,6 +62,11 @@ class LocomotionLoop:
                                self.publish_state)
         self.mux = Multiplexer(buses)
         io.subscribe(key(ctx.run_id, "world", "plant", "imu"), ImuSample, self.mux.post)
+        # Lockstep barrier: the drives announce that their STATE frames of a tick are out,
+        # so the loop waits for one wake-up instead of one per frame (sixteen per tick).
+        drives_host, _, drives_node = str(ctx.params.get("drives", "world/drives")).partition("/")
+        io.subscribe(key(ctx.run_id, drives_host, drives_node, "states_sent"), TickAck,
+                     self.mux.post)
         self.publish_sent = io.publisher("commands_sent")
         self.stats_master = LoopStats()
         self.last_frames: list[tuple[str, Any]] = []
@@ -88,8 +93,8 @@ class LocomotionLoop:
                               self.sim_time_s)
             if ev[0] == "can":
                 self.master.on_frame(ev[1], ev[2])
-            else:
-                samples.append(ev[1])
+            elif isinstance(ev[1], ImuSample):
+                samples.append(ev[1])  # (a TickAck is a wake-up only)
         return samples
 
     def _defer(self, samples: list[ImuSample]) -> None:
@@ -160,8 +165,8 @@ class LocomotionLoop:
         while missing := self.master.missing(k):
             if self.io.stop_requested.is_set():
                 return False
-            if lockstep:
-                self._defer(self._pump(0.02))
+            if lockstep:  # woken by the drives' barrier (or an IMU sample); CAN drained then
+                self._defer(self._pump(0.02, wake_on_can=False))
                 if time.monotonic() > resend:
                     self._sync_all(k)
                     resend = time.monotonic() + RESEND_AFTER_S

@@ -2,9 +2,19 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .params import ContactDetectionParams, SlipDetectionParams
+
+
+def _hysteresis(value: float, was_on: bool, on: float, off: float) -> bool:
+    """Flag after ``value``: on above ``on``, off below ``off``, else unchanged; a
+    non-finite value keeps the flag (no evidence either way)."""
+    if not math.isfinite(value):
+        return was_on
+    return not value < off if was_on else value > on
 
 
 class ContactDetector:
@@ -25,15 +35,16 @@ class ContactDetector:
         Returns:
             (flags (4,) bool, touchdown (4,) bool: legs that just made contact).
         """
-        f = np.asarray(normal_force_n, dtype=float)
         p = self.params
-        prev = self.flags
-        # A non-finite force keeps the previous flag (no evidence either way).
-        on = np.where(prev, ~(f < p.off_threshold_n), f > p.on_threshold_n)
-        flags = np.where(np.isfinite(f), on, prev)
-        touchdown = flags & ~prev
-        self.flags = flags
-        return flags.copy(), touchdown
+        prev = self.flags.tolist()
+        force = np.asarray(normal_force_n, dtype=float).tolist()
+        # Per leg in Python floats (four legs: cheaper than numpy's per-call cost).
+        flags = [_hysteresis(f, was, p.on_threshold_n, p.off_threshold_n)
+                 for f, was in zip(force, prev, strict=True)]
+        self.flags = np.array(flags, dtype=bool)
+        touchdown = np.array([now and not was for now, was in zip(flags, prev, strict=True)],
+                             dtype=bool)
+        return np.array(flags, dtype=bool), touchdown
 
 
 class SlipDetector:
@@ -56,8 +67,10 @@ class SlipDetector:
     def update(self, slip_speed_mps: np.ndarray, in_contact: np.ndarray) -> np.ndarray:
         """Update from the slip speeds (4,) [m/s] of the legs in contact (4,) bool;
         legs in the air are not slipping. Returns the flags (4,) bool."""
-        v = np.asarray(slip_speed_mps, dtype=float)
         p = self.params
-        on = np.where(self.flags, ~(v < p.off_mps), v > p.on_mps)
-        self.flags = np.where(np.isfinite(v), on, self.flags) & np.asarray(in_contact, bool)
-        return self.flags.copy()
+        speed = np.asarray(slip_speed_mps, dtype=float).tolist()
+        contact = np.asarray(in_contact, dtype=bool).tolist()
+        flags = [_hysteresis(v, was, p.on_mps, p.off_mps) and c
+                 for v, was, c in zip(speed, self.flags.tolist(), contact, strict=True)]
+        self.flags = np.array(flags, dtype=bool)
+        return np.array(flags, dtype=bool)

@@ -128,35 +128,51 @@ def process_jacobian(x: NominalState, accel: np.ndarray, gyro: np.ndarray,
 
 def _process_jacobian(x: NominalState, accel: np.ndarray, dt: float, phi: np.ndarray,
                       R1: np.ndarray, u_W: np.ndarray | None, with_map: bool,
-                      gyro_map: np.ndarray | None) -> np.ndarray:
+                      gyro_map: np.ndarray | None,
+                      out: np.ndarray | None = None,
+                      Ra: np.ndarray | None = None) -> np.ndarray:
     """:func:`process_jacobian` given phi = (w - b_g) dt, R1 = R exp(phi) and the contact
-    velocities u_W (4, 3) W (None: zero), shared with the propagation."""
-    F = _EYE.copy()
+    velocities u_W (4, 3) W (None: zero), shared with the propagation.
+
+    out: a (27, 27) array holding F's constant part (identity and zeros, as left by an
+    earlier call) to overwrite with the state-dependent blocks; None: a new array.
+    Ra: R (accel - b_a) (3,) if already computed."""
+    F = _EYE.copy() if out is None else out
     R = x.R
+    Fr = F.reshape(-1)  # a view, for the flat positions _SKEW_POS, _SKEW_NEG
     if u_W is not None:
         # c+ = c + R v_B dt with R = exp(dtheta) R_hat: dc+ = -dt [R v_B]x dtheta, and
         # v_B = u + G (w - b_g): dc+ = -dt R G db_g.
-        F[15:, TH_] = (-dt) * _skew_rows(u_W)
-        if with_map:
-            F[15:, BG_] = (-dt) * np.matmul(R, gyro_map).reshape(3 * N_LEGS, 3)
-    Ra = R @ (accel - x.b_a)
-    S = so3.skew(Ra)
+        m = (dt * u_W).reshape(-1)  # -dt [w]x has the entries +-dt w_k
+        Fr[_SKEW_POS] = m[_SKEW_POS_SRC]
+        Fr[_SKEW_NEG] = -m[_SKEW_NEG_SRC]
+    else:
+        F[15:, TH_] = 0.0
+    if u_W is not None and with_map:
+        F[15:, BG_] = (-dt) * np.matmul(R, gyro_map).reshape(3 * N_LEGS, 3)
+    else:
+        F[15:, BG_] = 0.0
+    if Ra is None:
+        Ra = R @ (accel - x.b_a)
+    # Rows p, v; columns theta, b_a: [[-dt^2/2 [Ra]x, -dt^2/2 R], [-dt [Ra]x, -dt R]].
+    SR = np.concatenate((so3.skew(Ra), R), axis=1)  # (3, 6)
+    F[0:6, 6:12].reshape(2, 3, 6)[...] = np.array([-0.5 * dt * dt, -dt])[:, None, None] * SR
     F[P_, V_] = dt * _EYE3
-    F[P_, TH_] = (-0.5 * dt * dt) * S
-    F[P_, BA_] = (-0.5 * dt * dt) * R
-    F[V_, TH_] = -dt * S
-    F[V_, BA_] = -dt * R
     F[TH_, BG_] = -dt * (R1 @ so3.right_jacobian(phi))
     return F
 
 
-def _skew_rows(w: np.ndarray) -> np.ndarray:
-    """The cross-product matrices of the rows of w (k, 3), stacked (3 k, 3)."""
-    k = w.shape[0]
-    S = np.zeros((k, 9))
-    S[:, 1], S[:, 2], S[:, 5] = -w[:, 2], w[:, 1], -w[:, 0]
-    S[:, 3], S[:, 6], S[:, 7] = w[:, 2], -w[:, 1], w[:, 0]
-    return S.reshape(3 * k, 3)
+# Flat positions in a (27, 27) F of the entries of -dt [w_i]x in rows 15 + 3 i ...,
+# columns theta (6..8), and which entry of dt * w (4, 3), flattened, goes there:
+# [w]x = [[0, -w2, w1], [w2, 0, -w0], [-w1, w0, 0]].
+_SK_ROWCOL_POS = ((0, 1, 2), (1, 2, 0), (2, 0, 1))  # (row, col, k): -dt [w]x = +dt w_k
+_SK_ROWCOL_NEG = ((0, 2, 1), (1, 0, 2), (2, 1, 0))  # -dt [w]x = -dt w_k
+_SKEW_POS = np.array([(15 + 3 * i + r) * DIM + 6 + c for i in range(N_LEGS)
+                      for r, c, _ in _SK_ROWCOL_POS])
+_SKEW_POS_SRC = np.array([3 * i + k for i in range(N_LEGS) for _, _, k in _SK_ROWCOL_POS])
+_SKEW_NEG = np.array([(15 + 3 * i + r) * DIM + 6 + c for i in range(N_LEGS)
+                      for r, c, _ in _SK_ROWCOL_NEG])
+_SKEW_NEG_SRC = np.array([3 * i + k for i in range(N_LEGS) for _, _, k in _SK_ROWCOL_NEG])
 
 
 def kinematic_measurement(x: NominalState) -> np.ndarray:
@@ -166,18 +182,56 @@ def kinematic_measurement(x: NominalState) -> np.ndarray:
 
 def kinematic_jacobian(x: NominalState, legs: np.ndarray) -> np.ndarray:
     """H (3 k, 27) of :func:`kinematic_measurement` for the k leg indices ``legs``."""
-    k = len(legs)
-    H = np.zeros((k, 3, DIM))
-    Rt = x.R.T
-    H[:, :, P_] = -Rt
-    w = x.c[legs] - x.p  # (k, 3)
-    W = np.zeros((k, 9))  # [c_i - p]x, all legs at once
-    W[:, 1], W[:, 2], W[:, 5] = -w[:, 2], w[:, 1], -w[:, 0]
-    W[:, 3], W[:, 6], W[:, 7] = w[:, 2], -w[:, 1], w[:, 0]
-    H[:, :, TH_] = Rt @ W.reshape(k, 3, 3)
-    for row, i in enumerate(legs.tolist()):
-        H[row, :, 15 + 3 * i:18 + 3 * i] = Rt
-    return H.reshape(3 * k, DIM)
+    legs = np.asarray(legs)
+    return _kinematic_jacobian(x.R, x.c[legs] - x.p, legs)
+
+
+def _kinematic_jacobian(R: np.ndarray, w: np.ndarray, legs: np.ndarray) -> np.ndarray:
+    """:func:`kinematic_jacobian` given R and w = c[legs] - p (k, 3).
+
+    H = R^T [-I, 0, [w_i]x, 0, 0, (I in the column block of c_i)] per leg: a cached
+    template with the constant blocks, the skew entries written at flat positions and one
+    product with R^T (exact for the +-I blocks; ~3x cheaper than block assignments)."""
+    G0, pos, pos_src, neg, neg_src = _kinematic_template(legs)
+    G = G0.copy()
+    Gf, wf = G.reshape(-1), w.reshape(-1)
+    Gf[pos] = wf[pos_src]
+    Gf[neg] = -wf[neg_src]
+    return (R.T @ G).reshape(-1, DIM)
+
+
+_KIN_TEMPLATES: dict[bytes, tuple[np.ndarray, ...]] = {}
+
+
+def _kinematic_template(legs: np.ndarray) -> tuple[np.ndarray, ...]:
+    """For leg indices (k,): the template (k, 3, 27) and the flat positions of the +w_j
+    and -w_j entries of [w_i]x in it with the flat indices j into w (k, 3) (cached)."""
+    key = np.asarray(legs, dtype=np.int64).tobytes()
+    entry = _KIN_TEMPLATES.get(key)
+    if entry is None:
+        k = len(legs)
+        G = np.zeros((k, 3, DIM))
+        for row, i in enumerate(np.asarray(legs).tolist()):
+            G[row, :, P_] = -_EYE3
+            G[row, :, c_slice(i)] = _EYE3
+        # [w]x = [[0, -w2, w1], [w2, 0, -w0], [-w1, w0, 0]]: (row, column, j) of +w_j, -w_j
+        plus, minus = ((0, 2, 1), (1, 0, 2), (2, 1, 0)), ((0, 1, 2), (1, 2, 0), (2, 0, 1))
+
+        def flat(entries):
+            return (np.array([(3 * m + r) * DIM + 6 + c for m in range(k) for r, c, _ in entries]),
+                    np.array([3 * m + j for m in range(k) for _, _, j in entries]))
+
+        G.setflags(write=False)
+        entry = _KIN_TEMPLATES[key] = (G, *flat(plus), *flat(minus))
+    return entry
+
+
+def _symmetrized(P: np.ndarray) -> np.ndarray:
+    """(P + P^T) / 2 of P (27, 27) (a new array; P + P^T in place would need numpy's
+    overlap buffer, which costs more)."""
+    S = P + P.T
+    S *= 0.5
+    return S
 
 
 def _det3(R: np.ndarray) -> float:
@@ -196,7 +250,7 @@ class ErrorStateEkf:
     def __init__(self, x0: NominalState, P0: np.ndarray) -> None:
         self.x = x0
         self.P = np.array(P0, dtype=float)
-        self._zero = np.zeros(DIM)
+        self._F = _EYE.copy()  # F's constant part stays; predict rewrites the rest
 
     def predict(self, accel: np.ndarray, gyro: np.ndarray, u: np.ndarray, dt: float,
                 gravity: np.ndarray, Q: np.ndarray,
@@ -206,33 +260,50 @@ class ErrorStateEkf:
         discrete process noise Q (27, 27)."""
         # propagate and process_jacobian, sharing the contact velocities and R exp(phi).
         x = self.x
-        phi = (gyro - x.b_g) * dt
-        R1 = x.R @ so3.exp(phi)
-        u_W = contact_velocity(x, gyro, u, gyro_map)
-        F = _process_jacobian(x, accel, dt, phi, R1, u_W, gyro_map is not None, gyro_map)
-        a = x.R @ (accel - x.b_a) + gravity
+        R = x.R
+        w = gyro - x.b_g
+        phi = w * dt
+        R1 = R @ so3.exp(phi)
+        u_W = (u if gyro_map is None else u + gyro_map @ w) @ R.T  # contact_velocity
+        Ra = R @ (accel - x.b_a)
+        F = _process_jacobian(x, accel, dt, phi, R1, u_W, gyro_map is not None, gyro_map,
+                              self._F, Ra)
+        a = Ra + gravity
+        # The biases are shared with the previous state: state arrays are never
+        # modified in place.
         self.x = NominalState(x.p + x.v * dt + 0.5 * dt * dt * a, x.v + a * dt, R1,
-                              x.b_a.copy(), x.b_g.copy(), x.c + u_W * dt)
+                              x.b_a, x.b_g, x.c + u_W * dt)
         P = F @ self.P @ F.T
         P += Q
-        self.P = 0.5 * (P + P.T)
+        self.P = _symmetrized(P)
 
-    def update(self, residual: np.ndarray, H: np.ndarray, Rn: np.ndarray) -> np.ndarray:
-        """Update with the residual z - h(x) (m,), H (m, 27), noise Rn (m, m); returns dx."""
+    def update(self, residual: np.ndarray, H: np.ndarray,
+               Rn: np.ndarray | float) -> np.ndarray:
+        """Update with the residual z - h(x) (m,), H (m, 27) and the noise covariance Rn
+        (m, m), or a float r for ``r I`` (cheaper: K R K^T = (r K) K^T); returns dx."""
         P = self.P
         PHt = P @ H.T
-        S = H @ PHt + Rn
-        _, Kt, info = dposv(S, PHt.T)  # S K^T = H P (S symmetric positive definite)
+        S = H @ PHt
+        scalar_noise = isinstance(Rn, (int, float))
+        if scalar_noise:
+            S.reshape(-1)[::S.shape[0] + 1] += Rn  # the diagonal (a view)
+        else:
+            S += Rn
+        _, Kt, info = dposv(S, PHt.T)  # S K^T = H P (S s.p.d.)
         K = (Kt if info == 0 else np.linalg.solve(S, PHt.T)).T
         dx = K @ residual
         I_KH = _EYE - K @ H
-        P = I_KH @ P @ I_KH.T + K @ Rn @ K.T
-        self.P = 0.5 * (P + P.T)
-        x = self.x.boxplus(dx)
-        R = x.R
-        det = _det3(R)
-        self.x = NominalState(x.p, x.v, so3.orthonormalize(R) if abs(det - 1.0) > 1e-9
-                              else R, x.b_a, x.b_g, x.c)
+        P = I_KH @ P @ I_KH.T
+        # K R K^T; for R = r I, K R = r K exactly (the other products are zeros).
+        P += (K * Rn if scalar_noise else K @ Rn) @ K.T
+        self.P = _symmetrized(P)
+        # x [+] dx (NominalState.boxplus), re-orthonormalizing R once it drifts.
+        x = self.x
+        R = so3.exp(dx[TH_]) @ x.R
+        if abs(_det3(R) - 1.0) > 1e-9:
+            R = so3.orthonormalize(R)
+        self.x = NominalState(x.p + dx[P_], x.v + dx[V_], R, x.b_a + dx[BA_],
+                              x.b_g + dx[BG_], x.c + dx[15:].reshape(N_LEGS, 3))
         return dx
 
     def reset_contact(self, i: int, point: np.ndarray, std_m: float) -> None:

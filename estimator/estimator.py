@@ -37,7 +37,7 @@ from .ekf import (
     V_,
     ErrorStateEkf,
     NominalState,
-    kinematic_jacobian,
+    _kinematic_jacobian,
 )
 from .kinematics import LegKinematics
 from .momentum_observer import MomentumObserver, leg_contact_forces
@@ -47,6 +47,12 @@ from .terrain_plane import Plane, TerrainPlaneEstimator, control_frame, fit_plan
 N_JOINTS = 16
 _EYE3 = np.eye(3)
 _LEG_JOINTS = np.array([j for j in range(N_JOINTS) if j % 4 != 3])  # HAA, HFE, KFE
+_ALL_LEGS = np.arange(4)
+# Flat positions in a (27, 27) matrix of the diagonal of the velocity block and of the
+# four 3x3 contact blocks (row-major, leg by leg): written without per-block slicing.
+_V_DIAG = np.array([3, 4, 5]) * (DIM + 1)
+_CONTACT_BLOCKS = np.array([(15 + 3 * i + r) * DIM + 15 + 3 * i + c
+                            for i in range(4) for r in range(3) for c in range(3)])
 
 
 @dataclass(frozen=True)
@@ -144,7 +150,6 @@ class StateEstimator:
         q[BA_] = n.accel_bias_walk ** 2
         q[BG_] = n.gyro_bias_walk ** 2
         self._q_rate = np.diag(q)  # process noise per second, contact blocks excluded
-        self._kin_noise_cache: dict[tuple[int, float], np.ndarray] = {}
 
     # ------------------------------------------------------------------ initialization
     def initialize(self, q_joints: np.ndarray, accel: np.ndarray | None = None,
@@ -258,7 +263,7 @@ class StateEstimator:
         # normal, so the normal part of J_c v is the estimate's own (mostly vertical base
         # velocity) error, common to all legs; counting it would drop every leg at once.
         slip_vel = tangential(kin.contact_jac_B @ v_pin, n_B)
-        slip_speed = np.sqrt((slip_vel * slip_vel).sum(axis=1))
+        slip_speed = np.sqrt(np.add.reduce(slip_vel * slip_vel, axis=1))
         slipping = self.slip.update(slip_speed, flags)
         used = flags & ~slipping
         touchdown = used & ~self._used
@@ -275,7 +280,7 @@ class StateEstimator:
                 gmap = np.where(used[:, None, None], kin.rolling_gyro_map_B, 0.0)
                 u_B = np.where(used[:, None], kin.rolling_vel_B, 0.0)
             u_B = u_B - gmap @ omega_B
-            Q = self._process_noise(dt, used, kin.rolling_dir_B @ R.T, dqj)
+            Q = self._process_noise(dt, used, kin.rolling_dir_B @ R.T, dqj, all_used)
             ekf.predict(imu[0], imu[1], u_B, dt, self.gravity_W, Q, gmap)
 
         # Touch-down: the contact point restarts at its kinematic position.
@@ -286,14 +291,16 @@ class StateEstimator:
                 ekf.reset_contact(int(i), kin_W[i], p.noise.touchdown_std_m)
 
         # Kinematic update with the legs in contact.
-        legs = np.flatnonzero(used)
+        legs = _ALL_LEGS if all_used else np.flatnonzero(used)
         if joints_fresh and legs.size:
             x = ekf.x
-            pred = (x.c[legs] - x.p) @ x.R
-            res = (kin.contact_B[legs] - pred).ravel()
-            H = kinematic_jacobian(x, legs)
-            Rn = self._kin_noise(legs.size)
-            ekf.update(res, H, Rn)
+            if all_used:  # no gather needed
+                w, s_kin = x.c - x.p, kin.contact_B
+            else:
+                w, s_kin = x.c[legs] - x.p, kin.contact_B[legs]
+            res = (s_kin - w @ x.R).ravel()  # measured - predicted R^T (c_i - p)
+            H = _kinematic_jacobian(x.R, w, legs)
+            ekf.update(res, H, self.params.noise.kinematics_std_m ** 2)  # R = r I
 
         x = ekf.x
         if all_used:
@@ -305,30 +312,25 @@ class StateEstimator:
         return self._output(time_s)
 
     # ------------------------------------------------------------------ helpers
-    def _kin_noise(self, n_legs: int) -> np.ndarray:
-        """Kinematic measurement noise (3 n, 3 n), built once per leg count (read only)."""
-        var = self.params.noise.kinematics_std_m ** 2
-        Rn = self._kin_noise_cache.get((n_legs, var))
-        if Rn is None:
-            Rn = var * np.eye(3 * n_legs)
-            Rn.setflags(write=False)
-            self._kin_noise_cache[(n_legs, var)] = Rn
-        return Rn
-
     def _process_noise(self, dt: float, flags: np.ndarray, roll_dir_W: np.ndarray,
-                       dq: np.ndarray) -> np.ndarray:
+                       dq: np.ndarray, all_used: bool = False) -> np.ndarray:
+        """Discrete process noise Q (27, 27) over dt [s]: flags (4,) bool, the legs the
+        filter uses (``all_used``: all of them), their rolling directions (4, 3) W, the
+        joint rates dq (16,) [rad/s]."""
         n = self.params.noise
         Q = self._q_rate * dt  # base and bias part, contact blocks zero
+        Qf = Q.reshape(-1)  # a view, for the flat positions _V_DIAG, _CONTACT_BLOCKS
         # Specific-force error that grows with leg motion (EkfNoise.accel_motion_noise).
         dq_legs = dq[_LEG_JOINTS]
         rate2 = float(dq_legs @ dq_legs)
-        Q[V_, V_] += (n.accel_motion_noise ** 2 * rate2 * dt) * _EYE3
+        Qf[_V_DIAG] += n.accel_motion_noise ** 2 * rate2 * dt
         lat = n.contact_slip_lateral ** 2 * dt
         extra = (n.contact_slip_rolling ** 2 - n.contact_slip_lateral ** 2) * dt
         swing = n.contact_swing ** 2 * dt
         blocks = lat * _EYE3 + extra * roll_dir_W[:, :, None] * roll_dir_W[:, None, :]
-        for i, used in enumerate(flags.tolist()):  # slices: cheaper than fancy indexing
-            Q[15 + 3 * i:18 + 3 * i, 15 + 3 * i:18 + 3 * i] = blocks[i] if used else swing * _EYE3
+        if not all_used:
+            blocks = np.where(flags[:, None, None], blocks, swing * _EYE3)
+        Qf[_CONTACT_BLOCKS] = blocks.reshape(-1)
         return Q
 
     def _output(self, time_s: float) -> EstimatorOutput:
@@ -337,8 +339,14 @@ class StateEstimator:
         flags = self.detector.flags.copy()
         slipping = self.slip.flags.copy()
         pts = self._contact_pts
-        centre = (pts[0] + pts[1] + pts[2] + pts[3]) / 4.0  # pts.mean(axis=0), cheaper
-        origin = centre - (plane.normal @ centre - plane.offset) * plane.normal
+        # Footprint centre projected onto the plane: Python floats (3-vectors: numpy's
+        # per-call cost is most of the time) but numpy's (BLAS) dot, for its rounding.
+        (ax, ay, az), (bx, by, bz), (cx, cy, cz), (dx, dy, dz) = pts.tolist()
+        centre = np.array([(ax + bx + cx + dx) / 4.0, (ay + by + cy + dy) / 4.0,
+                           (az + bz + cz + dz) / 4.0])
+        h = float(plane.normal @ centre) - plane.offset
+        (mx, my, mz), (nx, ny, nz) = centre.tolist(), plane.normal.tolist()
+        origin = np.array([mx - h * nx, my - h * ny, mz - h * nz])
         return EstimatorOutput(
             time_s=float(time_s), base_pos_m=x.p.copy(),
             base_quat_wxyz=so3.quat_wxyz_from_rot(x.R), base_linvel_mps=x.v.copy(),
@@ -359,8 +367,9 @@ def tangential(vel: np.ndarray, normal: np.ndarray) -> np.ndarray:
 
 def _finite(a: np.ndarray) -> bool:
     # A finite sum proves every element finite (NaN and inf propagate); only an
-    # overflowing sum needs the elementwise check. ~3x cheaper than isfinite().all().
-    return math.isfinite(a.sum()) or bool(np.isfinite(a).all())
+    # overflowing sum needs the elementwise check. Summed as Python floats: ~3x cheaper
+    # than ndarray.sum() and ~5x than isfinite().all() at these sizes.
+    return math.isfinite(sum(a.tolist())) or bool(np.isfinite(a).all())
 
 
 def _valid_imu(accel, gyro) -> tuple[np.ndarray, np.ndarray] | None:

@@ -83,7 +83,13 @@ class LegKinematics:
         self._fids = [self.model.getFrameId(wheel_site_name(leg)) for leg in LEGS]
         self._q = pin.neutral(self.model)
         self._jac = np.zeros((4, 6, self.model.nv))
-        self._zero3 = np.zeros(3)
+        self._zero_nv = np.zeros(self.model.nv)
+        # The gravity vector is written in place each call (a new pin.Motion per call
+        # costs more); check that this Pinocchio version hands out a reference.
+        self._gravity = self.model.gravity
+        self._gravity.linear = np.array([0.0, 0.0, -1.0])
+        if self.model.gravity.linear[2] != -1.0:
+            raise RuntimeError("pinocchio Model.gravity is not a reference in this version")
         # Some Pinocchio versions fill only the upper triangle of M: check once.
         q = pin.randomConfiguration(self.model, -np.ones(self.model.nq), np.ones(self.model.nq))
         q[3:7] = (0.0, 0.0, 0.0, 1.0)
@@ -98,16 +104,17 @@ class LegKinematics:
         model, data = self.model, self.data
         q = self._q
         q[7:] = q_joints
-        model.gravity = pin.Motion(np.asarray(gravity_B, dtype=float), self._zero3)
-        pin.computeAllTerms(model, data, q, v)
+        self._gravity.linear = gravity_B
+        # The terms computeAllTerms gave, bit for bit, without its centroidal and energy
+        # terms: the Coriolis pass leaves the joint placements and Jacobians data.J, crba
+        # in the WORLD convention and rnea at zero acceleration are its M and nle.
         pin.computeCoriolisMatrix(model, data, q, v)
-        pin.updateFramePlacements(model, data)
-        centers = np.empty((4, 3))
-        rots = np.empty((4, 3, 3))
+        pin.crba(model, data, q, pin.Convention.WORLD)
+        nle = pin.rnea(model, data, q, v, self._zero_nv).copy()
+        # (4, 4, 4) wheel-frame placements (homogeneous); refreshes their data.oMf.
+        T = np.array([pin.updateFramePlacement(model, data, f).homogeneous for f in self._fids])
+        centers, rots = T[:, :3, 3], T[:, :3, :3]
         for i, fid in enumerate(self._fids):
-            oMf = data.oMf[fid]
-            centers[i] = oMf.translation
-            rots[i] = oMf.rotation
             self._jac[i] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
         axis = _unit_rows((rots @ self.axes_local[:, :, None])[:, :, 0])
         n = np.asarray(normal_B, dtype=float)
@@ -120,7 +127,7 @@ class LegKinematics:
         Jc = Jv + Jw.take(_I1, axis=1) * lv.take(_I2, axis=1) - Jw.take(_I2, axis=1) * lv.take(
             _I1, axis=1)
         omega = Jw @ v  # (4, 3) wheel angular velocities
-        spin = (axis * omega).sum(axis=1)
+        spin = np.add.reduce(axis * omega, axis=1)
         roll_dir = _unit_rows(axis.take(_I1, axis=1) * d.take(_I2, axis=1)
                               - axis.take(_I2, axis=1) * d.take(_I1, axis=1))  # axis x d
         # d spin / d omega_B = a^T Jw_base; rolling_vel = r spin roll_dir.
@@ -128,4 +135,4 @@ class LegKinematics:
         gyro_map = self.radius_m * roll_dir[:, :, None] * spin_gyro[:, None, :]
         M = data.M if self._full_M else np.triu(data.M) + np.triu(data.M, 1).T
         return KinematicsResult(contact, Jc, axis, self.radius_m * spin[:, None] * roll_dir,
-                                roll_dir, gyro_map, M, data.C.copy(), data.nle.copy())
+                                roll_dir, gyro_map, M, data.C.copy(), nle)

@@ -55,12 +55,17 @@ class MomentumObserver:
         if self._p0 is None:
             self._p0 = p.copy()
             return self.residual
-        g = nle - C @ v
-        drive = -g + C.T @ v
+        drive = C.T @ v
+        drive -= nle - C @ v  # - g, with g = nle - C v
         drive[6:] += tau_joints
-        self._integral += (drive + self.residual) * dt
-        self.residual = self.gain * (p - self._p0 - self._integral)
-        return self.residual
+        drive += self.residual
+        drive *= dt
+        self._integral += drive
+        p -= self._p0
+        p -= self._integral
+        p *= self.gain
+        self.residual = p
+        return p
 
 
 def leg_contact_forces(residual: np.ndarray, contact_jac: np.ndarray) -> np.ndarray:

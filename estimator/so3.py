@@ -72,11 +72,11 @@ def right_jacobian(phi: np.ndarray) -> np.ndarray:
 
 def quat_wxyz_from_rot(R: np.ndarray) -> np.ndarray:
     """Unit quaternion (4,) wxyz of ``R`` (3, 3), with w >= 0."""
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()  # floats: cheaper
+    tr = r00 + r11 + r22
     if tr > 0.0:
         s = 2.0 * math.sqrt(tr + 1.0)
-        q = np.array([0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s,
-                      (R[1, 0] - R[0, 1]) / s])
+        q = np.array([0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s])
     else:
         i = int(np.argmax([R[0, 0], R[1, 1], R[2, 2]]))
         j, k = (i + 1) % 3, (i + 2) % 3

@@ -70,8 +70,11 @@ def control_frame(normal: np.ndarray, R_WB: np.ndarray) -> np.ndarray:
         x = _cross(y, z)
     else:
         x = x / nx
-    y = _cross(z, x)
-    return np.array([x, y, z]).T.copy()
+    # The dot products stay numpy's (BLAS) for the same rounding; the rest in Python
+    # floats (3-vectors: numpy's per-call cost would be most of the time).
+    (x0, x1, x2), (z0, z1, z2) = x.tolist(), z.tolist()
+    y0, y1, y2 = z1 * x2 - z2 * x1, z2 * x0 - z0 * x2, z0 * x1 - z1 * x0  # z x x
+    return np.array([[x0, y0, z0], [x1, y1, z1], [x2, y2, z2]])
 
 
 class TerrainPlaneEstimator:

@@ -82,19 +82,22 @@ def describe(m: MissionConfig, viewer: str = "none") -> LaunchDescription:
     else:
         # The drives answer the plant within the tick (latency 0) with the command the
         # locomotion loop sent over CAN one tick earlier; the loop itself is clocked by
-        # the IMU sample and the drives' STATE frames, not by the plant.
-        participants = []
-        for bus in ("LF", "RF", "LH", "RH"):
-            name = f"drives_{bus}"
-            processes.append(ProcessSpec(
-                f"world-drives-{bus}", "world",
-                (NodeSpec(name, "world", "actuator_emulator.node:run", Schedule(1, 0),
-                          {"bus": bus, "master": "lpc/controller"}),), restartable=False))
-            participants.append(Participant("world", name, "output", "BusDriveOutput",
-                                            Schedule(1, 0), role="bus"))
+        # the IMU sample and the drives' STATE frames, not by the plant. One process
+        # serves the four buses (a node per bus in the report and on the plant's clock:
+        # drives_LF ... drives_RH): per-process overhead, not the drive physics, was what
+        # a process per bus cost (see actuator_emulator.node).
+        buses = ("LF", "RF", "LH", "RH")
+        processes.append(ProcessSpec(
+            "world-drives", "world",
+            (NodeSpec("drives", "world", "actuator_emulator.node:run", Schedule(1, 0),
+                      {"buses": list(buses), "master": "lpc/controller"}),),
+            restartable=False))
+        participants = [Participant("world", f"drives_{bus}", "output", "BusDriveOutput",
+                                    Schedule(1, 0), role="bus") for bus in buses]
         processes.append(ProcessSpec(
             "lpc-locomotion", "lpc",
-            (NodeSpec("controller", "lpc", "controller.locomotion_node:run"),),
+            (NodeSpec("controller", "lpc", "controller.locomotion_node:run",
+                      params={"drives": "world/drives"}),),
             restartable=False))
     if m.planner.enabled:  # the loop waits for its plans (lockstep): no clock participant
         processes.append(ProcessSpec(

@@ -1,10 +1,10 @@
 """In-process CAN path for tests: plant, the four buses' drive emulators and the drive
 master exchanging real encoded frames, with no sockets and no processes.
 
-The order per tick k is the lockstep order of the launched run: the drives step over
-[k, k+1] with COMMAND(k-1) and send STATE(k); the locomotion loop computes from the IMU
-sample of tick k and STATE(k) and sends COMMAND(k); the plant steps with what the
-drives apply.
+The order per tick k is the lockstep order of the launched run: the drives take
+COMMAND(k-1) and send STATE(k), sampled at the tick, then integrate over [k, k+1];
+the locomotion loop computes from the IMU sample of tick k and STATE(k) and sends
+COMMAND(k); the plant steps with what the drives apply.
 """
 
 from __future__ import annotations
@@ -66,12 +66,12 @@ class InProcessDrives:
         for k in range(ticks):
             t = k * p.cfg.tick_s
             truth = p.truth()
-            outs = []
             for i, core in enumerate(self.cores.values()):
                 j = slice(4 * i, 4 * i + 4)
-                outs.append(core.step(t, truth.joint_pos_rad[j], truth.joint_vel_radps[j],
-                                      (k - 1) & 0xFF))
-            self._to_master(k & 0xFF, t)
+                core.begin_tick(t, truth.joint_pos_rad[j], truth.joint_vel_radps[j],
+                                (k - 1) & 0xFF)
+            self._to_master(k & 0xFF, t)  # STATE(k), sampled at the tick
+            outs = [core.finish_tick() for core in self.cores.values()]
             q, dq, tau = self.master.joint_state()
             cmd = loop(k, t, p.sense(), q, dq, tau)
             self._to_drives(k & 0xFF, "JOINT_PD", *cmd, t)

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import copy
 import math
 import random
 import re
 import subprocess
 import sys
+import time
 import uuid
 from pathlib import Path
 
@@ -382,3 +384,54 @@ def test_log_round_trip_player_and_cantools(tmp_path: Path):
     q = re.search(r" q: ([-+.\de]+) rad", states[0])
     assert q is not None and float(q.group(1)) == pytest.approx(1.9, abs=1e-5)
     assert sum("SYNC(" in ln and "sim_time_us: 2500 us" in ln for ln in lines) == 1
+
+
+def test_split_bus_fast_path_speaks_python_cans_udp_format():
+    """The split buses' own send/drain exchange frames with plain python-can buses."""
+    from can.interfaces.udp_multicast import UdpMulticastBus
+
+    run = _run_id()
+    m2d = udp_channel(run, "LF", "m2d")
+    with (open_run_bus("udp_multicast", run, "LF", side="master") as master,
+          open_run_bus("udp_multicast", run, "LF", side="drive",
+                       rx_ids=CODEC.ids_sent_by("MASTER")) as drive,
+          UdpMulticastBus(channel=m2d.group, port=m2d.port, hop_limit=0, fd=True) as plain):
+        time.sleep(0.1)
+        sent = [*CODEC.encode_command("LF", "KFE", dict(counter=7, mode="JOINT_PD", q_ref=0.3,
+                                                          dq_ref=0.0, tau_ff=1.5, kp=80.0,
+                                                          kd=2.0)),
+                CODEC.encode_sync(7, 17500)]
+        for f in sent:
+            master.send(f)
+        master.send(CODEC.encode_state("LF", "HAA", dict(
+            counter=7, state="FAULT", mode="FREEZE", q=0.0, dq=0.0, tau=0.0,
+            temperature=30.0))[0])  # not a master id: the drive side filters it out
+        time.sleep(0.05)
+        got = drive.drain()
+        assert [(m.arbitration_id, bytes(m.data)) for m in got] == [
+            (f.arbitration_id, bytes(f.data)) for f in sent]
+        assert all(m.is_fd and m.bitrate_switch for m in got)
+        heard = [plain.recv(0.5) for _ in range(3)]  # python-can's own reader agrees
+        assert [bytes(m.data) for m in heard[:2]] == [bytes(f.data) for f in sent]
+        plain.send(sent[1])  # and python-can's own writer reaches the drive side
+        time.sleep(0.05)
+        assert [bytes(m.data) for m in drive.drain()] == [bytes(sent[1].data)]
+
+
+def test_log_lines_are_python_cans_own(tmp_path: Path):
+    frames = [CODEC.encode_sync(3, 7500), *CODEC.encode_command("RF", "WHEEL", dict(
+        counter=3, mode="VELOCITY", q_ref=0.0, dq_ref=5.0, tau_ff=0.0, kp=0.0, kd=1.0)),
+        can.Message(arbitration_id=0x123, data=b"\x01\x02", is_extended_id=False),
+        can.Message(arbitration_id=0x123, data=b"\x01", is_extended_id=True)]
+    stamps = [0.0025, 0.005, 0.0075, 0.001]  # the last one backwards: clamped, as python-can
+    with CanRunLog(tmp_path / "a", buses=("RF",)) as logger:
+        for i, (f, t) in enumerate(zip(frames, stamps, strict=True)):
+            logger.write("RF", f, t, rx=bool(i % 2))
+    ref = tmp_path / "ref.log"
+    writer = can.CanutilsLogWriter(ref, channel="RF")
+    for i, (f, t) in enumerate(zip(frames, stamps, strict=True)):
+        g = copy.copy(f)
+        g.timestamp, g.channel, g.is_rx = t, "RF", bool(i % 2)
+        writer.on_message_received(g)
+    writer.stop()
+    assert log_path(tmp_path / "a", "RF").read_text() == ref.read_text()

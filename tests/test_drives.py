@@ -326,3 +326,27 @@ def test_tick_cost_4_drives():
     us = (time.perf_counter() - t0) / n * 1e6
     print(f"SEA bank of 4: {us:.0f} us per 2.5 ms tick ({b.substeps} substeps)")
     assert us < 5000.0
+
+
+def test_begin_then_finish_is_one_tick():
+    """The node samples STATE between begin() and finish(); together they are tick()."""
+    import numpy as _np
+
+    from actuator_emulator.drives import ControlWord, DriveCommand, Mode, SeaDriveBank
+
+    a, b = SeaDriveBank(3, q0_rad=_np.zeros(3)), SeaDriveBank(3, q0_rad=_np.zeros(3))
+    z = _np.zeros(3)
+    for w in (ControlWord.ENABLE, ControlWord.OPERATE):
+        for bank in (a, b):
+            bank.tick(0.0, z, z, DriveCommand.make(3, Mode.FREEZE), _np.full(3, int(w)))
+    cmd = DriveCommand.make(3, Mode.TORQUE, tau_ff=[5.0, -20.0, 60.0])
+    for k in range(40):
+        t, q, dq = 0.0025 * k, _np.full(3, 0.01 * k), _np.full(3, 0.4)
+        out_a = a.tick(t, q, dq, cmd)
+        b.begin(t, q, dq, cmd)
+        out_b = b.finish()
+        for f in ("q_des", "dq_des", "tau_ff", "kp", "kd"):
+            assert _np.array_equal(getattr(out_a, f), getattr(out_b, f))
+        assert _np.array_equal(a.status.joint_torque_nm, b.status.joint_torque_nm)
+    with pytest.raises(RuntimeError):
+        b.finish()

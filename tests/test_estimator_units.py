@@ -283,3 +283,36 @@ def test_ekf_covariance_arithmetic_matches_filterpy() -> None:
     np.testing.assert_allclose(dx, dx_ref, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(ekf.P, 0.5 * (P_ref + P_ref.T), rtol=1e-9, atol=1e-12)
     assert np.allclose(ekf.P, ekf.P.T, atol=0) and np.linalg.eigvalsh(ekf.P).min() > 0
+
+
+def test_ekf_update_scalar_noise_is_r_times_identity() -> None:
+    """update(res, H, r) (the estimator's cheaper path) equals update(res, H, r I)."""
+    from estimator.ekf import ErrorStateEkf
+
+    rng = np.random.default_rng(6)
+    x = random_state(rng)
+    A = rng.normal(size=(DIM, DIM))
+    P0 = A @ A.T / DIM + 1e-3 * np.eye(DIM)
+    legs = np.array([0, 2, 3])
+    H = kinematic_jacobian(x, legs)
+    res = 0.01 * rng.normal(size=9)
+    a, b = ErrorStateEkf(x, P0), ErrorStateEkf(x, P0)
+    dx_a = a.update(res, H, 0.004 ** 2)
+    dx_b = b.update(res, H, 0.004 ** 2 * np.eye(9))
+    np.testing.assert_allclose(dx_a, dx_b, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(a.P, b.P, rtol=1e-12, atol=1e-15)
+    assert np.array_equal(a.P, a.P.T)
+
+
+def test_leg_contact_forces_are_per_leg_least_squares() -> None:
+    """The batched block-diagonal solve equals a least-squares solve leg by leg."""
+    from estimator.momentum_observer import leg_contact_forces
+
+    rng = np.random.default_rng(7)
+    J = rng.normal(size=(4, 3, 22))
+    r = rng.normal(size=22)
+    f = leg_contact_forces(r, J)
+    for i in range(4):
+        cols = slice(6 + 4 * i, 10 + 4 * i)
+        ref = np.linalg.lstsq(J[i][:, cols].T, r[cols], rcond=None)[0]
+        np.testing.assert_allclose(f[i], ref, rtol=1e-10, atol=1e-12)

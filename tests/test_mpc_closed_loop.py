@@ -69,8 +69,15 @@ class LoopRun:
     lift_offs: int  # planned lift-offs the core tracked (contact True -> False)
     stale_down: np.ndarray  # (stale ticks,) bool: all four wheels touch the ground (truth)
     yaw_end_rad: float
+    est_vel_err: np.ndarray  # (k, 3) truth - EKF base velocity, W [m/s], WBC ticks after T_GO
     unusable: int = 0
     notes: dict = field(default_factory=dict)
+
+    @property
+    def est_vel_rmse(self) -> float:
+        """The EKF's velocity RMSE against the plant's truth (issue 4's trotting figure)."""
+        e = self.est_vel_err
+        return float(np.sqrt((e * e).sum(axis=1).mean())) if e.size else float("nan")
 
     @property
     def vel_rmse(self) -> float:
@@ -79,6 +86,7 @@ class LoopRun:
     def summary(self) -> str:
         return (f"t_end={self.t_end_s:.2f}s fell={self.fell} solves={self.solves} {self.statuses} "
                 f"tracked={self.plans_tracked} stale={self.stale_ticks} vel_rmse={self.vel_rmse:.3f} "
+                f"est_vel_rmse={self.est_vel_rmse:.3f} "
                 f"pred={np.mean(self.pred_err):.3f}+-{np.std(self.pred_err):.3f}m "
                 f"wbc_ms p50={np.percentile(self.wbc_ms, 50):.2f} p99={np.percentile(self.wbc_ms, 99):.2f} "
                 f"mpc_ms p50={np.median(self.mpc_ms):.1f} lift_offs={self.lift_offs} "
@@ -107,7 +115,7 @@ def run_loop(contacts: str, speed_mps: float, hold_s: float, yaw_rate_radps: flo
     pending: list = []
     preds: list = []
     com_at: dict[int, np.ndarray] = {}
-    wbc_ms, mpc_ms, vel_err = [], [], []
+    wbc_ms, mpc_ms, vel_err, est_err = [], [], [], []
     statuses: dict[str, int] = {}
     lift_offs, last_contact, stale_down, stale_before = 0, np.ones(4, bool), [], 0
     fell = False
@@ -138,6 +146,7 @@ def run_loop(contacts: str, speed_mps: float, hold_s: float, yaw_rate_radps: flo
                 core.use_plan(plan)
         if o.reference is not None and t >= T_GO:
             vel_err.append(np.linalg.norm(o.reference.base_linvel_W[:2] - truth.base_linvel_mps[:2]))
+            est_err.append(truth.base_linvel_mps - o.estimate.base_linvel_mps)
         if o.mode != "wbc" or k % MPC_EVERY:
             continue
         est, normal = o.estimate, o.estimate.terrain_normal
@@ -176,7 +185,8 @@ def run_loop(contacts: str, speed_mps: float, hold_s: float, yaw_rate_radps: flo
     yaw = float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
     return LoopRun(t, fell, len(mpc_ms), statuses, core.plans_tracked, core.stale_plan_ticks,
                    np.array(vel_err), pred_err, np.array(wbc_ms), np.array(mpc_ms), lift_offs,
-                   np.array(stale_down, bool), yaw, core.unusable_steps)
+                   np.array(stale_down, bool), yaw, np.array(est_err).reshape(-1, 3),
+                   core.unusable_steps)
 
 
 def test_drive_tracks_mpc_plans():
@@ -193,8 +203,14 @@ def test_drive_tracks_mpc_plans():
     assert np.mean(r.pred_err) < 0.15
 
 
+#: Issue 4's goal for the EKF while trotting (velocity RMSE against truth). Measured:
+#: 0.039 m/s at 1 m/s, 0.072 m/s at 2 m/s.
+TROT_EST_VEL_RMSE_MPS = 0.1
+
+
 def _trot_checks(r: LoopRun) -> None:
     assert not r.fell, r.summary()
+    assert r.est_vel_rmse <= TROT_EST_VEL_RMSE_MPS, r.summary()
     assert r.stale_ticks == 0
     assert r.lift_offs >= 12, r.summary()  # a trot (>= 3 strides of all legs), not driving
     assert r.statuses.get("solved", 0) >= 0.8 * r.solves, r.summary()

@@ -182,6 +182,7 @@ class DriveBank:
         self._freezing = [False] * n
         self._supported = frozenset(int(x) for x in self.SUPPORTED_MODES)
         self.status: DriveStatus | None = None
+        self._pending: tuple | None = None  # begin() -> finish()
 
     def _velocity_gain(self) -> float:
         return 0.0
@@ -192,7 +193,17 @@ class DriveBank:
         """One exchange tick starting at sim time t_s with the joint state (q, dq), (n,) each.
 
         Returns what the drives apply over [t_s, t_s + tick_s]; status in ``self.status``.
+        Same as :meth:`begin` then :meth:`finish`.
         """
+        self.begin(t_s, q, dq, command, control_words, bus_error)
+        return self.finish()
+
+    def begin(self, t_s: float, q: np.ndarray, dq: np.ndarray,
+              command: DriveCommand | None = None, control_words: np.ndarray | None = None,
+              bus_error: np.ndarray | None = None) -> None:
+        """The instant t_s of a tick: control words, command watchdog, position limits and
+        the setpoint law. Afterwards ``fw`` holds the state at t_s (what a STATE frame
+        sampled at the tick reports); :meth:`finish` then integrates over the tick."""
         n = self.n
         ql = as_list(q, n)
         dql = as_list(dq, n)
@@ -259,8 +270,18 @@ class DriveBank:
             else:
                 kp.append(c_kp[i])
                 kd.append(c_kd[i])
-        out, torque, current, i2, sat = self._advance(ql, dql, (tau_ff, q_des, dq_des, kp, kd),
-                                                      [not x for x in limp])
+        fw._store(s)
+        self._pending = (t_s, ql, dql, (tau_ff, q_des, dq_des, kp, kd), [not x for x in limp],
+                         refused)
+
+    def finish(self) -> DriveCouplingOutput:
+        """Integrate the tick :meth:`begin` opened; returns what the drives apply over it."""
+        if self._pending is None:
+            raise RuntimeError("DriveBank.finish() without begin()")
+        (t_s, ql, dql, law, powered, refused), self._pending = self._pending, None
+        fw = self.fw
+        out, torque, current, i2, sat = self._advance(ql, dql, law, powered)
+        s = fw._load()
         fw._account_l(s, t_s + self.tick_s, self.tick_s, i2, sat)
         fw._store(s)
         self.status = DriveStatus(fw.state.copy(), fw.errors.copy(), np.array(refused, bool),

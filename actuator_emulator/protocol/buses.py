@@ -38,6 +38,7 @@ import logging
 import secrets
 import socket
 import struct
+import time
 from collections.abc import Collection, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -47,6 +48,11 @@ import can
 from can.interfaces.udp_multicast import UdpMulticastBus
 
 from rwlink.errors import ConfigError
+
+try:
+    import msgpack  # python-can's udp_multicast wire format
+except ImportError:  # pragma: no cover - python-can needs it for udp_multicast
+    msgpack = None
 
 from .codec import BUS_NAMES
 
@@ -136,10 +142,18 @@ class _SplitUdpBus(can.BusABC):
     Why: the kernel loops every multicast datagram back to every joined socket on the
     host, so with one shared group each side spent a full receive (syscall, unpack,
     discard) on each of its own frames -- more than half of the master's receives.
+
+    Fast path (a lockstep tick moves 36 frames through each side): :meth:`send` packs the
+    datagram python-can's udp_multicast interface would (the same msgpack record, so
+    any python-can peer reads it) and writes it to the socket itself, and :meth:`drain`
+    reads every waiting datagram with non-blocking receives, filtering by id in a set,
+    instead of a select, a recvmsg and a filter loop per frame. Both fall back to
+    python-can where its private socket attributes are missing.
     """
 
     def __init__(self, tx: _LocalUdpMulticastBus, rx: _LocalUdpMulticastBus,
-                 can_filters: list[dict[str, Any]] | None) -> None:
+                 can_filters: list[dict[str, Any]] | None,
+                 rx_ids: Collection[int] | None = None) -> None:
         self._tx, self._rx = tx, rx
         super().__init__(channel=rx._group, can_filters=can_filters)
         try:  # the sending socket need not hear its own group at all
@@ -148,9 +162,66 @@ class _SplitUdpBus(can.BusABC):
             sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_LEAVE_GROUP, mreq)
         except (AttributeError, OSError) as exc:
             log.debug("could not leave the send group %s: %s", tx._group, exc)
+        self._rx_ids = None if rx_ids is None else frozenset(rx_ids)
+        try:  # private in python-can 4.6
+            self._tx_sock = tx._multicast._socket
+            self._tx_dest = tx._multicast._send_destination
+            self._rx_sock = rx._multicast._socket
+            self._rx_max = int(rx._multicast.max_buffer)
+            self._fast = msgpack is not None and tx._multicast._last_send_timeout is None
+        except AttributeError:
+            self._fast = False
+        self._fd = rx.protocol is can.CanProtocol.CAN_FD
+        self.malformed = 0  # datagrams that are no python-can frame
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
-        self._tx.send(msg, timeout)
+        if not self._fast or timeout is not None or (msg.is_fd and not self._fd):
+            self._tx.send(msg, timeout)
+            return
+        data = msgpack.packb({
+            "timestamp": msg.timestamp, "arbitration_id": msg.arbitration_id,
+            "is_extended_id": msg.is_extended_id, "is_remote_frame": msg.is_remote_frame,
+            "is_error_frame": msg.is_error_frame, "channel": self._tx._token, "dlc": msg.dlc,
+            "data": msg.data, "is_fd": msg.is_fd, "bitrate_switch": msg.bitrate_switch,
+            "error_state_indicator": msg.error_state_indicator}, use_bin_type=True)
+        try:
+            if self._tx_sock.sendto(data, self._tx_dest) < len(data):
+                raise can.CanTimeoutError()
+        except OSError as error:
+            raise can.CanOperationError("failed to send via socket") from error
+
+    def drain(self) -> list[can.Message]:
+        """Every frame waiting in the socket now (never blocks), filtered by id."""
+        if not self._fast:
+            out = []
+            while (msg := self.recv(timeout=0.0)) is not None:
+                out.append(msg)
+            return out
+        out, ids, group = [], self._rx_ids, self._rx._group
+        recv, size, flags = self._rx_sock.recv, self._rx_max, socket.MSG_DONTWAIT
+        stamp = None
+        while True:
+            try:
+                data = recv(size, flags)
+            except (BlockingIOError, InterruptedError):
+                break
+            if stamp is None:
+                stamp = time.time()  # receive time, wall clock (as python-can's)
+            try:
+                d = msgpack.unpackb(data, raw=False)
+                if ids is not None and (d["is_extended_id"] or d["arbitration_id"] not in ids):
+                    continue
+                if d["is_fd"] and not self._fd:
+                    continue
+                d["timestamp"], d["channel"] = stamp, group
+                msg = can.Message(check=True, **d)
+            except Exception as exc:  # a foreign datagram on our port: not a frame
+                self.malformed += 1
+                if self.malformed <= 10:
+                    log.warning("%s: dropped a datagram that is no CAN frame: %r", group, exc)
+                continue
+            out.append(msg)
+        return out
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         msg, _ = self._rx._recv_internal(timeout)
@@ -248,7 +319,7 @@ def open_run_bus(
         except BaseException:
             tx.shutdown()
             raise
-        split = _SplitUdpBus(tx, rx, _id_filters(rx_ids))
+        split = _SplitUdpBus(tx, rx, _id_filters(rx_ids), rx_ids)
         try:
             yield split
         finally:

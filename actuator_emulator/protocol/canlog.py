@@ -70,11 +70,28 @@ class CanRunLog:
         writer = self._writers.get(bus)
         if writer is None:
             raise ConfigError(f"bus {bus!r} is not logged here; logged: {sorted(self._writers)}")
-        stamped = copy.copy(msg)  # never mutate the caller's message
-        stamped.timestamp = sim_stamp(sim_time_s)
-        stamped.channel = bus
-        stamped.is_rx = rx
-        writer.on_message_received(stamped)
+        if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
+            stamped = copy.copy(msg)  # never mutate the caller's message
+            stamped.timestamp = sim_stamp(sim_time_s)
+            stamped.channel = bus
+            stamped.is_rx = rx
+            writer.on_message_received(stamped)
+            return
+        # The data frames of every tick: the line CanutilsLogWriter writes, formatted here
+        # without a copy of the message (a third of the per-frame cost of logging).
+        ts = sim_stamp(sim_time_s)
+        last = writer.last_timestamp
+        if last is None:
+            writer.last_timestamp = last = ts
+        if ts < last:
+            ts = last  # as the writer does: never backwards
+        if msg.is_fd:
+            flags = (1 if msg.bitrate_switch else 0) | (2 if msg.error_state_indicator else 0)
+            writer.file.write(f"({ts:f}) {bus} {msg.arbitration_id:03X}##{flags:X}"
+                              f"{msg.data.hex().upper()} {'R' if rx else 'T'}\n")
+        else:
+            writer.file.write(f"({ts:f}) {bus} {msg.arbitration_id:03X}#"
+                              f"{msg.data.hex().upper()} {'R' if rx else 'T'}\n")
 
     def close(self) -> None:
         """Flush and close every file (safe to call twice)."""

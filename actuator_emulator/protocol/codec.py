@@ -146,6 +146,8 @@ class CanCodec:
         self._by_key: dict[tuple[FrameKind, int], DbcMessage] = {}
         self._layout: dict[int, MessageLayout | None] = {}
         self._names: dict[int, frozenset[str]] = {}
+        #: (kind, drive) as passed to encode -> (message, signal names, layout, defaults).
+        self._encoders: dict[tuple, tuple] = {}
         for msg in self.db.messages:
             kind_name, _, drive = msg.name.partition("_")
             kind = FrameKind(kind_name)
@@ -205,16 +207,22 @@ class CanCodec:
 
         ``bus`` becomes the message's channel; ``timestamp`` is in s.
         """
-        dbc = self.message(kind, drive)
-        names = self._names[dbc.frame_id]
-        unknown = set(fields) - names
-        if unknown:
+        entry = self._encoders.get((kind, drive))
+        if entry is None:
+            dbc = self.message(kind, drive)
+            names = self._names[dbc.frame_id]
+            entry = (dbc, names, self._layout[dbc.frame_id],
+                     {k: v for k, v in _DEFAULTS.items() if k in names})
+            self._encoders[(kind, drive)] = entry  # a few dozen keys at most
+        dbc, names, layout, defaults = entry
+        if not names.issuperset(fields):
+            unknown = set(fields) - names
             raise EncodeError(f"{dbc.name}: unknown fields {sorted(unknown)}; valid: {sorted(names)}")
-        values = {k: v for k, v in _DEFAULTS.items() if k in names} | dict(fields)
-        for k, v in values.items():
-            if isinstance(v, float) and not math.isfinite(v):
-                raise EncodeError(f"{dbc.name}.{k} is not finite: {v}")
-        layout = self._layout[dbc.frame_id]
+        values = {**defaults, **fields}
+        if layout is None:  # (a layout checks finiteness itself, with the same message)
+            for k, v in values.items():
+                if isinstance(v, float) and not math.isfinite(v):
+                    raise EncodeError(f"{dbc.name}.{k} is not finite: {v}")
         try:
             if layout is not None:
                 data = layout.encode(values)

@@ -73,6 +73,11 @@ class Multiplexer:
                 self._drain_pipe()
                 continue
             name, bus = self._by_fd[fd]
+            drain = getattr(bus, "drain", None)  # a bus's batch read (buses._SplitUdpBus)
+            if drain is not None:
+                for msg in drain():
+                    yield ("can", name, msg)
+                continue
             while (msg := bus.recv(timeout=0.0)) is not None:
                 yield ("can", name, msg)
         while self._posted:
