@@ -66,6 +66,9 @@ class BusCounters:
     frames_rx: int = 0
     frames_tx: int = 0
     decode_errors: int = 0
+    # COMMAND frames lost (a drive had none for the tick it was due) or late (stamped
+    # before the command the drive already applied): the frames that never took effect.
+    dropped: int = 0
     bits: int = 0  # worst-case stuffed bits of every frame seen on the bus
     by_kind: dict[str, int] = field(default_factory=dict)
 
@@ -95,6 +98,7 @@ class BusEmulator:
         self.counters = BusCounters()
         self.commands: list[dict[int, Mapping]] = [{} for _ in DRIVE_NAMES]  # by counter
         self.latest: list[Mapping | None] = [None] * 4
+        self.applied: list[int | None] = [None] * 4  # counter of each drive's last command
         self.pending_words = np.zeros(4, dtype=np.int64)
         self.syncs: set[int] = set()
         self.torque_nm = np.zeros(4)
@@ -120,7 +124,10 @@ class BusEmulator:
         elif f.kind is FrameKind.COMMAND:
             i = f.node - 1  # node ids 1..4 = HAA, HFE, KFE, WHEEL
             book = self.commands[i]
-            book[int(f.fields["counter"])] = f.fields
+            c = int(f.fields["counter"])
+            if self.applied[i] is not None and 0 < (self.applied[i] - c) % 256 < 128:
+                self.counters.dropped += 1  # late: a newer command already applied
+            book[c] = f.fields
             if len(book) > 8:
                 del book[next(iter(book))]
             self.latest[i] = f.fields
@@ -150,6 +157,11 @@ class BusEmulator:
             f = self.commands[i].get(counter) if counter is not None else None
             fields.append(f if f is not None else (self.latest[i] if counter is None else None))
         valid = np.array([f is not None for f in fields])
+        for i, f in enumerate(fields):
+            if f is not None:
+                self.applied[i] = int(f["counter"])
+        if counter is not None:
+            self.counters.dropped += int(4 - valid.sum())  # due, but not there: lost
         f0 = {"mode": "FREEZE", "q_ref": 0.0, "dq_ref": 0.0, "tau_ff": 0.0, "kp": 0.0, "kd": 0.0}
         g = [f if f is not None else f0 for f in fields]
         return DriveCommand(

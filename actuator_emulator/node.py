@@ -113,8 +113,10 @@ class BusShell:
                 "load_pct": 100.0 * self.bus_time_s / span if tick >= 0 else None,
                 "frames": c.frames_rx + c.frames_tx,
                 "errors": c.decode_errors,
-                "dropped": self.waits,
+                "dropped": c.dropped,
             },
+            # Ticks this bus's drives waited for the master's commands (lockstep).
+            "lockstep_waits": self.waits,
             "drives": self.core.health(),
         }
 

@@ -87,6 +87,31 @@ def test_command_stamps_select_what_the_drives_apply() -> None:
     assert not emu._command(9).valid.any()  # no such command: the watchdog runs
 
 
+def test_lost_and_late_commands_are_counted_as_dropped() -> None:
+    """can.<bus>.dropped: a drive that has no command for the tick it is due counts as
+    one lost frame; a command stamped before the one a drive already applied, as late."""
+    master = DriveMaster(CODEC)
+    emu = _bus("LF")
+    emu.prepare(np.zeros(4))
+
+    def send(counter: int, drives: range = range(4)) -> None:
+        frs = master.command_frames("LF", counter, "FREEZE", Z, Z, Z, Z, Z, 0.0)
+        for i in drives:
+            emu.on_frame(frs[i])
+
+    send(10)
+    emu.step(0.0, np.zeros(4), np.zeros(4), 10)
+    assert emu.counters.dropped == 0
+    send(11, range(3))  # the wheel's COMMAND(11) is lost
+    emu.step(0.0025, np.zeros(4), np.zeros(4), 11)
+    assert emu.counters.dropped == 1
+    send(10, range(1))  # a stale duplicate of COMMAND(10) for HAA
+    assert emu.counters.dropped == 2
+    send(12)  # the next tick is whole again
+    emu.step(0.005, np.zeros(4), np.zeros(4), 12)
+    assert emu.counters.dropped == 2
+
+
 def test_wheel_angle_unwraps_across_turns() -> None:
     master = DriveMaster(CODEC)
     emu = _bus("LF")
