@@ -6,8 +6,8 @@ decoded frames in and gives frames out, and advances the drives one tick
 against the joint state the plant sent. No bus, no Zenoh, no wall clock.
 
 Timing per tick k: the drives apply the command the master computed at tick
-k-1 (frame counter (k-1) mod 256) over [k, k+1]; on the master's SYNC(k) they
-report their state at tick k.
+k-1 (frame counter (k-1) mod 256) over [k, k+1] and report their state at tick k
+(STATE x 4 or one STATE_FD, by the frame layout; again on a SYNC(k)).
 """
 
 from __future__ import annotations
@@ -33,7 +33,15 @@ from actuator_emulator.drives import (
     WheelDriveBank,
     WheelDriveParams,
 )
-from actuator_emulator.protocol.codec import DRIVE_NAMES, CanCodec, FrameKind, clamp
+from actuator_emulator.protocol.codec import (
+    DEFAULT_LAYOUT,
+    DRIVE_NAMES,
+    CanCodec,
+    FrameKind,
+    FrameLayout,
+    check_layout,
+    clamp,
+)
 from robot_sim.sensors import EncoderModel, EncoderParams
 from rwlink.errors import DecodeError
 
@@ -79,14 +87,18 @@ class BusEmulator:
         q_lower, q_upper: joint position limits (4,) rad (wheel: +-inf).
         rng: encoder noise.
         tick_s: exchange tick, s.
+        layout: the cyclic frames it sends, "per_leg" (one STATE_FD) or "per_drive"
+            (four STATE); it takes commands in either layout.
     """
 
     def __init__(self, bus: str, codec: CanCodec, q_lower: np.ndarray, q_upper: np.ndarray,
                  rng: np.random.Generator, tick_s: float,
                  sea: SeaParams = SeaParams(), wheel: WheelDriveParams = WheelDriveParams(),
                  firmware: FirmwareParams = FirmwareParams(),
-                 encoders: EncoderParams = EncoderParams()) -> None:
+                 encoders: EncoderParams = EncoderParams(),
+                 layout: FrameLayout = DEFAULT_LAYOUT) -> None:
         self.bus, self.codec, self.tick_s = bus, codec, tick_s
+        self.layout = check_layout(layout)
         self._limits = (np.asarray(q_lower, float), np.asarray(q_upper, float))
         self._params = (sea, wheel, firmware)
         self.encoders = EncoderModel(encoders, rng)
@@ -118,16 +130,21 @@ class BusEmulator:
             if len(self.syncs) > 64:
                 self.syncs = set(sorted(self.syncs)[-32:])
         elif f.kind is FrameKind.COMMAND:
-            i = f.node - 1  # node ids 1..4 = HAA, HFE, KFE, WHEEL
-            book = self.commands[i]
-            book[int(f.fields["counter"])] = f.fields
-            if len(book) > 8:
-                del book[next(iter(book))]
-            self.latest[i] = f.fields
-            word = f.fields["control"]
-            if word != "NONE":
-                self.pending_words[i] = int(ControlWord[word])
+            self._take_command(f.node - 1, f.fields)  # node ids 1..4 = HAA, HFE, KFE, WHEEL
+        elif f.kind is FrameKind.COMMAND_FD:
+            for i, fields in enumerate(self.codec.split_leg(f)):
+                self._take_command(i, fields)
         return f.kind
+
+    def _take_command(self, i: int, fields: Mapping) -> None:
+        book = self.commands[i]
+        book[int(fields["counter"])] = fields
+        if len(book) > 8:
+            del book[next(iter(book))]
+        self.latest[i] = fields
+        word = fields["control"]
+        if word != "NONE":
+            self.pending_words[i] = int(ControlWord[word])
 
     def has_commands(self, counter: int) -> bool:
         """All four drives hold a command stamped ``counter``."""
@@ -235,7 +252,8 @@ class BusEmulator:
 
     # -- CAN out -----------------------------------------------------------------
     def state_frames(self, counter: int, sim_time_s: float) -> list[can.Message]:
-        """STATE of the four drives at the current tick, as the encoders measure it."""
+        """STATE of the four drives at the current tick, as the encoders measure it (four
+        STATE frames or one STATE_FD, by the layout)."""
         sea, wheel = self.sea, self.wheel
         if sea is None or wheel is None:
             return []
@@ -244,7 +262,7 @@ class BusEmulator:
         errors = np.concatenate([sea.fw.errors, wheel.fw.errors])
         temps = np.concatenate([sea.fw.temperature_c, wheel.fw.temperature_c])
         modes = [self.latest[i]["mode"] if self.latest[i] else "FREEZE" for i in range(4)]
-        out = []
+        drives = []
         for i, name in enumerate(DRIVE_NAMES):
             q_wire = wrap_pi(float(q_m[i])) if name == "WHEEL" else float(q_m[i])
             fields = {
@@ -255,6 +273,11 @@ class BusEmulator:
             }
             for code, sig in FLAG_SIGNALS.items():
                 fields[sig] = int(bool(int(errors[i]) & int(code)))
-            out.extend(self.codec.encode_state(self.bus, name, fields, timestamp=sim_time_s))
+            drives.append(fields)
+        if self.layout == "per_leg":
+            out = [self.codec.encode_leg_state(self.bus, drives, timestamp=sim_time_s)]
+        else:
+            out = [m for name, fields in zip(DRIVE_NAMES, drives, strict=True)
+                   for m in self.codec.encode_state(self.bus, name, fields, timestamp=sim_time_s)]
         self.counters.frames_tx += len(out)
         return out

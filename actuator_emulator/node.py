@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from actuator_emulator.bus_core import BusEmulator
-from actuator_emulator.protocol.buses import open_mission_bus
+from actuator_emulator.protocol.buses import mission_layout, open_mission_bus
 from actuator_emulator.protocol.busload import frame_time_s
 from actuator_emulator.protocol.canlog import CanRunLog
 from actuator_emulator.protocol.codec import BUS_NAMES, CanCodec, FrameKind
@@ -127,6 +127,7 @@ class DrivesNode:
         self.ctx, self.io = ctx, io
         desc = load_description()
         codec = CanCodec()
+        self.layout = mission_layout(ctx.mission.get("can", {}))
         self.shells: dict[str, BusShell] = {}
         self._decls: list[Any] = []
         self._announced = False
@@ -134,7 +135,7 @@ class DrivesNode:
             b = BUS_NAMES.index(bus)
             j = slice(4 * b, 4 * b + 4)
             core = BusEmulator(bus, codec, desc.position_lower[j], desc.position_upper[j],
-                               ctx.rng(b), ctx.tick_s)
+                               ctx.rng(b), ctx.tick_s, layout=self.layout)
             publish = io.publisher(key(ctx.run_id, ctx.host, bus_node_name(bus), "output"))
             self.shells[bus] = BusShell(bus, core, canbus, canlog, publish)
         self.mux = Multiplexer(dict(canbuses))
@@ -195,7 +196,7 @@ class DrivesNode:
         sh = self.shells[bus]
         sh.account(msg, self.sim_time_s, rx=True)
         kind = sh.core.on_frame(msg)
-        if kind is FrameKind.COMMAND and self.tick < 0:
+        if kind in (FrameKind.COMMAND, FrameKind.COMMAND_FD) and self.tick < 0:
             # Bring-up runs before the clock: state transitions need no physics.
             sh.core.apply_control_words_now()
         sh.answer_syncs(self.tick, self.sim_time_s)
@@ -252,7 +253,9 @@ class DrivesNode:
             sh.core.begin_tick(t, q[sh.joints], dq[sh.joints], c)
             frames = sh.core.state_frames(self.tick & 0xFF, t)
             sh.step_ms.append((time.perf_counter() - t0) * 1e3)
-            sh.sync_answered = False
+            # per_drive: the master's SYNC(k) of every tick finds STATE(k) sent already;
+            # per_leg has no such SYNC: any SYNC(k) re-requests a lost STATE_FD(k).
+            sh.sync_answered = self.layout == "per_leg"
             sh.send(frames, t)
         if lockstep:  # the master's barrier: STATE(k) of every bus is in its sockets now
             self.publish_states_sent(TickAck(js.tick, js.tick))

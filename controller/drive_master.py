@@ -3,8 +3,9 @@
 Keeps a table of the 16 drives (state, mode, errors, last STATE frame and the
 tick it belongs to), brings them up to OPERATION_ENABLED with CiA 402-like
 control words, assembles the joint state the controllers read (unwrapping the
-single-turn wheel angle), and encodes joint commands into COMMAND frames. A
-malformed or foreign frame is counted and dropped.
+single-turn wheel angle), and encodes joint commands into COMMAND frames (four
+per bus, or one COMMAND_FD: the frame layout). A malformed or foreign frame is
+counted and dropped.
 """
 
 from __future__ import annotations
@@ -17,7 +18,16 @@ from dataclasses import dataclass, field
 import can
 import numpy as np
 
-from actuator_emulator.protocol.codec import BUS_NAMES, DRIVE_NAMES, CanCodec, FrameKind, clamp
+from actuator_emulator.protocol.codec import (
+    BUS_NAMES,
+    DEFAULT_LAYOUT,
+    DRIVE_NAMES,
+    CanCodec,
+    FrameKind,
+    FrameLayout,
+    check_layout,
+    clamp,
+)
 from rwlink.errors import DecodeError, RollerwalkError
 
 log = logging.getLogger(__name__)
@@ -61,10 +71,15 @@ class MasterCounters:
 
 
 class DriveMaster:
-    """The 16 drives on the four buses LF, RF, LH, RH."""
+    """The 16 drives on the four buses LF, RF, LH, RH.
 
-    def __init__(self, codec: CanCodec) -> None:
+    ``layout``: the cyclic frames it sends, "per_leg" (one COMMAND_FD per bus, no SYNC
+    per tick) or "per_drive" (SYNC + four COMMAND); it reads STATE in either layout.
+    """
+
+    def __init__(self, codec: CanCodec, layout: FrameLayout = DEFAULT_LAYOUT) -> None:
         self.codec = codec
+        self.layout = check_layout(layout)
         self.health = [DriveHealth() for _ in range(N)]
         self.counters = MasterCounters()
         self._q = np.zeros(N)
@@ -84,6 +99,12 @@ class DriveMaster:
             c.decode_errors += 1
             if c.decode_errors <= 10:
                 log.warning("bus %s: dropped frame 0x%x: %s", bus, msg.arbitration_id, e)
+            return
+        if f.kind is FrameKind.STATE_FD:
+            j0 = 4 * BUS_NAMES.index(bus)
+            for i, fields in enumerate(self.codec.split_leg(f)):
+                self.health[j0 + i].state = str(fields["state"])
+                self._take_state(j0 + i, fields)
             return
         if f.kind not in (FrameKind.STATE, FrameKind.HEARTBEAT, FrameKind.ERROR):
             c.foreign += 1
@@ -122,6 +143,12 @@ class DriveMaster:
         """q (16,) rad, dq (16,) rad/s, measured torque (16,) Nm, as last reported."""
         return self._q.copy(), self._dq.copy(), self._tau.copy()
 
+    @property
+    def sync_every_tick(self) -> bool:
+        """The layout opens each tick with a SYNC (per_drive); per_leg sends SYNC only to
+        re-request a lost STATE_FD (and at bring-up)."""
+        return self.layout == "per_drive"
+
     def sync_frame(self, counter: int, sim_time_s: float) -> can.Message:
         us = int(round(sim_time_s * 1e6)) % 2**32
         return self.codec.encode_sync(counter & 0xFF, us, timestamp=sim_time_s)
@@ -129,13 +156,14 @@ class DriveMaster:
     def command_frames(self, bus: str, counter: int, mode: str, q_des: np.ndarray,
                        dq_des: np.ndarray, tau_ff: np.ndarray, kp: np.ndarray, kd: np.ndarray,
                        sim_time_s: float, control: str | None = None) -> list[can.Message]:
-        """COMMAND frames of the four drives of ``bus``; arrays (16,) in joint order.
+        """COMMAND frames of the four drives of ``bus`` (one COMMAND_FD in the per_leg
+        layout, stamped with ``sim_time_s``); arrays (16,) in joint order.
 
         Without ``control`` each drive gets the word that brings it up (NONE once it is
         OPERATION_ENABLED). Setpoints are clipped into what the DBC can carry.
         """
         b = BUS_NAMES.index(bus)
-        out = []
+        drives = []
         for i, name in enumerate(DRIVE_NAMES):
             j = 4 * b + i
             q = float(q_des[j])
@@ -150,7 +178,15 @@ class DriveMaster:
                 "kp": clamp(kp[j], 0.0, 1000.0),
                 "kd": clamp(kd[j], 0.0, 50.0),
             }
-            out.extend(self.codec.encode_command(bus, name, fields, timestamp=sim_time_s))
+            drives.append(fields)
+        if self.layout == "per_leg":
+            for d in drives:
+                del d["counter"]
+            us = int(round(sim_time_s * 1e6))
+            out = [self.codec.encode_leg_command(bus, counter, us, drives, timestamp=sim_time_s)]
+        else:
+            out = [m for name, fields in zip(DRIVE_NAMES, drives, strict=True)
+                   for m in self.codec.encode_command(bus, name, fields, timestamp=sim_time_s)]
         self.counters.frames_tx += len(out)
         return out
 

@@ -1,12 +1,13 @@
 """The locomotion loop on the LPC with emulated drives: CAN drive master + EKF + controller.
 
 Per tick k: the IMU sample of tick k arrives (Zenoh, wired to this PC); the
-master sends SYNC(k) on the four buses, collects the sixteen STATE(k) frames,
-the controller computes, and the master sends the COMMAND(k) frames the drives
-apply over tick k+1. In lockstep a missing STATE is asked for again (SYNC
-re-sent) and a command the drives may have missed is re-sent while the loop
-idles; in realtime a STATE missing at its deadline is a per-drive timeout and
-the last value holds.
+master collects the drives' state of tick k (per_leg layout: one STATE_FD per bus,
+sent at the tick unasked; per_drive: it sends SYNC(k) on the four buses and takes
+sixteen STATE frames), the controller computes, and the master sends the COMMAND(k)
+frames (one COMMAND_FD per bus, or four COMMAND) the drives apply over tick k+1.
+In lockstep a missing STATE is asked for again (SYNC sent) and a command the
+drives may have missed is re-sent while the loop idles; in realtime a STATE
+missing at its deadline is a per-drive timeout and the last value holds.
 
 Bring-up, before the clock runs: SYNC and COMMAND frames stamped 255 (tick -1)
 with FREEZE setpoints and the control words that move each drive towards
@@ -23,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from actuator_emulator.protocol.buses import open_mission_bus
+from actuator_emulator.protocol.buses import mission_layout, open_mission_bus
 from actuator_emulator.protocol.codec import BUS_NAMES, CanCodec
 from actuator_emulator.protocol.multiplex import Multiplexer
 from controller.drive_master import BringUpError, DriveMaster, joint_name
@@ -52,7 +53,7 @@ BRINGUP_COUNTER = 255
 class LocomotionLoop:
     def __init__(self, ctx: NodeContext, io: NodeIO, buses: dict[str, Any]) -> None:
         self.ctx, self.io, self.buses = ctx, io, buses
-        self.master = DriveMaster(CanCodec())
+        self.master = DriveMaster(CanCodec(), mission_layout(ctx.mission.get("can", {})))
         self.desc = load_description()
         self.core, self.cfg = core_from_mission(ctx.mission)
         self.parts = CoreStats(self.core)
@@ -159,7 +160,8 @@ class LocomotionLoop:
         t0 = time.perf_counter()
         k = imu.tick
         self.sim_time_s = imu.sim_time_s
-        self._sync_all(k)
+        if self.master.sync_every_tick:  # per_leg: the drives report at the tick unasked
+            self._sync_all(k)
         resend = time.monotonic() + RESEND_AFTER_S
         deadline = time.perf_counter() + REALTIME_STATE_WAIT_S
         while missing := self.master.missing(k):
@@ -221,8 +223,7 @@ class LocomotionLoop:
 
 def run(ctx: NodeContext) -> None:
     codec = CanCodec()
-    rx = codec.ids_sent_by("HAA") | codec.ids_sent_by("HFE") | codec.ids_sent_by("KFE") \
-        | codec.ids_sent_by("WHEEL")
+    rx = frozenset().union(*(codec.ids_sent_by(n) for n in ("HAA", "HFE", "KFE", "WHEEL", "LEG")))
     with contextlib.ExitStack() as stack:
         io = stack.enter_context(NodeIO(ctx.zenoh, ctx.run_id, ctx.host, ctx.node))
         buses = {b: stack.enter_context(open_mission_bus(ctx.mission.get("can", {}), ctx.run_id,

@@ -111,10 +111,14 @@ class CanOptions:
     """The drive buses. ``interface``: udp_multicast (default; crosses processes with no
     kernel support, one group and port per run and bus) or socketcan (vcan or a real
     adapter; ``channels`` maps LF, RF, LH, RH to devices). python-can's ``virtual``
-    interface only works inside one process: for tests, not for launches."""
+    interface only works inside one process: for tests, not for launches.
+    ``layout``: the cyclic frames, per_leg (default: one COMMAND_FD and one STATE_FD
+    per bus and tick) or per_drive (SYNC + 4 COMMAND + 4 STATE per bus and tick); see
+    ``actuator_emulator.protocol.codec``."""
 
     interface: Literal["udp_multicast", "socketcan"] = "udp_multicast"
     channels: dict[str, str] = field(default_factory=dict)
+    layout: Literal["per_leg", "per_drive"] = "per_leg"
 
     def __post_init__(self) -> None:
         buses = ("LF", "RF", "LH", "RH")

@@ -18,6 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from actuator_emulator.protocol import (
+    BUS_KINDS,
     BUS_NAMES,
     DRIVE_NAMES,
     CanCodec,
@@ -52,7 +53,7 @@ def _run_id() -> str:
 def test_dbc_loads_from_package_and_defines_every_frame():
     names = {m.name for m in CODEC.db.messages}
     kinds = ("COMMAND", "STATE", "HEARTBEAT", "ERROR")
-    expected = {"SYNC"} | {f"{k}_{d}" for k in kinds for d in DRIVE_NAMES}
+    expected = {"SYNC", "COMMAND_FD", "STATE_FD"} | {f"{k}_{d}" for k in kinds for d in DRIVE_NAMES}
     assert names == expected
     assert all(m.is_fd and not m.is_extended_frame for m in CODEC.db.messages)
     assert CODEC.choices("COMMAND", "mode") == {
@@ -79,13 +80,53 @@ def test_id_map_covers_4_buses_x_4_drives_without_collision():
                 assert key not in seen, (key, seen.get(key), kind, drive)
                 assert key[1] < 0x800
                 seen[key] = (kind, drive)
-    assert len(seen) == 4 * (1 + 4 * 4)
+        for kind in ("COMMAND_FD", "STATE_FD"):  # node 0: the whole leg
+            key = (bus, CODEC.frame_id(kind))
+            assert key not in seen, (key, seen.get(key), kind)
+            seen[key] = (kind, "")
+    assert len(seen) == 4 * (3 + 4 * 4)
     assert CODEC.frame_ids == frozenset(i for _, i in seen)
     from robot_sim.description.params import JOINT_NAMES
 
     for bus in BUS_NAMES:
         for drive in DRIVE_NAMES:
             assert JOINT_NAMES[joint_index(bus, drive)] == f"{bus}_{drive}"
+
+
+def test_per_leg_frames_carry_the_per_drive_signals():
+    """COMMAND_FD/STATE_FD hold, per drive, exactly COMMAND/STATE's signals (COMMAND_FD's
+    counter once, with SYNC's sim_time_us), each block at one offset: one definition of
+    every field, whichever layout carries it."""
+    def sig(s, name, start):
+        return (name, start, s.length, s.is_signed, s.scale, s.offset, s.minimum, s.maximum, s.unit,
+                {int(k): str(v) for k, v in (s.choices or {}).items()})
+
+    for kind, fd_kind, drop in (("COMMAND", "COMMAND_FD", {"counter"}), ("STATE", "STATE_FD", set())):
+        fd = CODEC.message(fd_kind)
+        assert fd.is_fd and fd.length <= 64
+        by_name = {s.name: s for s in fd.signals}
+        for drive in DRIVE_NAMES:
+            ref = [s for s in CODEC.message(kind, drive).signals if s.name not in drop]
+            offset = by_name[f"{drive}_{ref[0].name}"].start - ref[0].start
+            assert [sig(by_name[f"{drive}_{s.name}"], s.name, by_name[f"{drive}_{s.name}"].start - offset)
+                    for s in ref] == [sig(s, s.name, s.start) for s in ref], (fd_kind, drive)
+    sync = {s.name: sig(s, s.name, s.start) for s in CODEC.message("SYNC").signals}
+    fd = {s.name: sig(s, s.name, s.start) for s in CODEC.message("COMMAND_FD").signals}
+    assert {k: fd[k] for k in sync} == sync
+    assert CODEC.message("STATE_FD").senders == ["LEG"]
+
+
+def test_per_leg_helpers_split_back_to_per_drive_fields():
+    cmds = [dict(mode="JOINT_PD", control=c, q_ref=0.1 * i, dq_ref=-0.5, tau_ff=1.0 + i, kp=50.0 * i,
+                 kd=0.5) for i, c in enumerate(("NONE", "ENABLE", "OPERATE", "FAULT_RESET"))]
+    f = CODEC.decode(CODEC.encode_leg_command("RH", 300, 2**32 + 5, cmds, timestamp=0.5))
+    assert f.kind is FrameKind.COMMAND_FD and f.node == 0 and f.fields["sim_time_us"] == 5
+    for got, want in zip(CODEC.split_leg(f), cmds, strict=True):
+        assert got == pytest.approx(dict(want, counter=300 % 256)), got
+    with pytest.raises(EncodeError):
+        CODEC.encode_leg_command("RH", 0, 0, [dict(cmds[0], bogus=1), *cmds[1:]])
+    with pytest.raises(EncodeError):
+        CODEC.encode_leg_command("RH", 0, 0, cmds[:3])
 
 
 # ---- round trips -------------------------------------------------------------------------------
@@ -99,7 +140,7 @@ def _value_strategy(sig):
 
 @st.composite
 def _frame_fields(draw, kind: str):
-    node = 0 if kind == "SYNC" else draw(st.integers(1, 4))
+    node = 0 if kind in BUS_KINDS else draw(st.integers(1, 4))
     msg = CODEC.message(kind, node or None)
     mux_sig = next((s for s in msg.signals if s.is_multiplexer), None)
     fields = {}
@@ -140,14 +181,14 @@ def test_round_trip_every_message(kind):
     check()
 
 
-@pytest.mark.parametrize("kind", ["SYNC", "COMMAND", "STATE", "HEARTBEAT"])
+@pytest.mark.parametrize("kind", ["SYNC", "COMMAND", "STATE", "HEARTBEAT", "COMMAND_FD", "STATE_FD"])
 def test_compiled_layout_matches_cantools(kind):
     """The fast path gives cantools' bytes for any valid values and cantools' values for
     any payload (or both reject it)."""
     from actuator_emulator.protocol.layout import MessageLayout
 
     @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-    @given(_frame_fields(kind), st.binary(min_size=16, max_size=16))
+    @given(_frame_fields(kind), st.binary(min_size=64, max_size=64))
     def check(node_fields, payload):
         node, fields = node_fields
         dbc = CODEC.message(kind, node or None)

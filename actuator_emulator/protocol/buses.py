@@ -54,7 +54,7 @@ try:
 except ImportError:  # pragma: no cover - python-can needs it for udp_multicast
     msgpack = None
 
-from .codec import BUS_NAMES
+from .codec import BUS_NAMES, DEFAULT_LAYOUT, FrameLayout, check_layout
 
 log = logging.getLogger(__name__)
 
@@ -338,6 +338,11 @@ def open_run_bus(
         cm = open_bus(interface, channel, fd, rx_ids=rx_ids, **kwargs)
     with cm as b:
         yield b
+
+
+def mission_layout(can_cfg: dict[str, Any]) -> FrameLayout:
+    """The cyclic frame layout a mission's ``can`` section asks for (``layout``)."""
+    return check_layout(str(can_cfg.get("layout", DEFAULT_LAYOUT)))
 
 
 def open_mission_bus(can_cfg: dict[str, Any], run_id: str, bus: str, side: Side,
