@@ -2,8 +2,10 @@
 
 One process serves the four leg buses (LF, RF, LH, RH; ``params["buses"]`` may name
 fewer), each with its own :class:`BusEmulator` core, CAN bus and ``can/<bus>.log``, and
-reports each bus as its own node ``drives_<bus>`` (output, stats and liveliness under
-``rw/<run>/world/drives_<bus>/...``), the way a component container hosts nodes.
+reports each bus as its own node ``drives_<bus>`` (stats and liveliness under
+``rw/<run>/world/drives_<bus>/...``), the way a component container hosts nodes; what
+the sixteen drives apply goes to the plant as one 16-joint ``JointCommand`` per tick
+(``rw/<run>/world/drives/output``): one Zenoh delivery instead of four.
 Why one process: profiling the one-process-per-bus layout showed the drive physics at
 ~5 % of a drive process's CPU and the rest in per-process overhead -- a Zenoh session
 and its threads, two Zenoh deliveries and their wake-ups per tick, select wake-ups;
@@ -15,7 +17,8 @@ stamped 255) on every bus, take it and sample their state at the tick instant; t
 STATE(k) frames go out right away (the master's SYNC(k) finds them on the bus, and the
 locomotion loop computes while the drives integrate), followed by one Zenoh
 ``states_sent`` message: the master's barrier, one wake-up instead of one per frame;
-then the drives integrate over [k, k+1] and send the plant what they apply. In
+then the drives integrate over [k, k+1] and send the plant what they apply (one
+message for the four buses). In
 realtime nobody waits: the newest command applies, the watchdog runs. Every frame on a
 bus is logged with sim time to ``can/<bus>.log``.
 """
@@ -38,7 +41,7 @@ from actuator_emulator.protocol.codec import BUS_NAMES, CanCodec, FrameKind
 from actuator_emulator.protocol.multiplex import Multiplexer
 from robot_sim.description import load_description
 from rwlink.keys import key
-from rwlink.messages import BusDriveOutput, JointState, TickAck
+from rwlink.messages import JointCommand, JointState, TickAck
 from rwlink.node_context import NodeContext
 from rwlink.participant import solve_ms_percentiles
 from rwlink.session import NodeIO
@@ -54,13 +57,10 @@ def bus_node_name(bus: str) -> str:
 class BusShell:
     """One bus of the drives process: its core, CAN bus, log and per-bus bookkeeping."""
 
-    def __init__(self, bus: str, core: BusEmulator, canbus: Any, canlog: CanRunLog,
-                 publish: Any) -> None:
-        self.bus, self.core, self.canbus, self.canlog, self.publish = (bus, core, canbus,
-                                                                       canlog, publish)
+    def __init__(self, bus: str, core: BusEmulator, canbus: Any, canlog: CanRunLog) -> None:
+        self.bus, self.core, self.canbus, self.canlog = bus, core, canbus, canlog
         b = BUS_NAMES.index(bus)
         self.joints = slice(4 * b, 4 * b + 4)
-        self.answered: dict[int, BusDriveOutput] = {}
         self.sync_answered = False
         self.bus_time_s = 0.0
         self.waits = 0
@@ -93,11 +93,6 @@ class BusShell:
                 self.sync_answered = True  # STATE(k) already went out with the tick
                 return
             self.send(core.state_frames(counter, sim_time_s), sim_time_s)  # a re-sent SYNC
-
-    def remember(self, msg: BusDriveOutput) -> None:
-        self.answered[msg.due_tick] = msg
-        if len(self.answered) > 64:
-            del self.answered[min(self.answered)]
 
     def stats(self, tick: int, sim_time_s: float, tick_s: float,
               zenoh_decode_errors: int) -> dict[str, Any]:
@@ -136,8 +131,9 @@ class DrivesNode:
             j = slice(4 * b, 4 * b + 4)
             core = BusEmulator(bus, codec, desc.position_lower[j], desc.position_upper[j],
                                ctx.rng(b), ctx.tick_s, layout=self.layout)
-            publish = io.publisher(key(ctx.run_id, ctx.host, bus_node_name(bus), "output"))
-            self.shells[bus] = BusShell(bus, core, canbus, canlog, publish)
+            self.shells[bus] = BusShell(bus, core, canbus, canlog)
+        self.publish = io.publisher("output")
+        self.answered: dict[int, JointCommand] = {}
         self.mux = Multiplexer(dict(canbuses))
         io.subscribe(key(ctx.run_id, "world", "plant", "joint_state"), JointState, self.mux.post)
         # Lockstep barrier: the master announces on Zenoh that its COMMAND frames of a
@@ -220,9 +216,8 @@ class DrivesNode:
                 elif isinstance(ev[1], TickAck):
                     continue  # a wake-up only; the frames themselves are what count
                 elif ev[1].tick <= self.tick:
-                    for sh in self.shells.values():  # the plant is still waiting
-                        if ev[1].tick in sh.answered:
-                            sh.publish(sh.answered[ev[1].tick])
+                    if ev[1].tick in self.answered:  # the plant is still waiting
+                        self.publish(self.answered[ev[1].tick])
                 else:
                     states.append(ev[1])
             if not states:
@@ -262,16 +257,19 @@ class DrivesNode:
         outs = []
         for sh in shells:
             t0 = time.perf_counter()
-            out = sh.core.finish_tick()
+            outs.append(sh.core.finish_tick())
             sh.step_ms[-1] += (time.perf_counter() - t0) * 1e3
-            outs.append((sh, BusDriveOutput(js.tick, js.tick, sh.bus, out.q_des.tolist(),
-                                            out.dq_des.tolist(), out.tau_ff.tolist(),
-                                            out.kp.tolist(), out.kd.tolist())))
-        # Back to back once all are ready: the plant's clock waits for all four anyway,
-        # and a wake-up per output would compete with the drives for the CPU.
-        for sh, msg in outs:
-            sh.publish(msg)
-            sh.remember(msg)
+        # One message for every bus served here: the plant's clock waits for all of them
+        # anyway, and a delivery per bus would cost both ends a wake-up each.
+        if len(outs) == len(BUS_NAMES):
+            cols = {f: np.concatenate([getattr(o, f) for o in outs]).tolist()
+                    for f in ("q_des", "dq_des", "tau_ff", "kp", "kd")}
+            msg = JointCommand(js.tick, js.tick, cols["q_des"], cols["dq_des"], cols["tau_ff"],
+                               cols["kp"], cols["kd"])
+            self.publish(msg)
+            self.answered[js.tick] = msg
+            if len(self.answered) > 64:
+                del self.answered[min(self.answered)]
         for sh in shells:
             sh.answer_syncs(self.tick, t)
 

@@ -85,15 +85,17 @@ def describe(m: MissionConfig, viewer: str = "none") -> LaunchDescription:
         # the IMU sample and the drives' STATE frames, not by the plant. One process
         # serves the four buses (a node per bus in the report and on the plant's clock:
         # drives_LF ... drives_RH): per-process overhead, not the drive physics, was what
-        # a process per bus cost (see actuator_emulator.node).
+        # a process per bus cost (see actuator_emulator.node). The plant's clock waits for
+        # one 16-joint output per tick (world/drives/output), not four per-bus ones: each
+        # Zenoh delivery costs both ends a wake-up.
         buses = ("LF", "RF", "LH", "RH")
         processes.append(ProcessSpec(
             "world-drives", "world",
             (NodeSpec("drives", "world", "actuator_emulator.node:run", Schedule(1, 0),
                       {"buses": list(buses), "master": "lpc/controller"}),),
             restartable=False))
-        participants = [Participant("world", f"drives_{bus}", "output", "BusDriveOutput",
-                                    Schedule(1, 0), role="bus") for bus in buses]
+        participants = [Participant("world", "drives", "output", "JointCommand", Schedule(1, 0),
+                                    role="command")]
         processes.append(ProcessSpec(
             "lpc-locomotion", "lpc",
             (NodeSpec("controller", "lpc", "controller.locomotion_node:run",

@@ -38,6 +38,7 @@ from actuator_emulator.protocol.busload import (
     classical_frame_bits,
     compare_designs,
     fd_frame_bits,
+    per_leg_design,
 )
 from rwlink.errors import ConfigError, DecodeError
 
@@ -304,6 +305,8 @@ def test_chosen_fd_design_below_80_pct_at_400_hz_and_beats_classical():
     assert classical.load_pct > fd.load_pct
     # the figures quoted in the busload docstring
     assert round(classical.load_pct, 1) == 84.5 and round(fd.load_pct, 1) == 24.2
+    leg = per_leg_design(CODEC.payload_sizes(), rate_hz=400.0, heartbeat_hz=10.0)
+    assert leg.fd and round(leg.load_pct, 1) == 12.5 and leg.load_pct < fd.load_pct
     assert bus_load_pct({8: 1000.0}, 1_000_000) == pytest.approx(13.5)
 
 

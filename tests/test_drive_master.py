@@ -17,13 +17,16 @@ from robot_sim.description import load_description
 
 CODEC = CanCodec()
 Z = np.zeros(16)
+#: Every test runs with both cyclic frame layouts (one COMMAND_FD/STATE_FD per bus, or
+#: SYNC + COMMAND/STATE per drive).
+pytestmark = pytest.mark.parametrize("layout", ["per_leg", "per_drive"])
 
 
-def _bus(bus: str = "LF", seed: int = 0) -> BusEmulator:
+def _bus(bus: str = "LF", seed: int = 0, layout: str = "per_leg") -> BusEmulator:
     desc = load_description()
     j = slice(4 * BUS_NAMES.index(bus), 4 * BUS_NAMES.index(bus) + 4)
     return BusEmulator(bus, CODEC, desc.position_lower[j], desc.position_upper[j],
-                       np.random.default_rng(seed), 0.0025)
+                       np.random.default_rng(seed), 0.0025, layout=layout)
 
 
 def _exchange(master: DriveMaster, emus: dict[str, BusEmulator], counter: int) -> None:
@@ -45,18 +48,18 @@ def _bring_up(master: DriveMaster, emus: dict[str, BusEmulator]) -> int:
     raise AssertionError(master.not_operational())
 
 
-def test_bring_up_reaches_operation_enabled_in_three_polls() -> None:
-    master = DriveMaster(CODEC)
-    emus = {b: _bus(b) for b in BUS_NAMES}
+def test_bring_up_reaches_operation_enabled_in_three_polls(layout: str) -> None:
+    master = DriveMaster(CODEC, layout)
+    emus = {b: _bus(b, layout=layout) for b in BUS_NAMES}
     for emu in emus.values():
         emu.prepare(np.zeros(4))
     assert _bring_up(master, emus) == 3  # DISABLED -ENABLE-> READY -OPERATE-> OPERATIONAL
     assert master.not_operational() == []
 
 
-def test_a_drive_that_stays_silent_is_named() -> None:
-    master = DriveMaster(CODEC)
-    emus = {b: _bus(b) for b in BUS_NAMES}
+def test_a_drive_that_stays_silent_is_named(layout: str) -> None:
+    master = DriveMaster(CODEC, layout)
+    emus = {b: _bus(b, layout=layout) for b in BUS_NAMES}
     for emu in emus.values():
         emu.prepare(np.zeros(4))
     emus.pop("RH")  # its bus is dead
@@ -70,9 +73,9 @@ def test_a_drive_that_stays_silent_is_named() -> None:
     assert names == [f"RH_{d} (UNKNOWN)" for d in ("HAA", "HFE", "KFE", "WHEEL")]
 
 
-def test_command_stamps_select_what_the_drives_apply() -> None:
-    master = DriveMaster(CODEC)
-    emu = _bus("LF")
+def test_command_stamps_select_what_the_drives_apply(layout: str) -> None:
+    master = DriveMaster(CODEC, layout)
+    emu = _bus("LF", layout=layout)
     emu.prepare(np.zeros(4))
     q = np.zeros(16)
     q[:4] = [0.1, 0.5, -0.8, 0.0]
@@ -87,9 +90,9 @@ def test_command_stamps_select_what_the_drives_apply() -> None:
     assert not emu._command(9).valid.any()  # no such command: the watchdog runs
 
 
-def test_wheel_angle_unwraps_across_turns() -> None:
-    master = DriveMaster(CODEC)
-    emu = _bus("LF")
+def test_wheel_angle_unwraps_across_turns(layout: str) -> None:
+    master = DriveMaster(CODEC, layout)
+    emu = _bus("LF", layout=layout)
     angles = np.linspace(0.0, 6 * math.pi, 60)  # three turns, 0.32 rad per step
     for k, a in enumerate(angles):
         emu.prepare(np.zeros(4))
@@ -102,16 +105,20 @@ def test_wheel_angle_unwraps_across_turns() -> None:
     assert wrap_pi(3 * math.pi) == pytest.approx(-math.pi)
 
 
-frames = st.builds(
-    lambda i, data, ext, fd: can.Message(arbitration_id=i if not ext else i | 0x800,
-                                         data=data, is_extended_id=ext, is_fd=fd),
-    st.integers(0, 0x7FF), st.binary(max_size=64), st.booleans(), st.booleans())
+frames = st.one_of(
+    st.builds(lambda i, data, ext, fd: can.Message(arbitration_id=i if not ext else i | 0x800,
+                                                   data=data, is_extended_id=ext, is_fd=fd),
+              st.integers(0, 0x7FF), st.binary(max_size=64), st.booleans(), st.booleans()),
+    # a protocol id with a payload of its DBC length (per-leg frames included): random fields
+    st.sampled_from(sorted(CODEC.frame_ids)).flatmap(lambda i: st.builds(
+        lambda data: can.Message(arbitration_id=i, data=data, is_extended_id=False, is_fd=True),
+        st.binary(min_size=CODEC._by_id[i][2].length, max_size=CODEC._by_id[i][2].length))))
 
 
 @settings(max_examples=3000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(frames, min_size=1, max_size=8))
-def test_garbage_frames_never_crash_master_or_drives(msgs: list[can.Message]) -> None:
-    master, emu = DriveMaster(CODEC), _bus("LF")
+@given(msgs=st.lists(frames, min_size=1, max_size=8))
+def test_garbage_frames_never_crash_master_or_drives(msgs: list[can.Message], layout: str) -> None:
+    master, emu = DriveMaster(CODEC, layout), _bus("LF", layout=layout)
     emu.prepare(np.zeros(4))
     for m in msgs:
         master.on_frame("LF", m)
@@ -121,8 +128,8 @@ def test_garbage_frames_never_crash_master_or_drives(msgs: list[can.Message]) ->
     assert master.counters.frames_rx == emu.counters.frames_rx == len(msgs)
 
 
-def test_out_of_range_and_wrong_length_frames_are_counted() -> None:
-    master, emu = DriveMaster(CODEC), _bus("LF")
+def test_out_of_range_and_wrong_length_frames_are_counted(layout: str) -> None:
+    master, emu = DriveMaster(CODEC, layout), _bus("LF", layout=layout)
     good = CODEC.encode_state("LF", "HAA", {"counter": 1, "state": "SWITCHED_ON", "mode": "FREEZE",
                                             "q": 0.0, "dq": 0.0, "tau": 0.0,
                                             "temperature": 30.0})[0]

@@ -39,6 +39,9 @@ tests; ERROR frames are events and not counted)::
     CAN FD 1/5 Mbit/s (COMMAND 16 B, STATE 12 B,
     SYNC 5 B, HEARTBEAT 2 B, all with BRS):             24.2 % of the bus
 
+    CAN FD 1/5 Mbit/s, per leg (COMMAND_FD 64 B with the
+    tick instead of SYNC, STATE_FD 48 B, HEARTBEAT 2 B): 12.5 % of the bus
+
 The classical split design is above the 80 % ceiling (and above the ~70 % where
 CAN's worst-case latency for the lowest-priority frames grows quickly); it would
 have to drop the per-tick gains or state flags. CAN FD carries one complete
@@ -47,6 +50,13 @@ applies half a setpoint from two different ticks (no CMD_A/CMD_B pairing), and
 leaves room for 400 Hz -> 1 kHz (60 %). The cost: FD-capable transceivers and
 the ``fd=True`` bus flag everywhere (python-can's virtual and udp_multicast
 interfaces both carry FD frames).
+
+Per leg (the default frame layout): the bus load halves again, but the reason is CPU,
+not the bus: in the emulation every frame costs each side a send or receive syscall,
+a log line and a decode, and 36 frames per tick on the four buses were ~1.4 ms of the
+~6.6 ms CPU a lockstep tick cost (plant, drives, locomotion loop), on the critical path
+of a 2-core machine. One COMMAND_FD and one STATE_FD per bus (8 frames per tick) cut
+that to ~0.9 ms (``README.md``: "CAN").
 """
 
 from __future__ import annotations
@@ -162,6 +172,24 @@ def frame_mix(
 #: CMD_B (counter, tau_ff, kp, kd: 8 B), STATE_A (counter, state, mode, q, dq, flags: 8 B),
 #: STATE_B (counter, tau, temperature: 4 B).
 CLASSICAL_SPLIT = {"command": (8, 8), "state": (8, 4)}
+
+
+def per_leg_design(
+    fd_sizes: Mapping[str, int],
+    *,
+    rate_hz: float = 400.0,
+    heartbeat_hz: float = 10.0,
+    nominal_bitrate: float = NOMINAL_BITRATE,
+    data_bitrate: float = DATA_BITRATE,
+) -> DesignLoad:
+    """Load of one bus with the per-leg frames: COMMAND_FD + STATE_FD per tick (no SYNC),
+    4 heartbeats at ``heartbeat_hz``; sizes as for :func:`compare_designs`."""
+    mix: dict[int, float] = {}
+    for n, rate in ((fd_sizes["command_fd"], rate_hz), (fd_sizes["state_fd"], rate_hz),
+                    (fd_sizes["heartbeat"], 4 * heartbeat_hz)):
+        mix[n] = mix.get(n, 0.0) + rate
+    return DesignLoad("CAN FD per leg", True, mix,
+                      bus_load_pct(mix, nominal_bitrate, fd=True, data_bitrate=data_bitrate))
 
 
 def compare_designs(

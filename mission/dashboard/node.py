@@ -72,8 +72,7 @@ def topics(run: str, detail: bool = True) -> list[tuple[str, type, str]]:
             (key(run, "world", "plant", "joint_state"), JointState, "joint_state"),
             (key(run, "lpc", "controller", "joint_command"), JointCommand, "command"),
         ]
-        out += [(key(run, "world", f"drives_{b}", "output"), BusDriveOutput, "drive")
-                for b in BUSES]
+        out.append((key(run, "world", "drives", "output"), JointCommand, "drives"))
     out.append((f"rw/{run}/*/*/heartbeat", Heartbeat, "heartbeat"))
     return out
 
@@ -151,12 +150,20 @@ class DashboardNode:
         except Exception:
             log.exception("stats query failed")
 
+    def _on_drives(self, m: JointCommand) -> None:
+        """The drives' 16-joint output, as the per-bus records the drives tab plots."""
+        for b, bus in enumerate(BUSES):
+            j = slice(4 * b, 4 * b + 4)
+            self.core.on_drive(BusDriveOutput(m.due_tick, m.source_tick, bus, m.q_des_rad[j],
+                                              m.dq_des_radps[j], m.tau_ff_nm[j],
+                                              m.kp_nm_per_rad[j], m.kd_nms_per_rad[j]))
+
     # -- loop -------------------------------------------------------------------------
     def _drain(self) -> None:
         core = self.core
         handlers = {"truth": core.on_truth, "sensors": core.on_sensors, "imu": core.on_imu,
                     "joint_state": core.on_joint_state, "command": core.on_command,
-                    "drive": core.on_drive, "heartbeat": core.on_heartbeat,
+                    "drives": self._on_drives, "heartbeat": core.on_heartbeat,
                     "locomotion": core.on_locomotion, "plan": core.on_plan}
         t0 = time.perf_counter()
         n = 0
