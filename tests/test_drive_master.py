@@ -17,13 +17,16 @@ from robot_sim.description import load_description
 
 CODEC = CanCodec()
 Z = np.zeros(16)
+#: Every test runs with both cyclic frame layouts (one COMMAND_FD/STATE_FD per bus, or
+#: SYNC + COMMAND/STATE per drive).
+pytestmark = pytest.mark.parametrize("layout", ["per_leg", "per_drive"])
 
 
-def _bus(bus: str = "LF", seed: int = 0) -> BusEmulator:
+def _bus(bus: str = "LF", seed: int = 0, layout: str = "per_leg") -> BusEmulator:
     desc = load_description()
     j = slice(4 * BUS_NAMES.index(bus), 4 * BUS_NAMES.index(bus) + 4)
     return BusEmulator(bus, CODEC, desc.position_lower[j], desc.position_upper[j],
-                       np.random.default_rng(seed), 0.0025)
+                       np.random.default_rng(seed), 0.0025, layout=layout)
 
 
 def _exchange(master: DriveMaster, emus: dict[str, BusEmulator], counter: int) -> None:
@@ -45,18 +48,18 @@ def _bring_up(master: DriveMaster, emus: dict[str, BusEmulator]) -> int:
     raise AssertionError(master.not_operational())
 
 
-def test_bring_up_reaches_operation_enabled_in_three_polls() -> None:
-    master = DriveMaster(CODEC)
-    emus = {b: _bus(b) for b in BUS_NAMES}
+def test_bring_up_reaches_operation_enabled_in_three_polls(layout: str) -> None:
+    master = DriveMaster(CODEC, layout)
+    emus = {b: _bus(b, layout=layout) for b in BUS_NAMES}
     for emu in emus.values():
         emu.prepare(np.zeros(4))
     assert _bring_up(master, emus) == 3  # DISABLED -ENABLE-> READY -OPERATE-> OPERATIONAL
     assert master.not_operational() == []
 
 
-def test_a_drive_that_stays_silent_is_named() -> None:
-    master = DriveMaster(CODEC)
-    emus = {b: _bus(b) for b in BUS_NAMES}
+def test_a_drive_that_stays_silent_is_named(layout: str) -> None:
+    master = DriveMaster(CODEC, layout)
+    emus = {b: _bus(b, layout=layout) for b in BUS_NAMES}
     for emu in emus.values():
         emu.prepare(np.zeros(4))
     emus.pop("RH")  # its bus is dead
@@ -70,9 +73,9 @@ def test_a_drive_that_stays_silent_is_named() -> None:
     assert names == [f"RH_{d} (UNKNOWN)" for d in ("HAA", "HFE", "KFE", "WHEEL")]
 
 
-def test_command_stamps_select_what_the_drives_apply() -> None:
-    master = DriveMaster(CODEC)
-    emu = _bus("LF")
+def test_command_stamps_select_what_the_drives_apply(layout: str) -> None:
+    master = DriveMaster(CODEC, layout)
+    emu = _bus("LF", layout=layout)
     emu.prepare(np.zeros(4))
     q = np.zeros(16)
     q[:4] = [0.1, 0.5, -0.8, 0.0]
@@ -87,34 +90,36 @@ def test_command_stamps_select_what_the_drives_apply() -> None:
     assert not emu._command(9).valid.any()  # no such command: the watchdog runs
 
 
-def test_lost_and_late_commands_are_counted_as_dropped() -> None:
-    """can.<bus>.dropped: a drive that has no command for the tick it is due counts as
-    one lost frame; a command stamped before the one a drive already applied, as late."""
-    master = DriveMaster(CODEC)
-    emu = _bus("LF")
+def test_lost_and_late_commands_are_counted_as_dropped(layout: str) -> None:
+    """can.<bus>.dropped counts COMMAND frames that never took effect: lost (a drive has
+    no command for the tick it is due: one frame per leg, or per drive) or late (stamped
+    before the command already applied)."""
+    master = DriveMaster(CODEC, layout)
+    emu = _bus("LF", layout=layout)
     emu.prepare(np.zeros(4))
 
-    def send(counter: int, drives: range = range(4)) -> None:
+    def send(counter: int, keep: int = 4) -> None:
         frs = master.command_frames("LF", counter, "FREEZE", Z, Z, Z, Z, Z, 0.0)
-        for i in drives:
-            emu.on_frame(frs[i])
+        for fr in frs[:keep] if layout == "per_drive" else frs[:int(keep == 4)]:
+            emu.on_frame(fr)
 
     send(10)
     emu.step(0.0, np.zeros(4), np.zeros(4), 10)
     assert emu.counters.dropped == 0
-    send(11, range(3))  # the wheel's COMMAND(11) is lost
+    send(11, keep=3)  # per drive: the wheel's COMMAND(11) is lost; per leg: COMMAND_FD(11)
     emu.step(0.0025, np.zeros(4), np.zeros(4), 11)
     assert emu.counters.dropped == 1
-    send(10, range(1))  # a stale duplicate of COMMAND(10) for HAA
-    assert emu.counters.dropped == 2
+    send(9)  # stamped before what every drive applied: late
+    assert emu.counters.dropped == (1 + 4 if layout == "per_drive" else 2)
+    late = emu.counters.dropped
     send(12)  # the next tick is whole again
     emu.step(0.005, np.zeros(4), np.zeros(4), 12)
-    assert emu.counters.dropped == 2
+    assert emu.counters.dropped == late
 
 
-def test_wheel_angle_unwraps_across_turns() -> None:
-    master = DriveMaster(CODEC)
-    emu = _bus("LF")
+def test_wheel_angle_unwraps_across_turns(layout: str) -> None:
+    master = DriveMaster(CODEC, layout)
+    emu = _bus("LF", layout=layout)
     angles = np.linspace(0.0, 6 * math.pi, 60)  # three turns, 0.32 rad per step
     for k, a in enumerate(angles):
         emu.prepare(np.zeros(4))
@@ -127,16 +132,20 @@ def test_wheel_angle_unwraps_across_turns() -> None:
     assert wrap_pi(3 * math.pi) == pytest.approx(-math.pi)
 
 
-frames = st.builds(
-    lambda i, data, ext, fd: can.Message(arbitration_id=i if not ext else i | 0x800,
-                                         data=data, is_extended_id=ext, is_fd=fd),
-    st.integers(0, 0x7FF), st.binary(max_size=64), st.booleans(), st.booleans())
+frames = st.one_of(
+    st.builds(lambda i, data, ext, fd: can.Message(arbitration_id=i if not ext else i | 0x800,
+                                                   data=data, is_extended_id=ext, is_fd=fd),
+              st.integers(0, 0x7FF), st.binary(max_size=64), st.booleans(), st.booleans()),
+    # a protocol id with a payload of its DBC length (per-leg frames included): random fields
+    st.sampled_from(sorted(CODEC.frame_ids)).flatmap(lambda i: st.builds(
+        lambda data: can.Message(arbitration_id=i, data=data, is_extended_id=False, is_fd=True),
+        st.binary(min_size=CODEC._by_id[i][2].length, max_size=CODEC._by_id[i][2].length))))
 
 
 @settings(max_examples=3000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(frames, min_size=1, max_size=8))
-def test_garbage_frames_never_crash_master_or_drives(msgs: list[can.Message]) -> None:
-    master, emu = DriveMaster(CODEC), _bus("LF")
+@given(msgs=st.lists(frames, min_size=1, max_size=8))
+def test_garbage_frames_never_crash_master_or_drives(msgs: list[can.Message], layout: str) -> None:
+    master, emu = DriveMaster(CODEC, layout), _bus("LF", layout=layout)
     emu.prepare(np.zeros(4))
     for m in msgs:
         master.on_frame("LF", m)
@@ -146,8 +155,8 @@ def test_garbage_frames_never_crash_master_or_drives(msgs: list[can.Message]) ->
     assert master.counters.frames_rx == emu.counters.frames_rx == len(msgs)
 
 
-def test_out_of_range_and_wrong_length_frames_are_counted() -> None:
-    master, emu = DriveMaster(CODEC), _bus("LF")
+def test_out_of_range_and_wrong_length_frames_are_counted(layout: str) -> None:
+    master, emu = DriveMaster(CODEC, layout), _bus("LF", layout=layout)
     good = CODEC.encode_state("LF", "HAA", {"counter": 1, "state": "SWITCHED_ON", "mode": "FREEZE",
                                             "q": 0.0, "dq": 0.0, "tau": 0.0,
                                             "temperature": 30.0})[0]
