@@ -198,6 +198,7 @@ class LocomotionCore:
                                          self.geometry, dt_s, normal)
         plan = self.scheduler.at(t_s)
         ref = self._with_swing(ref, plan, normal)
+        ref = self._ground_under_base(ref, qp, vp)
         planned = np.asarray(plan.contact)
         mpc = self._mpc_plan
         if mpc is not None:
@@ -243,6 +244,19 @@ class LocomotionCore:
         vel[lost] -= p.reach_speed_mps * n
         acc[lost] = 0.0
         return dataclasses.replace(ref, wheel_pos_W=pos, wheel_vel_W=vel, wheel_acc_W=acc)
+
+    def _ground_under_base(self, ref: WbcReference, qp: np.ndarray,
+                           vp: np.ndarray) -> WbcReference:
+        """Ground legs' rolling-direction references at their nominal place under the
+        actual base (leg posture), not under the plan: the base tracks the plan; a
+        wheel held back (an unseen bump, rolling drag at 4 m/s) is then pushed on by its
+        leg instead of the leg stretching until its knee straightens (measured on
+        drive_flat through CAN: front knees at -18 deg instead of -48 deg at 4 m/s)."""
+        R = rot_from_wxyz(np.array([qp[6], qp[3], qp[4], qp[5]]))
+        r = self.geometry.contact_offsets_P @ R.T  # (4, 3) W
+        omega_W, v_W = R @ vp[3:6], R @ vp[:3]
+        vel = v_W + np.cross(omega_W, r)
+        return dataclasses.replace(ref, contact_pos_W=qp[:3] + r, contact_vel_W=vel)
 
     def _with_swing(self, ref: WbcReference, plan, normal: np.ndarray) -> WbcReference:
         """Swing legs: the wheel-centre reference lifted along the normal by the profile."""

@@ -265,13 +265,17 @@ def test_gait_generation_drives_straight_without_steps():
 
 
 def test_gait_generation_steps_in_a_sharp_turn():
-    """Gait generator, 0.5 m/s with 0.6 rad/s: the legs run out of reach and step (>= 8
-    lift-offs) and the robot turns (> 0.8 rad) without falling for 1.2 s at the command.
-    Not reached: a sustained turn. Longer runs fall 2.3-3.7 s into the turn (measured
-    3.32 s and 4.66 s sim time), with the MPC diverging or infeasible in 20-55 % of the
-    solves once the stepping starts."""
-    r = run_loop("generator", 0.5, 1.2, yaw_rate_radps=0.6)
+    """Gait generator, 0.5 m/s with 0.6 rad/s held for 2.5 s: the legs run out of reach
+    and step (>= 4 lift-offs) and the robot turns (> 1.3 rad) without falling.
+
+    Measured (seed 0): 4 lift-offs, yaw 1.48 rad, no fall; held for 4 s it falls at
+    4.96 s sim time, with the MPC diverging or infeasible in 39 % of the solves. Before
+    the ground legs tracked their posture under the actual base (kp 400) and the knee
+    guard: 8 lift-offs in the first 1.2 s at the command, and a fall at 3.23 s when
+    held for 2.5 s (the legs drifted further from their nominal places, so they
+    stepped more often and the loop lasted less)."""
+    r = run_loop("generator", 0.5, 2.5, yaw_rate_radps=0.6)
     print(r.summary())
     assert not r.fell, r.summary()
-    assert r.lift_offs >= 8, r.summary()
-    assert r.yaw_end_rad > 0.8
+    assert r.lift_offs >= 4, r.summary()
+    assert r.yaw_end_rad > 1.3

@@ -78,7 +78,8 @@ class WbcCommand:
 
 
 def build_levels(dyn: Dynamics, contact: np.ndarray, ref: WbcReference,
-                 params: WbcParams, tau_max: np.ndarray) -> list[Level]:
+                 params: WbcParams, tau_max: np.ndarray,
+                 knee_sign: np.ndarray | None = None) -> list[Level]:
     """The task levels of table 3.2, highest priority first.
 
     Priority 1 is split in two levels: its equalities (equations of motion, rolling
@@ -97,6 +98,9 @@ def build_levels(dyn: Dynamics, contact: np.ndarray, ref: WbcReference,
                                      ref.wheel_acc_W, g))
         p2.append(T.swing_wheel_damping(dyn, contact, g.swing_wheel_kd))
     p1_ineq = [T.torque_limits(dyn, tau_max)]
+    if knee_sign is not None and params.knee_min_bend_rad > 0.0:
+        p1_ineq.append(T.knee_bend(dyn, knee_sign, params.knee_min_bend_rad,
+                                   params.knee_horizon_s))
     if contact.any():
         p1_ineq.append(T.friction_pyramid(dyn, contact, params.friction_mu,
                                           params.min_normal_force_n))
@@ -155,6 +159,8 @@ class WholeBodyController:
         self.solver = HierarchicalSolver(T.NX, rank_tol=self.params.rank_tol,
                                          fast_path=self.params.fast_path)
         self.tau_max = np.asarray(self.desc.effort_limits, dtype=float) * self.params.torque_margin
+        # Each knee's bend direction: the sign of its stance angle (front -, hind +).
+        self.knee_sign = np.sign(self.desc.q_stand_pin()[7 + 4 * np.arange(4) + 2])
         jg = self.params.joint_gains
         self.kp = np.tile([jg.kp_leg_nm_per_rad] * 3 + [jg.kp_wheel_nm_per_rad], 4)
         self.kd = np.tile([jg.kd_leg_nms_per_rad] * 3 + [jg.kd_wheel_nms_per_rad], 4)
@@ -165,7 +171,8 @@ class WholeBodyController:
         """Rigid-body terms and task levels of one input (pure, no solve)."""
         dyn = self.dynamics.compute(np.asarray(inp.q, dtype=float),
                                     np.asarray(inp.v, dtype=float), inp.terrain_normal)
-        return dyn, build_levels(dyn, inp.contact, inp.reference, self.params, self.tau_max)
+        return dyn, build_levels(dyn, inp.contact, inp.reference, self.params, self.tau_max,
+                                 self.knee_sign)
 
     def step(self, inp: WbcInput) -> WbcCommand:
         """One control step; never raises (see :class:`WbcCommand` ``status``)."""

@@ -25,7 +25,10 @@ class TaskGains:
     swing_*: wheel-centre tracking of swing legs (eq 3.11), priority 2.
     swing_wheel_kd: swing-wheel rotation damping (eq 3.12) [1/s], priority 2.
     ground_*: leg-fixed contact point tracking along the rolling direction (eq 3.13),
-        priority 3.
+        priority 3. Stiff enough that a wheel stopped by an unseen 3 cm bump is pushed
+        over by its leg rather than left behind by the base (measured: with kp 25 the
+        front contact point lagged 0.2-0.44 m and the knee flipped; kp 400 / kd 40 ran
+        the bumps on three seeds, with the knee guard).
     max_pos_error_m, max_rot_error_rad: PD errors are saturated at these values so a
         plan that ran away from the robot gives a bounded acceleration demand.
     """
@@ -37,8 +40,8 @@ class TaskGains:
     swing_kp: float = 200.0
     swing_kd: float = 28.0
     swing_wheel_kd: float = 5.0
-    ground_kp: float = 25.0
-    ground_kd: float = 10.0
+    ground_kp: float = 400.0
+    ground_kd: float = 40.0
     max_pos_error_m: float = 0.15
     max_rot_error_rad: float = 0.3
 
@@ -82,6 +85,9 @@ class WbcParams:
             null-space least squares) and accept it when it meets every inequality;
             this is exact (see :mod:`controller.wbc.hierarchy`). False: always QPs.
         rank_tol: relative singular-value threshold of the null-space bases.
+        knee_min_bend_rad, knee_horizon_s: priority-1 knee guard (0 disables): each knee
+            stays bent by at least this angle [rad], predicted knee_horizon_s [s] ahead
+            (see :func:`controller.wbc.tasks.knee_bend`).
         gains, joint_gains: see :class:`TaskGains`, :class:`JointGains`.
     """
 
@@ -93,6 +99,8 @@ class WbcParams:
     ground_weight: float = 1.0
     fast_path: bool = True
     rank_tol: float = 1e-9
+    knee_min_bend_rad: float = 0.26  # 15 deg
+    knee_horizon_s: float = 0.05
     gains: TaskGains = TaskGains()
     joint_gains: JointGains = JointGains()
 
@@ -103,5 +111,7 @@ class WbcParams:
         _positive("WbcParams", "force_weight", self.force_weight, allow_zero=False)
         _positive("WbcParams", "ground_weight", self.ground_weight, allow_zero=False)
         _positive("WbcParams", "rank_tol", self.rank_tol, allow_zero=False)
+        _positive("WbcParams", "knee_min_bend_rad", self.knee_min_bend_rad)
+        _positive("WbcParams", "knee_horizon_s", self.knee_horizon_s, allow_zero=False)
         if not 0.0 < self.torque_margin <= 1.0:
             raise ConfigError(f"WbcParams.torque_margin={self.torque_margin} must be in (0, 1]")

@@ -37,6 +37,10 @@ class InequalityTask:
     f: np.ndarray
 
 
+_KFE_V = 6 + 4 * np.arange(4) + 2  # knee (KFE) rows of v (22,) / udot, legs LF RF LH RH
+_KFE_Q = 7 + 4 * np.arange(4) + 2  # the same in q (23,)
+
+
 def _clip_norm(e: np.ndarray, limit: float) -> np.ndarray:
     n = math.sqrt(float(e @ e))
     return e if n <= limit else e * (limit / n)
@@ -88,6 +92,27 @@ def torque_limits(dyn: Dynamics, tau_max: np.ndarray) -> InequalityTask:
     hj = dyn.h[6:]
     return InequalityTask("torque_limits", np.vstack([T, -T]),
                           np.concatenate([tau_max - hj, tau_max + hj]))
+
+
+def knee_bend(dyn: Dynamics, bend_sign: np.ndarray, min_bend_rad: float,
+              horizon_s: float) -> InequalityTask:
+    """Knees never straighten (priority 1), 4 rows.
+
+    Per leg with knee angle q, rate dq and bend direction s (+1 or -1: the sign of the
+    stance knee angle), the knee angle predicted ``horizon_s`` ahead under the step's
+    acceleration stays bent: s (q + dq T + udot T^2 / 2) >= min_bend_rad. A straight
+    knee is a singularity a torque-controlled leg passes through and inverts (measured:
+    a wheel stopped by a bump while the base drove on stretched its leg until the knee
+    flipped, KFE -48 deg -> +76 deg; braking from 4 m/s, a front knee at -18 deg
+    flipped to +100 deg).
+    """
+    T = float(horizon_s)
+    q, dq = dyn.q[_KFE_Q], dyn.v[_KFE_V]
+    s = np.asarray(bend_sign, dtype=float)
+    D = np.zeros((4, NX))
+    D[np.arange(4), _KFE_V] = -s * 0.5 * T * T
+    f = s * (q + dq * T) - float(min_bend_rad)
+    return InequalityTask("knee_bend", D, f)
 
 
 def friction_pyramid(dyn: Dynamics, contact: np.ndarray, mu: float,
