@@ -162,6 +162,31 @@ def test_active_limits_take_the_qp_path_and_hold(robot):
     assert sol.eq_residual[2] > unconstrained.eq_residual[1] + 1e-3  # really binding
 
 
+def test_knee_guard_keeps_a_straightening_knee_bent(robot):
+    """LF in swing, its knee 17 deg from straight and opening at 3 rad/s, its wheel
+    asked 0.3 m lower than it can reach: with the guard the step's knee acceleration
+    keeps the knee bent by 15 deg 50 ms ahead; without it the same demand straightens
+    it (so the guard is what binds)."""
+    desc, geo = robot
+    inp = driving_input(desc, geo, speed=0.0, yaw_rate=0.0,
+                        contact=(False, True, True, True))
+    q, v = inp.q.copy(), inp.v.copy()
+    q[9], v[8] = -0.30, 3.0  # LF KFE [rad], its rate [rad/s] (towards 0: straight)
+    pos = inp.reference.wheel_pos_W.copy()
+    pos[0, 2] -= 0.3
+    inp = dataclasses.replace(inp, q=q, v=v,
+                              reference=dataclasses.replace(inp.reference, wheel_pos_W=pos))
+    T, margin = 0.05, np.radians(15.0)
+
+    def predicted_bend(params: WbcParams) -> float:
+        cmd = WholeBodyController(params, desc).step(inp)
+        assert cmd.status in ("ok", "degraded"), cmd.message
+        return -(q[9] + v[8] * T + 0.5 * cmd.udot[8] * T * T)  # front knee: bent < 0
+
+    assert predicted_bend(WbcParams(knee_min_bend_rad=margin, knee_horizon_s=T)) >= margin - 1e-6
+    assert predicted_bend(WbcParams(knee_min_bend_rad=0.0)) < margin - 0.05
+
+
 def test_impossible_motion_demand_degrades_gracefully(robot):
     """100 m/s^2 upwards with 2 % of the torque limits: priority 1 stays met (the torques
     stay legal), the base task simply is not reached, and that is reported."""

@@ -99,7 +99,7 @@ class WbcParams:
     ground_weight: float = 1.0
     fast_path: bool = True
     rank_tol: float = 1e-9
-    knee_min_bend_rad: float = 0.26  # 15 deg
+    knee_min_bend_rad: float = 0.26  # ~15 deg
     knee_horizon_s: float = 0.05
     gains: TaskGains = TaskGains()
     joint_gains: JointGains = JointGains()
