@@ -36,12 +36,14 @@ class EkfNoise:
         accel_bias_walk: m/s^3/sqrt(Hz), accelerometer bias random walk.
         gyro_bias_walk: rad/s^2/sqrt(Hz), gyro bias random walk.
         accel_motion_noise: m/s^2/sqrt(Hz) per rad/s, specific-force error that grows
-            with the leg joints' rate (norm over the 12 HAA/HFE/KFE joints): the
-            accelerometer is sampled once per tick on a body driven by series-elastic
-            legs, whose torques vary within the tick as the joints move (the spring end
-            is not the joint); the sample is then off the tick-mean acceleration by
-            ~0.1 m/s^2 at 0.15 rad/s (measured on the emulated drives, accelerating to
-            2 m/s) and the error grows with the rate. Zero rate: the datasheet noise.
+            with the leg joints' rate (norm over the 12 HAA/HFE/KFE joints), for an IMU
+            whose sample is one instant of the body's acceleration: under series-elastic
+            legs the acceleration varies within the tick as the joints move, and such a
+            sample is off the tick mean by ~0.1 m/s^2 at 0.15 rad/s (measured on the
+            emulated drives). 0 (default) for the plant's tick-mean IMU
+            (``ImuParams.sampling``): with it the term only made the filter distrust the
+            accelerometer on rough ground (EKF velocity error on 3 cm bumps 0.12 m/s
+            RMSE with 1.0, 0.02 with 1e-4, the controller on ground truth).
         position_noise: m/sqrt(s), a small base position random walk (keeps P well
             conditioned; the double integration alone makes it singular in one step).
         contact_slip_rolling: m/sqrt(s), contact-point random walk along the wheel's
@@ -58,7 +60,7 @@ class EkfNoise:
     gyro_noise: float
     accel_bias_walk: float
     gyro_bias_walk: float
-    accel_motion_noise: float = 1.0
+    accel_motion_noise: float = 0.0
     position_noise: float = 1e-3
     contact_slip_rolling: float = 0.03
     contact_slip_lateral: float = 0.01
@@ -67,7 +69,11 @@ class EkfNoise:
     touchdown_std_m: float = 0.05
 
     def __post_init__(self) -> None:
-        _positive("ekf_noise", **{k: getattr(self, k) for k in self.__dataclass_fields__})
+        _positive("ekf_noise", **{k: getattr(self, k) for k in self.__dataclass_fields__
+                                  if k != "accel_motion_noise"})
+        if not (math.isfinite(self.accel_motion_noise) and self.accel_motion_noise >= 0.0):
+            raise ConfigError(f"ekf_noise.accel_motion_noise={self.accel_motion_noise!r} "
+                              "must be a finite number >= 0")
 
 
 @dataclass(frozen=True)

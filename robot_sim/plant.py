@@ -155,12 +155,15 @@ class Plant:
         mujoco.mj_forward(self.model, d)
         self.tick = 0
         self._tau[:] = 0.0
+        self._imu_mean: tuple[np.ndarray, np.ndarray] | None = None  # tick_mean sampling
         self.start_height_m = float(d.qpos[2]) - DROP_CLEARANCE_M - ground
 
     def step(self, u: JointTargets) -> None:
         """Advance one tick: ``substeps`` physics steps with the ideal actuators."""
         m, d = self.model, self.data
         bad_before = [d.warning[w].number for w in _BAD_WARNINGS]
+        mean_imu = self.cfg.imu.sampling == "tick_mean"
+        acc_sum, gyr_sum = np.zeros(3), np.zeros(3)
         for _ in range(self.cfg.substeps):
             q = d.qpos[self._qadr]
             dq = d.qvel[self._vadr]
@@ -175,6 +178,12 @@ class Plant:
                 # the NaN); stop here so the guard sees and dumps the bad state.
                 break
             mujoco.mj_step(m, d)
+            if mean_imu:
+                acc_sum += d.sensordata[self._acc_adr:self._acc_adr + 3]
+                gyr_sum += d.sensordata[self._gyr_adr:self._gyr_adr + 3]
+        if mean_imu:
+            n = self.cfg.substeps
+            self._imu_mean = (acc_sum / n, gyr_sum / n)
         self._tau = tau
         self.tick += 1
         mj_bad = any(d.warning[w].number > b
@@ -184,8 +193,11 @@ class Plant:
 
     def sense(self) -> Sensing:
         d = self.data
-        acc = d.sensordata[self._acc_adr:self._acc_adr + 3]
-        gyr = d.sensordata[self._gyr_adr:self._gyr_adr + 3]
+        if self._imu_mean is not None:
+            acc, gyr = self._imu_mean
+        else:
+            acc = d.sensordata[self._acc_adr:self._acc_adr + 3]
+            gyr = d.sensordata[self._gyr_adr:self._gyr_adr + 3]
         acc_m, gyr_m = self.imu.measure(acc, gyr, self.cfg.tick_s)
         q_m, dq_m = self.encoders.measure(d.qpos[self._qadr], d.qvel[self._vadr])
         return Sensing(acc_m, gyr_m, q_m, dq_m, self._tau.copy())

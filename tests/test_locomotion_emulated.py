@@ -8,11 +8,11 @@ with ground truth.
 
 Why this is a test of the estimator: under the series-elastic drives the plant's base
 acceleration varies within each tick (the coupled spring torque follows the joint
-through the tick), so the once-per-tick accelerometer sample is off the tick-mean
-acceleration by ~0.1 m/s^2 while the legs move at ~0.15 rad/s, and more the faster they
-move. An estimator that trusts the accelerometer like the datasheet says reads a rising
-base as sinking, the WBC pushes it up, the legs extend faster and the error grows: the
-robot fell at ~2.4 s, accelerating through 1 m/s (EkfNoise.accel_motion_noise).
+through the tick). An accelerometer sample that is one instant of it is off the
+tick-mean acceleration by ~0.1 m/s^2 while the legs move at ~0.15 rad/s; an estimator
+trusting it read a rising base as sinking and the robot fell at ~2.4 s. The plant's IMU
+now gives the tick mean (ImuParams.sampling), as an IMU's decimation filter does, and
+the EKF trusts it (EkfNoise.accel_motion_noise 0).
 """
 
 from __future__ import annotations

@@ -3,6 +3,7 @@ rolling/slip physics, sensors in the loop, determinism, mud."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import mujoco
@@ -275,7 +276,8 @@ def test_imu_standing_reads_gravity():
 
 
 def test_ideal_sensors_equal_truth():
-    p = _plant(imu=ImuParams.ideal(), encoders=EncoderParams.ideal())
+    imu = dataclasses.replace(ImuParams.ideal(), sampling="last")
+    p = _plant(imu=imu, encoders=EncoderParams.ideal())
     u = _hold(p)
     for _ in range(50):
         p.step(u())
@@ -283,6 +285,39 @@ def test_ideal_sensors_equal_truth():
         np.testing.assert_array_equal(s.joint_pos_rad, tr.joint_pos_rad)
         np.testing.assert_array_equal(s.joint_vel_radps, tr.joint_vel_radps)
         np.testing.assert_array_equal(s.imu_gyro_radps, p.data.sensordata[p._gyr_adr:][:3])
+
+
+def test_tick_mean_imu_is_the_mean_over_the_physics_steps(monkeypatch):
+    """The default IMU sample (ImuParams.sampling "tick_mean") is the mean of the
+    accelerometer and gyro over the tick's physics steps, through a landing impact."""
+    p = _plant(imu=ImuParams.ideal(), encoders=EncoderParams.ideal())
+    assert p.cfg.imu.sampling == "tick_mean"
+    seen: list[np.ndarray] = []
+    step = mujoco.mj_step
+
+    def recording(m, d):
+        step(m, d)
+        seen.append(d.sensordata[p._acc_adr:p._acc_adr + 3].copy())
+        seen.append(d.sensordata[p._gyr_adr:p._gyr_adr + 3].copy())
+
+    monkeypatch.setattr("robot_sim.plant.mujoco.mj_step", recording)
+    u = _hold(p)
+    spread = 0.0
+    for _ in range(120):  # the drop from DROP_CLEARANCE_M lands within these ticks
+        seen.clear()
+        p.step(u())
+        acc, gyr = np.array(seen[0::2]), np.array(seen[1::2])
+        assert len(acc) == p.cfg.substeps
+        s = p.sense()
+        np.testing.assert_allclose(s.imu_accel_mps2, acc.mean(axis=0), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(s.imu_gyro_radps, gyr.mean(axis=0), rtol=0, atol=1e-12)
+        spread = max(spread, float(np.ptp(acc, axis=0).max()))
+    assert spread > 1.0  # the impact varies within a tick: the mean is not the last step
+
+
+def test_imu_sampling_is_checked():
+    with pytest.raises(ConfigError, match="sampling"):
+        ImuParams(sampling="median")
 
 
 def test_default_encoders_within_quantization():

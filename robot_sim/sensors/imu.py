@@ -17,10 +17,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rwlink.errors import ConfigError
+
 from . import _common as c
 
 _G = 9.80665  # standard gravity (m/s^2), to convert datasheet micro-g values
 _DEG = math.pi / 180.0
+
+
+SAMPLINGS = ("last", "tick_mean")
 
 
 @dataclass(frozen=True)
@@ -41,6 +46,10 @@ class ImuParams:
         initial_accel_bias_std: m/s^2, spread of the turn-on accelerometer bias.
         initial_gyro_bias_std: rad/s, spread of the turn-on gyro bias.
         rate_hz: Hz, the sample rate the plant should call :meth:`ImuModel.measure` at.
+        sampling: what one sample holds: "last", the physics step at the sample time;
+            "tick_mean", the mean over the sample period's physics steps, as a MEMS
+            IMU's internal high-rate sampling and decimation filter gives (an impact's
+            millisecond spike is averaged, not held for a whole period).
     """
 
     accel_noise_density: float = 60e-6 * _G
@@ -50,8 +59,12 @@ class ImuParams:
     initial_accel_bias_std: float = 0.02
     initial_gyro_bias_std: float = 0.1 * _DEG
     rate_hz: float = 400.0
+    sampling: str = "tick_mean"
 
     def __post_init__(self) -> None:
+        if self.sampling not in SAMPLINGS:
+            raise ConfigError(f"imu.sampling={self.sampling!r}: valid choices are "
+                              + ", ".join(SAMPLINGS))
         for name in (
             "accel_noise_density",
             "accel_bias_random_walk",
@@ -66,7 +79,7 @@ class ImuParams:
     @classmethod
     def ideal(cls, rate_hz: float = 400.0) -> ImuParams:
         """Noise-free, bias-free parameters (measurements equal the truth)."""
-        return cls(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, rate_hz)
+        return cls(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, rate_hz)  # sampling: the default
 
     @property
     def period_s(self) -> float:
