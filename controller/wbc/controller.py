@@ -84,7 +84,8 @@ def build_levels(dyn: Dynamics, contact: np.ndarray, ref: WbcReference,
 
     Priority 1 is split in two levels: its equalities (equations of motion, rolling
     constraint, zero swing forces) are always consistent, hence met exactly, and its
-    inequalities (torque limits, friction pyramid) come strictly after them.
+    inequalities (torque limits, friction pyramid, and, beyond table 3.2, the knee
+    guard when ``knee_sign`` (4,) is given) come strictly after them.
     """
     g = params.gains
     contact = np.asarray(contact, dtype=bool)
