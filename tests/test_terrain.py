@@ -334,6 +334,16 @@ def _plausible_item(draw):
     return {"type": kind, **{k: draw(_field_value(k)) for k in keys}}
 
 
+def test_a_vanishing_plateau_is_rejected_not_compiled():
+    """Found by the fuzz test below: plateau_m = 4.9e-232 parsed, and MuJoCo then
+    refused the plateau geom as size 0."""
+    item = {"type": "incline", "start_x_m": 0.0, "length_m": 1.0, "angle_deg": 1.0,
+            "plateau_m": 4.9332836319656295e-232, "width_m": 1.0}
+    with pytest.raises(ConfigError, match="plateau_m"):
+        terrain_from_config([item])
+    terrain_from_config([{**item, "plateau_m": 0.0}])  # no plateau at all is fine
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.lists(_plausible_item(), min_size=1, max_size=3))
 def test_fuzz_whatever_parses_also_compiles(items):

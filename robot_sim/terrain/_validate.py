@@ -55,6 +55,16 @@ def non_negative(owner: str, field: str, value: Any) -> float:
     return out
 
 
+def zero_or_size(owner: str, field: str, value: Any) -> float:
+    """A length that may be 0 (the part is left out) or at least MIN_POSITIVE: a
+    smaller positive one would become a geom MuJoCo rejects as size 0."""
+    out = non_negative(owner, field, value)
+    if 0.0 < out < MIN_POSITIVE:
+        raise ConfigError(f"{_where(owner, field)} must be 0 or >= {MIN_POSITIVE:g}, "
+                          f"got {value!r}")
+    return out
+
+
 def in_range(owner: str, field: str, value: Any, lo: float, hi: float) -> float:
     """Finite number in the half-open interval ``(lo, hi]``."""
     out = number(owner, field, value)

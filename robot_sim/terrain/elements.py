@@ -118,7 +118,7 @@ class Incline(Element):
         _set(self, "length_m", v.positive("incline", "length_m", self.length_m))
         _set(self, "angle_deg",
              v.in_range("incline", "angle_deg", self.angle_deg, 0.0, _MAX_ANGLE_DEG))
-        _set(self, "plateau_m", v.non_negative("incline", "plateau_m", self.plateau_m))
+        _set(self, "plateau_m", v.zero_or_size("incline", "plateau_m", self.plateau_m))
         _set(self, "width_m", v.positive("incline", "width_m", self.width_m))
 
     @property
