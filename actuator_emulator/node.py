@@ -25,7 +25,6 @@ bus is logged with sim time to ``can/<bus>.log``.
 
 from __future__ import annotations
 
-import json
 import logging
 import time
 from contextlib import ExitStack
@@ -147,27 +146,9 @@ class DrivesNode:
         self.tick = -1  # last tick advanced
         self.sim_time_s = 0.0
         for bus, sh in self.shells.items():
-            self._serve_stats(bus_node_name(bus), sh)
-
-    def _serve_stats(self, node: str, sh: BusShell) -> None:
-        ctx, io = self.ctx, self.io
-        k = key(ctx.run_id, ctx.host, node, "stats")
-
-        def on_query(query: Any) -> None:
-            try:
-                try:
-                    body = json.dumps(sh.stats(
-                        self.tick, self.sim_time_s, ctx.tick_s,
-                        io.counters.decode_errors)).encode()
-                except Exception as e:  # never let a stats bug kill the queryable
-                    log.exception("stats failed")
-                    query.reply_err(str(e).encode())
-                    return
-                query.reply(k, body)
-            finally:
-                query.drop()
-
-        self._decls.append(io.session.declare_queryable(k, on_query))
+            io.serve_stats(lambda sh=sh: sh.stats(self.tick, self.sim_time_s, ctx.tick_s,
+                                                  io.counters.decode_errors),
+                           node=bus_node_name(bus))
 
     def _announce(self) -> None:
         """Liveliness of each bus node (the plant waits for its participants' tokens);
@@ -180,7 +161,8 @@ class DrivesNode:
                 key(self.ctx.run_id, self.ctx.host, bus_node_name(bus), "alive")))
 
     def close(self) -> None:
-        """Undeclare the per-bus tokens and queryables, release the pipe (safe twice)."""
+        """Undeclare the per-bus tokens, release the pipe (safe twice; the statistics
+        queryables go with the NodeIO)."""
         decls, self._decls = self._decls, []
         for d in reversed(decls):
             try:

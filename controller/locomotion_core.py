@@ -198,14 +198,14 @@ class LocomotionCore:
                                          self.geometry, dt_s, normal)
         plan = self.scheduler.at(t_s)
         ref = self._with_swing(ref, plan, normal)
-        ref = self._ground_under_base(ref, qp, vp)
         planned = np.asarray(plan.contact)
         mpc = self._mpc_plan
-        if mpc is not None:
-            if 0.0 <= t_s - mpc.t0_s <= self.params.plan_stale_s:
-                ref, planned = self._tracker.reference(mpc, t_s, normal, qp, vp, est.contact)
-            else:
+        if mpc is not None and 0.0 <= t_s - mpc.t0_s <= self.params.plan_stale_s:
+            ref, planned = self._tracker.reference(mpc, t_s, normal, qp, vp, est.contact)
+        else:
+            if mpc is not None:
                 self.stale_plan_ticks += 1  # drive on the loop's own references meanwhile
+            ref = self._ground_under_base(ref, qp, vp)
         # A leg planned on the ground that the estimator feels in the air (a wheel over
         # an edge) is treated as swinging: no rolling constraint, no force asked of it.
         felt = np.asarray(est.contact)

@@ -27,7 +27,6 @@ from rwlink.errors import SimulationError
 from rwlink.keys import key, truth_key
 from rwlink.messages import (
     SCHEMA_BY_NAME,
-    BusDriveOutput,
     ImuSample,
     JointCommand,
     JointState,
@@ -41,7 +40,6 @@ from rwlink.participant import solve_ms_percentiles
 from rwlink.session import NodeIO
 
 log = logging.getLogger(__name__)
-BUS_ORDER = ("LF", "RF", "LH", "RH")  # joint order: leg by leg
 RESEND_AFTER_S = 0.1
 #: ``truth/preview`` carries every 8th truth sample (50 Hz): enough for a dashboard, and
 #: each 400 Hz subscriber would cost the plant a delivery per tick.
@@ -93,14 +91,6 @@ class PlantNode:
         self.pub_truth = io.publisher(truth_key(ctx.run_id, "state"))
         self.pub_preview = io.publisher(truth_key(ctx.run_id, "preview"))
         io.serve_stats(self.stats)
-
-    def _take_bus(self, out: BusDriveOutput) -> None:
-        """One bus's four drives: joints 4b .. 4b+3 of the targets."""
-        b = BUS_ORDER.index(out.bus)
-        j = slice(4 * b, 4 * b + 4)
-        t = self.targets
-        t.q_des[j], t.dq_des[j], t.tau_ff[j] = out.q_des_rad, out.dq_des_radps, out.tau_ff_nm
-        t.kp[j], t.kd[j] = out.kp_nm_per_rad, out.kd_nms_per_rad
 
     # -- publishing ------------------------------------------------------------
     def _publish(self) -> None:
@@ -201,8 +191,6 @@ class PlantNode:
                     continue
                 if p.role == "command":
                     self.targets = _targets(out)
-                elif p.role == "bus":
-                    self._take_bus(out)
             ts = time.perf_counter()
             try:
                 plant.step(self.targets)

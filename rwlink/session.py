@@ -187,8 +187,10 @@ class NodeIO:
         self._hb_seq += 1
         self._hb_pub(Heartbeat(self.node, state, self._hb_seq, tick, sim_time_s, detail))
 
-    def serve_stats(self, stats: Callable[[], dict[str, Any]]) -> None:
-        """Answer ``<node>/stats`` queries with ``stats()`` as JSON."""
+    def serve_stats(self, stats: Callable[[], dict[str, Any]], node: str | None = None) -> None:
+        """Answer ``<node>/stats`` queries with ``stats()`` as JSON; ``node``: another node
+        of this process on the same host (default: this one)."""
+        k = key(self.run, self.host, node, "stats") if node else self.key("stats")
 
         def on_query(query: zenoh.Query) -> None:
             try:
@@ -198,13 +200,13 @@ class NodeIO:
                     log.exception("stats failed")
                     query.reply_err(str(e).encode())
                     return
-                query.reply(self.key("stats"), body)
+                query.reply(k, body)
             finally:
                 # Finalize the query now: a logged traceback keeps this frame (and the
                 # query) alive, and the querier would wait out its whole timeout.
                 query.drop()
 
-        self._decls.append(self.session.declare_queryable(self.key("stats"), on_query))
+        self._decls.append(self.session.declare_queryable(k, on_query))
 
     def _on_control(self, msg: Control) -> None:
         if msg.command == "stop":
