@@ -16,6 +16,7 @@ input, infeasible priority 1) is replaced by the impedance hold for that tick, a
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -52,6 +53,11 @@ class LocomotionParams:
     planned on the ground that has lost it (a wheel over an edge) reaches down along
     the normal, to this depth below its nominal place [m] at this speed [m/s], once the
     estimator has felt no contact for lost_after_s [s] (impacts flicker the flags);
+    terrain_tau_s: the plan frame's height follows the estimated terrain plane under
+    the base with this time constant [s]; 0 keeps the height the plan integrates along
+    the normal, which nothing pulls back to the ground: on drive_course it drifted
+    +0.07 m over the bumps (and stayed 0.2 m high after the step down) and the base
+    reference then stretched the legs to the knee guard, torques at their limits;
     plan_stale_s: an MPC plan older than this [s] (from its t0) is not tracked: the loop
     falls back to driving on its own references with all wheels down;
     max_consecutive_failures: unusable WBC steps in a row that latch the fallback;
@@ -63,6 +69,7 @@ class LocomotionParams:
     reach_depth_m: float = 0.25
     reach_speed_mps: float = 0.6
     lost_after_s: float = 0.0
+    terrain_tau_s: float = 0.2
     plan_stale_s: float = 0.1
     max_consecutive_failures: int = 10
 
@@ -71,6 +78,8 @@ class LocomotionParams:
     def __post_init__(self) -> None:
         if not self.stand_s >= 0.0:
             raise ConfigError(f"stand_s={self.stand_s!r}: must be >= 0")
+        if not (math.isfinite(self.terrain_tau_s) and self.terrain_tau_s >= 0.0):
+            raise ConfigError(f"terrain_tau_s={self.terrain_tau_s!r}: must be >= 0")
         if not self.max_consecutive_failures >= 1:
             raise ConfigError("max_consecutive_failures: must be >= 1")
         gait_by_name(self.gait)  # raises naming the valid choices
@@ -194,6 +203,9 @@ class LocomotionCore:
             self.plan = PlanState.from_base(qp, self.geometry.base_height_m)
             self.scheduler = ContactScheduler(gait_by_name(self.params.gait), t_s)
         normal = est.terrain_normal
+        if self.params.terrain_tau_s > 0.0:
+            self.plan = _follow_terrain(self.plan, est.terrain_height_m,
+                                        dt_s / self.params.terrain_tau_s)
         self.plan, ref = drive_reference(self.plan, VelocityCommand(*command), self.params.limits,
                                          self.geometry, dt_s, normal)
         plan = self.scheduler.at(t_s)
@@ -273,3 +285,11 @@ class LocomotionCore:
             vel[i] += s.vel_mps * n
             acc[i] += s.acc_mps2 * n
         return dataclasses.replace(ref, wheel_pos_W=pos, wheel_vel_W=vel, wheel_acc_W=acc)
+
+
+def _follow_terrain(plan: PlanState, terrain_height_m: float, rate: float) -> PlanState:
+    """The plan frame's height relaxed towards the terrain height under the base [m] by
+    the fraction ``rate`` (dt / tau, at most 1) of the gap: first order."""
+    pos = plan.pos_W.copy()
+    pos[2] += min(rate, 1.0) * (float(terrain_height_m) - pos[2])
+    return dataclasses.replace(plan, pos_W=pos)

@@ -14,7 +14,9 @@ Per tick:
  4. EKF prediction with the rolling velocities of the legs in contact;
  5. touch-down legs: contact point re-initialized at its kinematic position;
  6. EKF update with the kinematic base->contact vectors of the legs in contact;
- 7. terrain plane through recent contact points; control frame.
+ 7. terrain plane through recent contact points; control frame. While the wheels
+    straddle a step the wheels' contact model keeps the plane from before it
+    (:class:`.terrain_plane.StepCrossing`).
 """
 
 from __future__ import annotations
@@ -42,7 +44,13 @@ from .ekf import (
 from .kinematics import LegKinematics
 from .momentum_observer import MomentumObserver, leg_contact_forces
 from .params import EstimatorParams
-from .terrain_plane import Plane, TerrainPlaneEstimator, control_frame, fit_plane
+from .terrain_plane import (
+    Plane,
+    StepCrossing,
+    TerrainPlaneEstimator,
+    control_frame,
+    fit_plane,
+)
 
 N_JOINTS = 16
 _EYE3 = np.eye(3)
@@ -186,6 +194,7 @@ class StateEstimator:
         plane = fit_plane(x0.c, 1e-3) or Plane(np.array([0.0, 0.0, 1.0]), ground_height_m)
         self.terrain = TerrainPlaneEstimator(p.terrain, plane)
         self.terrain.reset(x0.c, plane)
+        self._steps = StepCrossing(p.terrain)
         self._last_imu: tuple[np.ndarray, np.ndarray] | None = None
         self._forces_W = np.zeros((4, 3))
         self._forces_W[:, 2] = self.desc.total_mass_kg * p.gravity_mps2 / 4.0
@@ -242,7 +251,7 @@ class StateEstimator:
         R = x.R
         omega_B = (imu[1] - x.b_g) if imu is not None else self._omega_B
         self._omega_B = omega_B
-        n_W = self.terrain.plane.normal
+        n_W = self._steps.normal if self._steps.normal is not None else self.terrain.plane.normal
         n_B = R.T @ n_W
         v_pin = np.concatenate([R.T @ x.v, omega_B, dqj])
         kin = self.kin.compute(qj, v_pin, R.T @ self.gravity_W, n_B)
@@ -256,7 +265,9 @@ class StateEstimator:
         if self._ticks * dt < p.momentum.settle_s:
             fn = np.full(4, np.nan)  # observer still converging: keep the flags
         self._ticks += 1
-        flags, _ = self.detector.update(fn)
+        flags, landed = self.detector.update(fn)
+        self._steps.update(time_s, dt, flags, landed, x.p + kin.contact_B @ R.T,
+                           self.terrain.plane)
         # A slipping wheel's contact point does not follow the rolling model: the filter
         # treats it like a leg in the air until it rolls again (then re-initializes it).
         # Only the tangential part is slip: a wheel on the ground cannot move along the

@@ -101,13 +101,16 @@ class InitialStd:
 class MomentumObserverParams:
     """Generalized-momentum observer (De Luca): residual r -> tau_ext at rate ``gain_1ps``.
 
-    gain_1ps: 1/s, observer gain K (first-order response, time constant 1/K); must keep
-        K * dt well below 1 at the tick.
+    gain_1ps: 1/s, observer gain K (first-order response, time constant 1/K); K * dt
+        must stay below 1 at the tick (the rectangle-rule discretization). 200/s (5 ms)
+        rather than 60/s: on drive_course the contact flags of a 17 ms observer lagged
+        a rocking of the standing robot that grew until it fell (24 s run, seed 0,
+        fell at 23.8 s; with ground-truth contact flags and all seeds at 200/s: none).
     settle_s: s, time after (re)start during which the residual is still converging
         from zero; contact flags keep their initial value meanwhile (~5 / K).
     """
 
-    gain_1ps: float = 60.0
+    gain_1ps: float = 200.0
     settle_s: float = 0.08
 
     def __post_init__(self) -> None:
@@ -161,11 +164,20 @@ class TerrainParams:
         buffer spans ``buffer_size / (n_contacts / push_every_ticks)`` ticks).
     min_spread_m: m, smallest second singular value of the centred points (per sqrt of
         the count) for the fit to be trusted; below it the previous plane is kept.
+    step_detect_m: m, a wheel landing this far off the plane has gone over a step.
+    step_flight_s: s, least time in the air for such a landing to count (a wheel
+        hopping on bumps lands on the plane it left).
+    step_settle_s: s, the normal from before a step is held this long after the other
+        pair has gone over it too; step_timeout_s: s, and never longer than this.
     """
 
     buffer_size: int = 32
     push_every_ticks: int = 10
     min_spread_m: float = 0.05
+    step_detect_m: float = 0.05
+    step_flight_s: float = 0.05
+    step_settle_s: float = 0.3
+    step_timeout_s: float = 3.0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.buffer_size, int) and self.buffer_size >= 3):
@@ -173,7 +185,9 @@ class TerrainParams:
         if not (isinstance(self.push_every_ticks, int) and self.push_every_ticks >= 1):
             raise ConfigError(
                 f"terrain.push_every_ticks={self.push_every_ticks!r} must be an int >= 1")
-        _positive("terrain", min_spread_m=self.min_spread_m)
+        _positive("terrain", min_spread_m=self.min_spread_m, step_detect_m=self.step_detect_m,
+                  step_flight_s=self.step_flight_s, step_settle_s=self.step_settle_s,
+                  step_timeout_s=self.step_timeout_s)
 
 
 @dataclass(frozen=True)
@@ -198,6 +212,10 @@ class EstimatorParams:
     def __post_init__(self) -> None:
         _positive("estimator", dt_s=self.dt_s, max_dt_s=self.max_dt_s,
                   gravity_mps2=self.gravity_mps2)
+        if self.momentum.gain_1ps * self.dt_s >= 1.0:
+            raise ConfigError(
+                f"momentum_observer.gain_1ps={self.momentum.gain_1ps} times "
+                f"dt_s={self.dt_s} must be below 1 (the observer's discretization)")
 
     @classmethod
     def from_imu(cls, imu: ImuParams | None = None, inflation: float = 5.0,

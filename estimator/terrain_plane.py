@@ -117,3 +117,57 @@ class TerrainPlaneEstimator:
             if fit is not None:
                 self.plane = fit
         return self.plane
+
+
+class StepCrossing:
+    """Detects a step in the ground from where wheels land, and holds the terrain
+    normal from before it while the wheels straddle it.
+
+    Across a step the two wheel pairs stand on parallel planes at different heights,
+    and the least-squares plane through the contact points of all four is tilted
+    (~15 deg for 0.20 m over the 0.75 m wheelbase). The wheels' contact model (contact
+    point on the rim, rolling direction) taken along that normal moves every contact
+    point up or down a slope that is not there; measured after a 0.20 m step down at
+    1 m/s, the filter's velocity was 0.15-0.25 m/s off for seconds. Nothing in the
+    contact points tells a step from a slope while straddling (the two pairs' tracks
+    span a tilted plane exactly); the landing does: a wheel that comes down after a
+    flight of at least ``step_flight_s`` more than ``step_detect_m`` off the plane has
+    gone over a step. Its normal at lift-off is held from then until the other pair has
+    landed off the plane too, plus ``step_settle_s`` (the plane's buffer then holds
+    points of one level only), or ``step_timeout_s`` at most.
+
+    Args:
+        params: the step thresholds of :class:`.params.TerrainParams`.
+    """
+
+    def __init__(self, params: TerrainParams) -> None:
+        self.params = params
+        self.normal: np.ndarray | None = None  # (3,) W, held while straddling a step
+        self._air_s = np.zeros(4)
+        self._liftoff_normal = np.tile(_UP, (4, 1))
+        self._pairs_down: set[int] = set()
+        self._until_s = 0.0
+
+    def update(self, time_s: float, dt_s: float, contact: np.ndarray, landed: np.ndarray,
+               points_W: np.ndarray, plane: Plane) -> None:
+        """One tick: contact, landed (4,) bool (flags, and legs that just made contact),
+        the legs' kinematic contact points (4, 3) W [m], the current plane."""
+        p = self.params
+        lifted = ~contact & (self._air_s == 0.0)
+        if lifted.any():
+            self._liftoff_normal[lifted] = plane.normal
+        for i in np.flatnonzero(landed & (self._air_s >= p.step_flight_s)).tolist():
+            off = float(plane.normal @ points_W[i]) - plane.offset
+            if abs(off) <= p.step_detect_m:
+                continue
+            pair = i // 2  # legs LF, RF, LH, RH: pairs front 0, hind 1
+            if self.normal is None:
+                self.normal = self._liftoff_normal[i].copy()
+                self._pairs_down = {pair}
+                self._until_s = time_s + p.step_timeout_s
+            elif pair not in self._pairs_down:
+                self._pairs_down.add(pair)
+                self._until_s = min(self._until_s, time_s + p.step_settle_s)
+        self._air_s = np.where(contact, 0.0, self._air_s + dt_s)
+        if self.normal is not None and time_s >= self._until_s:
+            self.normal = None

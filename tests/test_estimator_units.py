@@ -20,7 +20,13 @@ from estimator.ekf import (
 )
 from estimator.kinematics import LegKinematics
 from estimator.params import ContactDetectionParams, TerrainParams
-from estimator.terrain_plane import TerrainPlaneEstimator, control_frame, fit_plane
+from estimator.terrain_plane import (
+    Plane,
+    StepCrossing,
+    TerrainPlaneEstimator,
+    control_frame,
+    fit_plane,
+)
 from robot_sim.description import load_description, pin_model
 from rwlink.errors import ConfigError
 
@@ -316,3 +322,66 @@ def test_leg_contact_forces_are_per_leg_least_squares() -> None:
         cols = slice(6 + 4 * i, 10 + 4 * i)
         ref = np.linalg.lstsq(J[i][:, cols].T, r[cols], rcond=None)[0]
         np.testing.assert_allclose(f[i], ref, rtol=1e-10, atol=1e-12)
+
+
+def _crossing_run(events, params: TerrainParams | None = None, dt: float = 0.0025,
+                  tilt_after_s: float = 1.0):
+    """Drive a StepCrossing through ``events``: a list of (t_s, contact (4,), heights (4,))
+    held until the next event; the plane is the level z = 0 before ``tilt_after_s`` and
+    a tilted one after (what the fit gives while straddling). Returns {t: normal or None}."""
+    flat = Plane(np.array([0.0, 0.0, 1.0]), 0.0)
+    n = np.array([0.25, 0.0, 1.0]) / math.hypot(0.25, 1.0)
+    tilted = Plane(n, -0.1)
+    sc = StepCrossing(params or TerrainParams())
+    prev = np.ones(4, dtype=bool)
+    seen = {}
+    for (t0, contact, z), (t1, _, _) in zip(events, events[1:] + [(events[-1][0] + dt, None, None)],
+                                            strict=True):
+        t = t0
+        while t < t1 - 1e-12:
+            c = np.asarray(contact, dtype=bool)
+            landed = c & ~prev
+            pts = np.column_stack([np.zeros(4), np.zeros(4), np.asarray(z, dtype=float)])
+            sc.update(t, dt, c, landed, pts, flat if t < tilt_after_s else tilted)
+            prev = c
+            seen[round(t, 4)] = None if sc.normal is None else sc.normal.copy()
+            t += dt
+    return seen
+
+
+def test_step_crossing_holds_the_normal_from_before_a_step() -> None:
+    """Front pair off an edge (0.1 s flight, lands 0.2 m down), then the hind pair: the
+    normal at lift-off is held from the front landing until 0.3 s after the hind one,
+    whatever the (tilted) plane says meanwhile; a hop that lands back on the plane, or
+    a short flight, holds nothing."""
+    on, front_air, hind_air = [1, 1, 1, 1], [0, 0, 1, 1], [1, 1, 0, 0]
+    seen = _crossing_run([(0.0, on, [0, 0, 0, 0]), (0.9, front_air, [0, 0, 0, 0]),
+                          (1.0, on, [-0.2, -0.2, 0, 0]), (1.6, hind_air, [-0.2, -0.2, 0, 0]),
+                          (1.7, on, [-0.2, -0.2, -0.2, -0.2]), (2.5, on, [-0.2] * 4)])
+    assert seen[0.95] is None  # in the air: nothing detected yet
+    for t in (1.0, 1.3, 1.69, 1.99):
+        np.testing.assert_allclose(seen[t], [0.0, 0.0, 1.0], atol=1e-12)  # held, level
+    assert seen[2.0025] is None  # released 0.3 s after the hind landing
+    hop = _crossing_run([(0.0, on, [0] * 4), (0.9, front_air, [0] * 4), (1.0, on, [0.01] * 4),
+                         (1.5, on, [0] * 4)], tilt_after_s=math.inf)
+    assert all(v is None for v in hop.values())
+    short = _crossing_run([(0.0, on, [0] * 4), (0.98, front_air, [0] * 4),
+                           (1.0, on, [-0.2, -0.2, 0, 0]), (1.5, on, [-0.2, -0.2, 0, 0])],
+                          tilt_after_s=math.inf)
+    assert all(v is None for v in short.values())
+
+
+def test_step_crossing_times_out() -> None:
+    """Only one pair ever goes over (the robot stops astride): released after the timeout."""
+    on, front_air = [1, 1, 1, 1], [0, 0, 1, 1]
+    p = TerrainParams(step_timeout_s=0.5)
+    seen = _crossing_run([(0.0, on, [0] * 4), (0.9, front_air, [0] * 4),
+                          (1.0, on, [-0.2, -0.2, 0, 0]), (2.0, on, [-0.2, -0.2, 0, 0])], p)
+    assert seen[1.49] is not None and seen[1.5025] is None
+
+
+@pytest.mark.parametrize("key", ["step_detect_m", "step_flight_s", "step_settle_s",
+                                 "step_timeout_s"])
+def test_step_crossing_params_validated(key: str) -> None:
+    with pytest.raises(ConfigError, match=key):
+        TerrainParams(**{key: 0.0})
