@@ -248,7 +248,7 @@ class StateEstimator:
         kin = self.kin.compute(qj, v_pin, R.T @ self.gravity_W, n_B)
 
         # Contact forces and flags from the momentum observer.
-        residual = self.observer.step(kin.M, kin.C, kin.nle, v_pin, tauj, dt)
+        residual = self.observer.step(kin.M, kin.nle, v_pin, tauj, dt)
         f_W = leg_contact_forces(residual, kin.contact_jac_B) @ R.T
         # tau_ext = J^T f_ext with f_ext the ground's force on the robot.
         self._forces_W = f_W

@@ -31,9 +31,22 @@ import pinocchio as pin
 
 from robot_sim.description import LEGS, RobotDescription, wheel_site_name
 
+from .so3 import skew
+
 N_JOINTS = 16
-_I1, _I2 = np.array([1, 2, 0]), np.array([2, 0, 1])  # cross product index cycles
 _ONES3 = np.ones(3)
+# Flat positions in a (4, 3, 6) stack of [I | [c_i]x^T] of the entries of [c_i]x^T and the
+# index into c (4, 3), flattened, that goes there: [c]x^T = [[0, c2, -c1], [-c2, 0, c0],
+# [c1, -c0, 0]] in columns 3..5.
+_SK_PLUS = ((0, 1, 2), (1, 2, 0), (2, 0, 1))  # (row, column, k): +c_k
+_SK_MINUS = ((0, 2, 1), (1, 0, 2), (2, 1, 0))  # -c_k
+_W_POS = np.array([(3 * i + r) * 6 + 3 + c for i in range(4) for r, c, _ in _SK_PLUS])
+_W_POS_SRC = np.array([3 * i + k for i in range(4) for _, _, k in _SK_PLUS])
+_W_NEG = np.array([(3 * i + r) * 6 + 3 + c for i in range(4) for r, c, _ in _SK_MINUS])
+_W_NEG_SRC = np.array([3 * i + k for i in range(4) for _, _, k in _SK_MINUS])
+_W_TEMPLATE = np.zeros((4, 3, 6))
+_W_TEMPLATE[:, :, :3] = np.eye(3)
+_W_TEMPLATE.setflags(write=False)
 
 
 def _unit_rows(x: np.ndarray) -> np.ndarray:
@@ -53,7 +66,7 @@ class KinematicsResult:
     rolling_dir_B: (4, 3) unit rolling directions.
     rolling_gyro_map_B: (4, 3, 3) d rolling_vel_B / d omega_B [m/s per rad/s] (omega_B the
         base angular velocity, base frame): rolling_vel_B is affine in it.
-    M: (22, 22) mass matrix; C: (22, 22) Coriolis matrix; nle: (22,) C v + g.
+    M: (22, 22) mass matrix; nle: (22,) C v + g (Coriolis, centrifugal and gravity).
     """
 
     contact_B: np.ndarray
@@ -63,7 +76,6 @@ class KinematicsResult:
     rolling_dir_B: np.ndarray
     rolling_gyro_map_B: np.ndarray
     M: np.ndarray
-    C: np.ndarray
     nle: np.ndarray
 
 
@@ -79,11 +91,21 @@ class LegKinematics:
         self.model = pin.Model(model)
         self.data = self.model.createData()
         self.radius_m = float(desc.wheel.radius_m)
-        self.axes_local = np.array(desc.wheel_axes_local, dtype=float)
+        self.axes_local = _unit_rows(np.array(desc.wheel_axes_local, dtype=float))
         self._fids = [self.model.getFrameId(wheel_site_name(leg)) for leg in LEGS]
+        nv = self.model.nv
+        # (4, 1, nv) 1 on the columns of the joints that move wheel i (data.J holds every
+        # joint's column; a frame Jacobian keeps those of the frame's support only).
+        self._support = np.zeros((4, 1, nv))
+        for i, fid in enumerate(self._fids):
+            joint = self.model.frames[fid].parentJoint
+            while joint > 0:
+                j = self.model.joints[joint]
+                self._support[i, 0, j.idx_v:j.idx_v + j.nv] = 1.0
+                joint = self.model.parents[joint]
+        self._support_v = self._support[:, 0, :]  # (4, nv)
         self._q = pin.neutral(self.model)
-        self._jac = np.zeros((4, 6, self.model.nv))
-        self._zero_nv = np.zeros(self.model.nv)
+        self._zero_nv = np.zeros(nv)
         # The gravity vector is written in place each call (a new pin.Motion per call
         # costs more); check that this Pinocchio version hands out a reference.
         self._gravity = self.model.gravity
@@ -93,8 +115,12 @@ class LegKinematics:
         # Some Pinocchio versions fill only the upper triangle of M: check once.
         q = pin.randomConfiguration(self.model, -np.ones(self.model.nq), np.ones(self.model.nq))
         q[3:7] = (0.0, 0.0, 0.0, 1.0)
-        M = pin.crba(self.model, self.data, q)
+        M = pin.crba(self.model, self.data, q, pin.Convention.WORLD)
         self._full_M = bool(np.allclose(M, M.T))
+        # The rolling velocity's gyro map below uses that the base's angular columns of
+        # every body's angular velocity are the identity (free flyer at the identity pose).
+        if not np.array_equal(self.data.J[3:, 3:6], np.eye(3)):
+            raise RuntimeError("the base's angular-velocity Jacobian block is not the identity")
 
     def compute(self, q_joints: np.ndarray, v: np.ndarray, gravity_B: np.ndarray,
                 normal_B: np.ndarray) -> KinematicsResult:
@@ -105,34 +131,35 @@ class LegKinematics:
         q = self._q
         q[7:] = q_joints
         self._gravity.linear = gravity_B
-        # The terms computeAllTerms gave, bit for bit, without its centroidal and energy
-        # terms: the Coriolis pass leaves the joint placements and Jacobians data.J, crba
-        # in the WORLD convention and rnea at zero acceleration are its M and nle.
-        pin.computeCoriolisMatrix(model, data, q, v)
+        # crba in the WORLD convention leaves the joint placements and the joint Jacobians
+        # data.J (6, 22) in the base frame (the "world" here), so no separate kinematics
+        # pass; rnea at zero acceleration is C v + g.
         pin.crba(model, data, q, pin.Convention.WORLD)
         nle = pin.rnea(model, data, q, v, self._zero_nv).copy()
         # (4, 4, 4) wheel-frame placements (homogeneous); refreshes their data.oMf.
         T = np.array([pin.updateFramePlacement(model, data, f).homogeneous for f in self._fids])
         centers, rots = T[:, :3, 3], T[:, :3, :3]
-        for i, fid in enumerate(self._fids):
-            self._jac[i] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        axis = _unit_rows((rots @ self.axes_local[:, :, None])[:, :, 0])
+        J = data.J  # (6, 22), linear rows: velocity of the body point at the base origin
+        axis = (rots @ self.axes_local[:, :, None])[:, :, 0]  # unit: R orthonormal
         n = np.asarray(normal_B, dtype=float)
-        d = _unit_rows(n - (axis @ n)[:, None] * axis)
+        dn = n - (axis @ n)[:, None] * axis
+        inv_len = 1.0 / np.sqrt((dn * dn) @ _ONES3)
+        d = dn * inv_len[:, None]
         contact = centers - self.radius_m * d
-        lever = contact - centers  # (4, 3)
-        Jv, Jw = self._jac[:, :3, :], self._jac[:, 3:, :]
-        # J_c = J_v - [lever]x J_w = J_v + (J_w columns) x lever
-        lv = lever[:, :, None]
-        Jc = Jv + Jw.take(_I1, axis=1) * lv.take(_I2, axis=1) - Jw.take(_I2, axis=1) * lv.take(
-            _I1, axis=1)
-        omega = Jw @ v  # (4, 3) wheel angular velocities
+        # J_c = [I | [c]x^T] J on the wheel's support: the velocity of the body point at c
+        # is v_0 + omega x c (v_0 the one at the base origin).
+        W = _W_TEMPLATE.copy()
+        Wf, cf = W.reshape(-1), contact.reshape(-1)
+        Wf[_W_POS] = cf[_W_POS_SRC]
+        Wf[_W_NEG] = -cf[_W_NEG_SRC]
+        Jc = (W @ J) * self._support
+        # Wheel angular velocities (4, 3): omega rows of J times each wheel's support of v.
+        omega = (self._support_v * v) @ J[3:].T
         spin = np.add.reduce(axis * omega, axis=1)
-        roll_dir = _unit_rows(axis.take(_I1, axis=1) * d.take(_I2, axis=1)
-                              - axis.take(_I2, axis=1) * d.take(_I1, axis=1))  # axis x d
-        # d spin / d omega_B = a^T Jw_base; rolling_vel = r spin roll_dir.
-        spin_gyro = np.einsum("ki,kij->kj", axis, Jw[:, :, 3:6])
-        gyro_map = self.radius_m * roll_dir[:, :, None] * spin_gyro[:, None, :]
+        # axis x d = (axis x n) / |n - (n.a) a|; (axis x n)^T = axis^T [n]x.
+        roll_dir = (axis @ skew(n)) * inv_len[:, None]
+        # d spin / d omega_B = a^T Jw_base = a^T (the identity block, checked in __init__).
+        gyro_map = self.radius_m * roll_dir[:, :, None] * axis[:, None, :]
         M = data.M if self._full_M else np.triu(data.M) + np.triu(data.M, 1).T
-        return KinematicsResult(contact, Jc, axis, self.radius_m * spin[:, None] * roll_dir,
-                                roll_dir, gyro_map, M, data.C.copy(), nle)
+        return KinematicsResult(contact, Jc, axis, (self.radius_m * spin)[:, None] * roll_dir,
+                                roll_dir, gyro_map, M, nle)

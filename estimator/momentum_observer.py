@@ -7,8 +7,18 @@ With the generalized momentum ``p = M(q) v``, the rigid-body dynamics
     r(t) = K ( p(t) - p(0) - int_0^t (S^T tau + C^T v - g + r) ds )
 
 obeys ``dr = K (tau_ext - r)``: a first-order filtered estimate of the external
-generalized force, with no joint accelerations needed. Discretized at the tick with the
-integral updated by the rectangle rule (stable for ``K dt < 1``).
+generalized force, with no joint accelerations needed.
+
+Discretization: ``p - int C^T v`` is written as ``p(0) + int (M dv - C v)`` (again with
+``dM = C + C^T``), so that
+
+    r(t) = K int_0^t (M dv + nle - S^T tau - r) ds,    nle = C v + g,
+
+and the integral is a sum over the ticks of ``M_k (v_k - v_{k-1}) + (nle_k - S^T tau_k
+- r_{k-1}) dt`` (stable for ``K dt < 1``). Only M and nle are needed (one crba and one
+rnea pass): no Coriolis matrix, and ``M dv`` is a sum of velocity increments, not a
+differentiated signal (no joint accelerations). The error against the continuous form is
+first order in dt, as for the rectangle rule of the ``C^T v`` form.
 
 Per leg, the contact force f_i (3,) follows from the leg's rows of ``tau_ext = sum_i
 J_ci^T f_i``: its four joints (HAA, HFE, KFE, WHEEL) give four equations
@@ -29,7 +39,7 @@ _LEG_BLOCKS = (np.arange(4)[:, None, None] * 3 * NV + np.arange(3)[None, :, None
 
 
 class MomentumObserver:
-    """Discrete generalized-momentum observer.
+    """Discrete generalized-momentum observer (module doc).
 
     Args:
         gain_1ps: observer gain K [1/s] (same on every coordinate).
@@ -39,33 +49,29 @@ class MomentumObserver:
         self.gain = float(gain_1ps)
         self.residual = np.zeros(NV)
         self._integral = np.zeros(NV)
-        self._p0: np.ndarray | None = None
+        self._v_prev: np.ndarray | None = None
 
     def reset(self) -> None:
         """Forget the history: the next :meth:`step` starts from zero residual."""
         self.residual = np.zeros(NV)
         self._integral = np.zeros(NV)
-        self._p0 = None
+        self._v_prev = None
 
-    def step(self, M: np.ndarray, C: np.ndarray, nle: np.ndarray, v: np.ndarray,
-             tau_joints: np.ndarray, dt: float) -> np.ndarray:
-        """Update with M (22, 22), C (22, 22), nle = C v + g (22,), v (22,), the measured
-        joint torques (16,) [N m] and dt [s]; returns the residual r (22,) ~ tau_ext."""
-        p = M @ v
-        if self._p0 is None:
-            self._p0 = p.copy()
+    def step(self, M: np.ndarray, nle: np.ndarray, v: np.ndarray, tau_joints: np.ndarray,
+             dt: float) -> np.ndarray:
+        """Update with M (22, 22), nle = C v + g (22,), v (22,), the measured joint torques
+        (16,) [N m] and dt [s]; returns the residual r (22,) ~ tau_ext."""
+        v_prev = self._v_prev
+        self._v_prev = np.array(v, dtype=float)
+        if v_prev is None:
             return self.residual
-        drive = C.T @ v
-        drive -= nle - C @ v  # - g, with g = nle - C v
-        drive[6:] += tau_joints
-        drive += self.residual
+        drive = nle - self.residual
+        drive[6:] -= tau_joints
         drive *= dt
+        drive += M @ (self._v_prev - v_prev)
         self._integral += drive
-        p -= self._p0
-        p -= self._integral
-        p *= self.gain
-        self.residual = p
-        return p
+        self.residual = self.gain * self._integral
+        return self.residual
 
 
 def leg_contact_forces(residual: np.ndarray, contact_jac: np.ndarray) -> np.ndarray:
