@@ -30,12 +30,16 @@ leg to the base velocity estimate).
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg.lapack import dposv
 
 NV = 22
 # Flat indices into a (4, 3, 22) Jacobian stack of leg i's columns of its own joints
 # 6 + 4 i ... 9 + 4 i: (4, 3, 4).
 _LEG_BLOCKS = (np.arange(4)[:, None, None] * 3 * NV + np.arange(3)[None, :, None] * NV
                + 6 + 4 * np.arange(4)[:, None, None] + np.arange(4)[None, None, :])
+# Flat positions in a (12, 12) matrix of its four 3x3 diagonal blocks, row-major, leg by leg.
+_BLOCK_DIAG = np.array([(3 * i + r) * 12 + 3 * i + c
+                        for i in range(4) for r in range(3) for c in range(3)])
 
 
 class MomentumObserver:
@@ -81,6 +85,12 @@ def leg_contact_forces(residual: np.ndarray, contact_jac: np.ndarray) -> np.ndar
     Per leg i: least squares of ``J_i[:, leg joints]^T f = residual[leg joints]``.
     """
     A = contact_jac.reshape(-1).take(_LEG_BLOCKS)  # (4, 3, 4), see _LEG_BLOCKS
-    b = residual[6:].reshape(4, 4, 1)
-    # Normal equations of J_leg^T f = b: (J J^T) f = J b, batched.
-    return np.linalg.solve(A @ np.transpose(A, (0, 2, 1)), A @ b)[:, :, 0]
+    # Normal equations of J_leg^T f = b, (J J^T) f = J b, as one block-diagonal (12, 12)
+    # Cholesky solve: one LAPACK call costs less than numpy's batched solve.
+    N = np.zeros((12, 12))
+    N.reshape(-1)[_BLOCK_DIAG] = (A @ A.transpose(0, 2, 1)).reshape(-1)
+    y = (A @ residual[6:].reshape(4, 4, 1)).reshape(12)
+    _, f, info = dposv(N, y)
+    if info != 0:  # a singular leg Jacobian: least squares of the normal equations
+        f = np.linalg.lstsq(N, y, rcond=None)[0]
+    return f.reshape(4, 3)
