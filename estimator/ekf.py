@@ -121,58 +121,58 @@ def process_jacobian(x: NominalState, accel: np.ndarray, gyro: np.ndarray,
     in the sense of ``f(x [+] d) [-] f(x) = F d + O(|d|^2)``; u, gyro_map (base frame)
     as in :func:`propagate`, None: zero)."""
     phi = (gyro - x.b_g) * dt
-    u_W = None if u is None else contact_velocity(x, gyro, u, gyro_map)
-    return _process_jacobian(x, accel, dt, phi, x.R @ so3.exp(phi), u_W,
-                             gyro_map is not None and u is not None, gyro_map)
+    du_W = None if u is None else contact_velocity(x, gyro, u, gyro_map) * dt
+    RG = None if u is None or gyro_map is None else np.matmul(x.R, gyro_map)
+    th_bg = x.R @ so3.exp_and_left_jacobian(phi, -dt)[1]
+    return _process_jacobian(x.R, x.R @ (accel - x.b_a), dt, du_W, RG, th_bg)
 
 
-def _process_jacobian(x: NominalState, accel: np.ndarray, dt: float, phi: np.ndarray,
-                      R1: np.ndarray, u_W: np.ndarray | None, with_map: bool,
-                      gyro_map: np.ndarray | None,
-                      out: np.ndarray | None = None,
-                      Ra: np.ndarray | None = None) -> np.ndarray:
-    """:func:`process_jacobian` given phi = (w - b_g) dt, R1 = R exp(phi) and the contact
-    velocities u_W (4, 3) W (None: zero), shared with the propagation.
+def _process_jacobian(R: np.ndarray, Ra: np.ndarray, dt: float, du_W: np.ndarray | None,
+                      RG: np.ndarray | None, th_bg: np.ndarray,
+                      out: np.ndarray | None = None) -> np.ndarray:
+    """:func:`process_jacobian` from the terms it shares with the propagation: R (3, 3),
+    Ra = R (accel - b_a) (3,), the contact displacements du_W = dt R v_B (4, 3) W (None:
+    zero), RG = R G (4, 3, 3) (None: zero) and th_bg = -dt R exp(phi) Jr(phi) (3, 3).
 
     out: a (27, 27) array holding F's constant part (identity and zeros, as left by an
-    earlier call) to overwrite with the state-dependent blocks; None: a new array.
-    Ra: R (accel - b_a) (3,) if already computed."""
+    earlier call) to overwrite with the state-dependent blocks; None: a new array."""
     F = _EYE.copy() if out is None else out
-    R = x.R
-    Fr = F.reshape(-1)  # a view, for the flat positions _SKEW_POS, _SKEW_NEG
-    if u_W is not None:
+    Fr = F.reshape(-1)  # a view, for the flat positions _SKEW_POS
+    if du_W is not None:
         # c+ = c + R v_B dt with R = exp(dtheta) R_hat: dc+ = -dt [R v_B]x dtheta, and
         # v_B = u + G (w - b_g): dc+ = -dt R G db_g.
-        m = (dt * u_W).reshape(-1)  # -dt [w]x has the entries +-dt w_k
-        Fr[_SKEW_POS] = m[_SKEW_POS_SRC]
-        Fr[_SKEW_NEG] = -m[_SKEW_NEG_SRC]
+        vals = du_W.take(_SKEW_SRC)  # -dt [w]x has the entries +-dt w_k
+        vals *= _SKEW_SIGN
+        Fr[_SKEW_POS] = vals
     else:
         F[15:, TH_] = 0.0
-    if u_W is not None and with_map:
-        F[15:, BG_] = (-dt) * np.matmul(R, gyro_map).reshape(3 * N_LEGS, 3)
+    if du_W is not None and RG is not None:
+        np.multiply(RG.reshape(3 * N_LEGS, 3), -dt, out=F[15:, BG_])
     else:
         F[15:, BG_] = 0.0
-    if Ra is None:
-        Ra = R @ (accel - x.b_a)
     # Rows p, v; columns theta, b_a: [[-dt^2/2 [Ra]x, -dt^2/2 R], [-dt [Ra]x, -dt R]].
-    SR = np.concatenate((so3.skew(Ra), R), axis=1)  # (3, 6)
-    F[0:6, 6:12].reshape(2, 3, 6)[...] = np.array([-0.5 * dt * dt, -dt])[:, None, None] * SR
-    F[P_, V_] = dt * _EYE3
-    F[TH_, BG_] = -dt * (R1 @ so3.right_jacobian(phi))
+    x, y, z = Ra.tolist()
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    SR = np.array([[0.0, -z, y, r00, r01, r02], [z, 0.0, -x, r10, r11, r12],
+                   [-y, x, 0.0, r20, r21, r22]])  # [[Ra]x, R]
+    np.multiply(SR, -0.5 * dt * dt, out=F[P_, 6:12])
+    np.multiply(SR, -dt, out=F[V_, 6:12])
+    Fr[_PV_DIAG] = dt
+    F[TH_, BG_] = th_bg
     return F
 
 
 # Flat positions in a (27, 27) F of the entries of -dt [w_i]x in rows 15 + 3 i ...,
-# columns theta (6..8), and which entry of dt * w (4, 3), flattened, goes there:
+# columns theta (6..8), which entry of dt * w (4, 3), flattened, goes there and its sign:
 # [w]x = [[0, -w2, w1], [w2, 0, -w0], [-w1, w0, 0]].
 _SK_ROWCOL_POS = ((0, 1, 2), (1, 2, 0), (2, 0, 1))  # (row, col, k): -dt [w]x = +dt w_k
 _SK_ROWCOL_NEG = ((0, 2, 1), (1, 0, 2), (2, 1, 0))  # -dt [w]x = -dt w_k
-_SKEW_POS = np.array([(15 + 3 * i + r) * DIM + 6 + c for i in range(N_LEGS)
-                      for r, c, _ in _SK_ROWCOL_POS])
-_SKEW_POS_SRC = np.array([3 * i + k for i in range(N_LEGS) for _, _, k in _SK_ROWCOL_POS])
-_SKEW_NEG = np.array([(15 + 3 * i + r) * DIM + 6 + c for i in range(N_LEGS)
-                      for r, c, _ in _SK_ROWCOL_NEG])
-_SKEW_NEG_SRC = np.array([3 * i + k for i in range(N_LEGS) for _, _, k in _SK_ROWCOL_NEG])
+_SKEW_POS = np.array([(15 + 3 * i + r) * DIM + 6 + c for rc in (_SK_ROWCOL_POS, _SK_ROWCOL_NEG)
+                      for i in range(N_LEGS) for r, c, _ in rc])
+_SKEW_SRC = np.array([3 * i + k for rc in (_SK_ROWCOL_POS, _SK_ROWCOL_NEG)
+                      for i in range(N_LEGS) for _, _, k in rc])
+_SKEW_SIGN = np.repeat([1.0, -1.0], 3 * N_LEGS)
+_PV_DIAG = np.array([3, DIM + 4, 2 * DIM + 5])  # F[P_, V_] = dt I
 
 
 def kinematic_measurement(x: NominalState) -> np.ndarray:
@@ -258,21 +258,34 @@ class ErrorStateEkf:
         """Propagate by dt [s] with the IMU sample (3,) each, the base-frame contact
         velocities u (4, 3) and their gyro map (4, 3, 3) (:func:`contact_velocity`) and the
         discrete process noise Q (27, 27)."""
-        # propagate and process_jacobian, sharing the contact velocities and R exp(phi).
+        # propagate and process_jacobian, sharing their terms.
         x = self.x
         R = x.R
         w = gyro - x.b_g
-        phi = w * dt
-        R1 = R @ so3.exp(phi)
-        u_W = (u if gyro_map is None else u + gyro_map @ w) @ R.T  # contact_velocity
-        Ra = R @ (accel - x.b_a)
-        F = _process_jacobian(x, accel, dt, phi, R1, u_W, gyro_map is not None, gyro_map,
-                              self._F, Ra)
-        a = Ra + gravity
+        # R1 = R exp(phi) and F's theta-b_g block -dt R exp(phi) Jr(phi): one product.
+        RZ = R @ so3.exp_and_left_jacobian(w * dt, -dt)
+        if gyro_map is None:
+            RG = None
+            du_W = u @ R.T
+        else:
+            RG = np.matmul(R, gyro_map)
+            du_W = u @ R.T + RG @ w  # contact_velocity
+        du_W *= dt
+        # The 3-vectors in Python floats (numpy's per-call cost would be most of the time).
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+        fx, fy, fz = (accel - x.b_a).tolist()
+        Ra = np.array([r00 * fx + r01 * fy + r02 * fz, r10 * fx + r11 * fy + r12 * fz,
+                       r20 * fx + r21 * fy + r22 * fz])
+        F = _process_jacobian(R, Ra, dt, du_W, RG, RZ[1], self._F)
+        ax, ay, az = (Ra + gravity).tolist()
+        (px, py, pz), (vx, vy, vz) = x.p.tolist(), x.v.tolist()
+        h = 0.5 * dt * dt
         # The biases are shared with the previous state: state arrays are never
         # modified in place.
-        self.x = NominalState(x.p + x.v * dt + 0.5 * dt * dt * a, x.v + a * dt, R1,
-                              x.b_a, x.b_g, x.c + u_W * dt)
+        self.x = NominalState(
+            np.array([px + vx * dt + h * ax, py + vy * dt + h * ay, pz + vz * dt + h * az]),
+            np.array([vx + ax * dt, vy + ay * dt, vz + az * dt]), RZ[0], x.b_a, x.b_g,
+            x.c + du_W)
         P = F @ self.P @ F.T
         P += Q
         self.P = _symmetrized(P)

@@ -70,6 +70,30 @@ def right_jacobian(phi: np.ndarray) -> np.ndarray:
     ])
 
 
+def exp_and_left_jacobian(phi: np.ndarray, scale: float) -> np.ndarray:
+    """(2, 3, 3): ``exp(phi)`` and ``scale * Jl(phi)``, with the left Jacobian
+    ``Jl(phi) = exp(phi) Jr(phi) = Jr(phi)^T`` (one array: a product with both costs one
+    call)."""
+    x, y, z = phi.tolist() if isinstance(phi, np.ndarray) else phi
+    th2 = x * x + y * y + z * z
+    th = math.sqrt(th2)
+    # The coefficients of :func:`exp` and :func:`right_jacobian`, same thresholds.
+    s, co = math.sin(th), math.cos(th)
+    a, b = (1.0, 0.5) if th < _SMALL else (s / th, (1.0 - co) / th2)
+    c, d = (0.5, 1.0 / 6.0) if th < 1e-6 else ((1.0 - co) / th2, (th - s) / (th2 * th))
+    # I + a K + b K^2 (exp) and I + c K + d K^2 (Jl), K^2 = phi phi^T - |phi|^2 I.
+    xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
+    k = scale
+    return np.array([
+        [[1.0 - b * (yy + zz), b * xy - a * z, b * xz + a * y],
+         [b * xy + a * z, 1.0 - b * (xx + zz), b * yz - a * x],
+         [b * xz - a * y, b * yz + a * x, 1.0 - b * (xx + yy)]],
+        [[k * (1.0 - d * (yy + zz)), k * (d * xy - c * z), k * (d * xz + c * y)],
+         [k * (d * xy + c * z), k * (1.0 - d * (xx + zz)), k * (d * yz - c * x)],
+         [k * (d * xz - c * y), k * (d * yz + c * x), k * (1.0 - d * (xx + yy))]],
+    ])
+
+
 def quat_wxyz_from_rot(R: np.ndarray) -> np.ndarray:
     """Unit quaternion (4,) wxyz of ``R`` (3, 3), with w >= 0."""
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()  # floats: cheaper
