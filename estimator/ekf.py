@@ -226,6 +226,21 @@ def _kinematic_template(legs: np.ndarray) -> tuple[np.ndarray, ...]:
     return entry
 
 
+_SCALED_EYES: dict[tuple[int, float], np.ndarray] = {}
+
+
+def _scaled_eye(m: int, r: float) -> np.ndarray:
+    """``r I`` (m, m), cached (read-only): the update's noise is the same every tick."""
+    key = (m, float(r))
+    eye = _SCALED_EYES.get(key)
+    if eye is None:
+        if len(_SCALED_EYES) > 64:
+            _SCALED_EYES.clear()
+        eye = _SCALED_EYES[key] = r * np.eye(m)
+        eye.setflags(write=False)
+    return eye
+
+
 def _symmetrized(P: np.ndarray) -> np.ndarray:
     """(P + P^T) / 2 of P (27, 27) (a new array; P + P^T in place would need numpy's
     overlap buffer, which costs more)."""
@@ -299,7 +314,7 @@ class ErrorStateEkf:
         S = H @ PHt
         scalar_noise = isinstance(Rn, (int, float))
         if scalar_noise:
-            S.reshape(-1)[::S.shape[0] + 1] += Rn  # the diagonal (a view)
+            S += _scaled_eye(S.shape[0], Rn)
         else:
             S += Rn
         _, Kt, info = dposv(S, PHt.T)  # S K^T = H P (S s.p.d.)

@@ -40,20 +40,63 @@ class Plane:
 
 def fit_plane(points: np.ndarray, min_spread_m: float) -> Plane | None:
     """Least-squares plane through points (k, 3) [m], or None if they do not span one
-    (fewer than 3, or collinear: second singular value / sqrt(k) < min_spread_m)."""
+    (fewer than 3, or collinear: second singular value / sqrt(k) < min_spread_m).
+
+    The normal is the eigenvector of the centred points' scatter matrix with the smallest
+    eigenvalue (the last right singular vector of the centred points), in closed form: a
+    LAPACK SVD or eigh, cheap in a loop, costs ~40 us when called once every few ticks."""
     pts = np.asarray(points, dtype=float)
-    if pts.shape[0] < 3:
+    k = pts.shape[0]
+    if k < 3:
         return None
-    mean = pts.mean(axis=0)
-    _, s, vt = np.linalg.svd(pts - mean, full_matrices=False)
-    if s[1] / np.sqrt(pts.shape[0]) < min_spread_m:
+    mean = np.add.reduce(pts, axis=0) / k
+    X = pts - mean
+    eig = _scatter_plane(X.T @ X)
+    if eig is None:
         return None
-    n = vt[2]
-    if n[2] < 0.0:
-        n = -n
-    if n[2] < 1e-3:  # a vertical "terrain": not a ground plane
+    lam_mid, (nx, ny, nz) = eig
+    if math.sqrt(max(lam_mid, 0.0) / k) < min_spread_m:
         return None
+    if nz < 0.0:
+        nx, ny, nz = -nx, -ny, -nz
+    if nz < 1e-3:  # a vertical "terrain": not a ground plane
+        return None
+    n = np.array([nx, ny, nz])
     return Plane(n, float(n @ mean))
+
+
+def _scatter_plane(C: np.ndarray) -> tuple[float, tuple[float, float, float]] | None:
+    """For a symmetric positive semi-definite C (3, 3): its middle eigenvalue and the
+    unit eigenvector of its smallest one; None if all three eigenvalues are equal.
+
+    Eigenvalues by the trigonometric method (Smith 1961); the eigenvector is the largest
+    cross product of two rows of ``C - lambda_min I`` (its rows span the other two
+    eigenvectors' plane; accurate while lambda_min is separated from the middle one, which
+    the plane fit's spread test asks for)."""
+    (a, b, c), (_, d, e), (_, _, f) = C.tolist()
+    q = (a + d + f) / 3.0
+    p1 = b * b + c * c + e * e
+    p2 = (a - q) ** 2 + (d - q) ** 2 + (f - q) ** 2 + 2.0 * p1
+    if p2 <= 0.0:
+        return None
+    p = math.sqrt(p2 / 6.0)
+    ba, bd, bf, bb, bc, be = (a - q) / p, (d - q) / p, (f - q) / p, b / p, c / p, e / p
+    r = 0.5 * (ba * (bd * bf - be * be) - bb * (bb * bf - be * bc) + bc * (bb * be - bd * bc))
+    phi = math.acos(max(-1.0, min(1.0, r))) / 3.0
+    lam_max = q + 2.0 * p * math.cos(phi)
+    lam_min = q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+    lam_mid = 3.0 * q - lam_max - lam_min
+    r0, r1, r2 = (a - lam_min, b, c), (b, d - lam_min, e), (c, e, f - lam_min)
+    best, best_n2 = None, 0.0
+    for u, w in ((r0, r1), (r0, r2), (r1, r2)):
+        cr = (u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0])
+        n2 = cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]
+        if n2 > best_n2:
+            best, best_n2 = cr, n2
+    if best is None:
+        return None
+    s = 1.0 / math.sqrt(best_n2)
+    return lam_mid, (best[0] * s, best[1] * s, best[2] * s)
 
 
 def control_frame(normal: np.ndarray, R_WB: np.ndarray) -> np.ndarray:

@@ -172,6 +172,24 @@ def test_plane_fit_and_control_frame() -> None:
     assert np.degrees(np.arccos(est.plane.normal @ n_true)) < 0.1
 
 
+def test_plane_fit_normal_is_the_last_singular_vector() -> None:
+    """The closed-form normal equals the SVD's last right singular vector of the centred
+    points, for point clouds from flat to thick, in any orientation."""
+    rng = np.random.default_rng(12)
+    for thickness in (1e-7, 1e-4, 1e-2, 0.05):
+        for _ in range(20):
+            pts = np.column_stack([rng.uniform(-0.5, 0.5, 32), rng.uniform(-0.3, 0.3, 32),
+                                   thickness * rng.normal(size=32)])
+            tilt = so3.exp(0.5 * rng.normal(size=3))
+            pts = pts @ tilt.T + rng.normal(size=3)
+            plane = fit_plane(pts, 0.05)
+            vt = np.linalg.svd(pts - pts.mean(axis=0))[2]
+            n_ref = vt[2] if vt[2, 2] > 0 else -vt[2]
+            assert plane is not None
+            np.testing.assert_allclose(plane.normal, n_ref, atol=1e-12)
+            assert abs(plane.offset - n_ref @ pts.mean(axis=0)) < 1e-12
+
+
 def test_contact_hysteresis() -> None:
     det = ContactDetector(ContactDetectionParams(on_threshold_n=30, off_threshold_n=10),
                           np.ones(4, dtype=bool))
