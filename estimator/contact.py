@@ -17,6 +17,13 @@ def _hysteresis(value: float, was_on: bool, on: float, off: float) -> bool:
     return not value < off if was_on else value > on
 
 
+def _floats(values) -> list[float]:
+    """A 1-D array or sequence of numbers as a list of Python floats."""
+    if isinstance(values, np.ndarray) and values.dtype == np.float64:
+        return values.tolist()
+    return np.asarray(values, dtype=float).tolist()
+
+
 class ContactDetector:
     """Per-leg contact flags with on/off thresholds [N] on the normal force.
 
@@ -37,7 +44,7 @@ class ContactDetector:
         """
         p = self.params
         prev = self.flags.tolist()
-        force = np.asarray(normal_force_n, dtype=float).tolist()
+        force = _floats(normal_force_n)
         # Per leg in Python floats (four legs: cheaper than numpy's per-call cost).
         flags = [_hysteresis(f, was, p.on_threshold_n, p.off_threshold_n)
                  for f, was in zip(force, prev, strict=True)]
@@ -68,7 +75,7 @@ class SlipDetector:
         """Update from the slip speeds (4,) [m/s] of the legs in contact (4,) bool;
         legs in the air are not slipping. Returns the flags (4,) bool."""
         p = self.params
-        speed = np.asarray(slip_speed_mps, dtype=float).tolist()
+        speed = _floats(slip_speed_mps)
         contact = np.asarray(in_contact, dtype=bool).tolist()
         flags = [_hysteresis(v, was, p.on_mps, p.off_mps) and c
                  for v, was, c in zip(speed, self.flags.tolist(), contact, strict=True)]

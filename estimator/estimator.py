@@ -48,6 +48,8 @@ N_JOINTS = 16
 _EYE3 = np.eye(3)
 _LEG_JOINTS = np.array([j for j in range(N_JOINTS) if j % 4 != 3])  # HAA, HFE, KFE
 _ALL_LEGS = np.arange(4)
+_ALL_USED = np.ones(4, dtype=bool)
+_ALL_USED.setflags(write=False)
 # Flat positions in a (27, 27) matrix of the diagonal of the velocity block and of the
 # four 3x3 contact blocks (row-major, leg by leg): written without per-block slicing.
 _V_DIAG = np.array([3, 4, 5]) * (DIM + 1)
@@ -182,7 +184,7 @@ class StateEstimator:
         self.observer = MomentumObserver(p.momentum.gain_1ps)
         self.detector = ContactDetector(p.contact, np.ones(4, dtype=bool))
         self.slip = SlipDetector(p.slip)
-        self._used = np.ones(4, dtype=bool)
+        self._used = [True] * 4  # the legs the filter used at the last tick
         plane = fit_plane(x0.c, 1e-3) or Plane(np.array([0.0, 0.0, 1.0]), ground_height_m)
         self.terrain = TerrainPlaneEstimator(p.terrain, plane)
         self.terrain.reset(x0.c, plane)
@@ -243,9 +245,10 @@ class StateEstimator:
         omega_B = (imu[1] - x.b_g) if imu is not None else self._omega_B
         self._omega_B = omega_B
         n_W = self.terrain.plane.normal
-        n_B = R.T @ n_W
-        v_pin = np.concatenate([R.T @ x.v, omega_B, dqj])
-        kin = self.kin.compute(qj, v_pin, R.T @ self.gravity_W, n_B)
+        # R^T of the base velocity, the terrain normal and gravity (rows): one product.
+        v_B, n_B, g_B = np.array([x.v, n_W, self.gravity_W]) @ R
+        v_pin = np.concatenate([v_B, omega_B, dqj])
+        kin = self.kin.compute(qj, v_pin, g_B, n_B)
 
         # Contact forces and flags from the momentum observer.
         residual = self.observer.step(kin.M, kin.nle, v_pin, tauj, dt)
@@ -262,13 +265,12 @@ class StateEstimator:
         # Only the tangential part is slip: a wheel on the ground cannot move along the
         # normal, so the normal part of J_c v is the estimate's own (mostly vertical base
         # velocity) error, common to all legs; counting it would drop every leg at once.
-        slip_vel = tangential(kin.contact_jac_B @ v_pin, n_B)
-        slip_speed = np.sqrt(np.add.reduce(slip_vel * slip_vel, axis=1))
-        slipping = self.slip.update(slip_speed, flags)
-        used = flags & ~slipping
-        touchdown = used & ~self._used
-        all_used = bool(used.all())
-        self._used = used
+        slipping = self.slip.update(_tangential_speeds(kin.contact_jac_B @ v_pin, n_B), flags)
+        used_l = [f and not s for f, s in zip(flags.tolist(), slipping.tolist(), strict=True)]
+        all_used = all(used_l)
+        touchdown = [u and not was for u, was in zip(used_l, self._used, strict=True)]
+        self._used = used_l
+        used = _ALL_USED if all_used else np.array(used_l, dtype=bool)
 
         # Prediction.
         if imu is not None:
@@ -284,11 +286,11 @@ class StateEstimator:
             ekf.predict(imu[0], imu[1], u_B, dt, self.gravity_W, Q, gmap)
 
         # Touch-down: the contact point restarts at its kinematic position.
-        if touchdown.any():
+        if any(touchdown):
             x = ekf.x
             kin_W = x.p + kin.contact_B @ x.R.T
-            for i in np.flatnonzero(touchdown):
-                ekf.reset_contact(int(i), kin_W[i], p.noise.touchdown_std_m)
+            for i in np.flatnonzero(touchdown).tolist():
+                ekf.reset_contact(i, kin_W[i], p.noise.touchdown_std_m)
 
         # Kinematic update with the legs in contact.
         legs = _ALL_LEGS if all_used else np.flatnonzero(used)
@@ -321,9 +323,10 @@ class StateEstimator:
         Q = self._q_rate * dt  # base and bias part, contact blocks zero
         Qf = Q.reshape(-1)  # a view, for the flat positions _V_DIAG, _CONTACT_BLOCKS
         # Specific-force error that grows with leg motion (EkfNoise.accel_motion_noise).
-        dq_legs = dq[_LEG_JOINTS]
-        rate2 = float(dq_legs @ dq_legs)
-        Qf[_V_DIAG] += n.accel_motion_noise ** 2 * rate2 * dt
+        if n.accel_motion_noise > 0.0:  # (zero by default: skip the joint rates)
+            dq_legs = dq[_LEG_JOINTS]
+            rate2 = float(dq_legs @ dq_legs)
+            Qf[_V_DIAG] += n.accel_motion_noise ** 2 * rate2 * dt
         lat = n.contact_slip_lateral ** 2 * dt
         extra = (n.contact_slip_rolling ** 2 - n.contact_slip_lateral ** 2) * dt
         swing = n.contact_swing ** 2 * dt
@@ -336,33 +339,39 @@ class StateEstimator:
     def _output(self, time_s: float) -> EstimatorOutput:
         x = self.ekf.x
         plane = self.terrain.plane
-        flags = self.detector.flags.copy()
-        slipping = self.slip.flags.copy()
         pts = self._contact_pts
-        # Footprint centre projected onto the plane: Python floats (3-vectors: numpy's
-        # per-call cost is most of the time) but numpy's (BLAS) dot, for its rounding.
+        # Footprint centre projected onto the plane, and the plane's height under the base:
+        # Python floats (3-vectors: numpy's per-call cost would be most of the time).
         (ax, ay, az), (bx, by, bz), (cx, cy, cz), (dx, dy, dz) = pts.tolist()
-        centre = np.array([(ax + bx + cx + dx) / 4.0, (ay + by + cy + dy) / 4.0,
-                           (az + bz + cz + dz) / 4.0])
-        h = float(plane.normal @ centre) - plane.offset
-        (mx, my, mz), (nx, ny, nz) = centre.tolist(), plane.normal.tolist()
-        origin = np.array([mx - h * nx, my - h * ny, mz - h * nz])
+        mx, my, mz = (ax + bx + cx + dx) / 4.0, (ay + by + cy + dy) / 4.0, (az + bz + cz + dz) / 4.0
+        nx, ny, nz = plane.normal.tolist()
+        h = nx * mx + ny * my + nz * mz - plane.offset
+        px, py, _ = x.p.tolist()
         return EstimatorOutput(
             time_s=float(time_s), base_pos_m=x.p.copy(),
             base_quat_wxyz=so3.quat_wxyz_from_rot(x.R), base_linvel_mps=x.v.copy(),
             base_angvel_radps=self._omega_B.copy(), accel_bias_mps2=x.b_a.copy(),
-            gyro_bias_radps=x.b_g.copy(), covariance=self.ekf.P.copy(), contact=flags, slipping=slipping,
+            gyro_bias_radps=x.b_g.copy(), covariance=self.ekf.P.copy(),
+            contact=self.detector.flags.copy(), slipping=self.slip.flags.copy(),
             contact_force_n=self._forces_W.copy(), contact_points_m=pts.copy(),
             terrain_normal=plane.normal.copy(),
-            terrain_height_m=plane.height_at(x.p[0], x.p[1]),
+            terrain_height_m=(plane.offset - nx * px - ny * py) / nz,
             control_frame_rot=control_frame(plane.normal, x.R),
-            control_frame_origin_m=origin, rejected_imu_samples=self.rejected_imu,
-            rejected_joint_samples=self.rejected_joints)
+            control_frame_origin_m=np.array([mx - h * nx, my - h * ny, mz - h * nz]),
+            rejected_imu_samples=self.rejected_imu, rejected_joint_samples=self.rejected_joints)
 
 
-def tangential(vel: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """Rows of vel (k, 3) without their component along the unit normal (3,)."""
-    return vel - (vel @ normal)[:, None] * normal
+def _tangential_speeds(vel: np.ndarray, normal: np.ndarray) -> list[float]:
+    """Norms (k,) of the rows of vel (k, 3) without their component along the unit normal
+    (3,), in Python floats (four 3-vectors: numpy's per-call cost would be most of the
+    time)."""
+    nx, ny, nz = normal.tolist()
+    out = []
+    for vx, vy, vz in vel.tolist():
+        vn = vx * nx + vy * ny + vz * nz
+        tx, ty, tz = vx - vn * nx, vy - vn * ny, vz - vn * nz
+        out.append(math.sqrt(tx * tx + ty * ty + tz * tz))
+    return out
 
 
 def _finite(a: np.ndarray) -> bool:

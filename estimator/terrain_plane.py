@@ -19,12 +19,6 @@ from .params import TerrainParams
 _UP = np.array([0.0, 0.0, 1.0])
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    # np.cross costs ~10 us of Python overhead per call on 3-vectors.
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
-
-
 @dataclass(frozen=True)
 class Plane:
     """Plane ``n . x = offset`` (n (3,) unit, n_z > 0; offset [m])."""
@@ -102,20 +96,20 @@ def _scatter_plane(C: np.ndarray) -> tuple[float, tuple[float, float, float]] | 
 def control_frame(normal: np.ndarray, R_WB: np.ndarray) -> np.ndarray:
     """Rotation (3, 3) of the control frame in W: columns x, y, z; z = terrain normal,
     x = base heading projected onto the plane."""
-    z = np.asarray(normal, dtype=float)
-    hx = R_WB[:, 0]
-    x = hx - (hx @ z) * z
-    nx = math.sqrt(float(x @ x))
+    # Python floats: 3-vectors, where numpy's per-call cost would be most of the time.
+    z0, z1, z2 = np.asarray(normal, dtype=float).tolist()
+    (r00, r01, _), (r10, r11, _), (r20, r21, _) = np.asarray(R_WB, dtype=float).tolist()
+    hz = r00 * z0 + r10 * z1 + r20 * z2
+    x0, x1, x2 = r00 - hz * z0, r10 - hz * z1, r20 - hz * z2
+    nx = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
     if nx < 1e-6:  # base x along the normal: fall back to its y axis
-        hy = R_WB[:, 1]
-        y = hy - (hy @ z) * z
-        y /= np.linalg.norm(y)
-        x = _cross(y, z)
+        hz = r01 * z0 + r11 * z1 + r21 * z2
+        y0, y1, y2 = r01 - hz * z0, r11 - hz * z1, r21 - hz * z2
+        ny = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+        y0, y1, y2 = y0 / ny, y1 / ny, y2 / ny
+        x0, x1, x2 = y1 * z2 - y2 * z1, y2 * z0 - y0 * z2, y0 * z1 - y1 * z0  # y x z
     else:
-        x = x / nx
-    # The dot products stay numpy's (BLAS) for the same rounding; the rest in Python
-    # floats (3-vectors: numpy's per-call cost would be most of the time).
-    (x0, x1, x2), (z0, z1, z2) = x.tolist(), z.tolist()
+        x0, x1, x2 = x0 / nx, x1 / nx, x2 / nx
     y0, y1, y2 = z1 * x2 - z2 * x1, z2 * x0 - z0 * x2, z0 * x1 - z1 * x0  # z x x
     return np.array([[x0, y0, z0], [x1, y1, z1], [x2, y2, z2]])
 
