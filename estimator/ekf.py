@@ -137,17 +137,14 @@ def _process_jacobian(R: np.ndarray, Ra: np.ndarray, dt: float, du_W: np.ndarray
     out: a (27, 27) array holding F's constant part (identity and zeros, as left by an
     earlier call) to overwrite with the state-dependent blocks; None: a new array."""
     F = _EYE.copy() if out is None else out
-    Fr = F.reshape(-1)  # a view, for the flat positions _SKEW_POS
     if du_W is not None:
         # c+ = c + R v_B dt with R = exp(dtheta) R_hat: dc+ = -dt [R v_B]x dtheta, and
-        # v_B = u + G (w - b_g): dc+ = -dt R G db_g.
-        vals = du_W.take(_SKEW_SRC)  # -dt [w]x has the entries +-dt w_k
-        vals *= _SKEW_SIGN
-        Fr[_SKEW_POS] = vals
+        # v_B = u + G (w - b_g): dc+ = -dt R G db_g. The skew blocks as one linear map.
+        np.matmul(_SKEW_MAP, du_W.reshape(-1), out=F[15:, TH_])
     else:
         F[15:, TH_] = 0.0
     if du_W is not None and RG is not None:
-        np.multiply(RG.reshape(3 * N_LEGS, 3), -dt, out=F[15:, BG_])
+        F[15:, BG_] = (-dt * RG).reshape(3 * N_LEGS, 3)  # (ufuncs into strided out= cost more)
     else:
         F[15:, BG_] = 0.0
     # Rows p, v; columns theta, b_a: [[-dt^2/2 [Ra]x, -dt^2/2 R], [-dt [Ra]x, -dt R]].
@@ -155,24 +152,38 @@ def _process_jacobian(R: np.ndarray, Ra: np.ndarray, dt: float, du_W: np.ndarray
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
     SR = np.array([[0.0, -z, y, r00, r01, r02], [z, 0.0, -x, r10, r11, r12],
                    [-y, x, 0.0, r20, r21, r22]])  # [[Ra]x, R]
-    np.multiply(SR, -0.5 * dt * dt, out=F[P_, 6:12])
-    np.multiply(SR, -dt, out=F[V_, 6:12])
-    Fr[_PV_DIAG] = dt
+    coef, dt_eye = _dt_factors(dt)
+    np.multiply(coef, SR, out=F[0:6, 6:12].reshape(2, 3, 6))
+    F[P_, V_] = dt_eye
     F[TH_, BG_] = th_bg
     return F
 
 
-# Flat positions in a (27, 27) F of the entries of -dt [w_i]x in rows 15 + 3 i ...,
-# columns theta (6..8), which entry of dt * w (4, 3), flattened, goes there and its sign:
-# [w]x = [[0, -w2, w1], [w2, 0, -w0], [-w1, w0, 0]].
-_SK_ROWCOL_POS = ((0, 1, 2), (1, 2, 0), (2, 0, 1))  # (row, col, k): -dt [w]x = +dt w_k
-_SK_ROWCOL_NEG = ((0, 2, 1), (1, 0, 2), (2, 1, 0))  # -dt [w]x = -dt w_k
-_SKEW_POS = np.array([(15 + 3 * i + r) * DIM + 6 + c for rc in (_SK_ROWCOL_POS, _SK_ROWCOL_NEG)
-                      for i in range(N_LEGS) for r, c, _ in rc])
-_SKEW_SRC = np.array([3 * i + k for rc in (_SK_ROWCOL_POS, _SK_ROWCOL_NEG)
-                      for i in range(N_LEGS) for _, _, k in rc])
-_SKEW_SIGN = np.repeat([1.0, -1.0], 3 * N_LEGS)
-_PV_DIAG = np.array([3, DIM + 4, 2 * DIM + 5])  # F[P_, V_] = dt I
+_DT_FACTORS: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _dt_factors(dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(-dt^2/2, -dt) (2, 1, 1), broadcast over F's p and v rows, and dt I (3, 3);
+    cached (read-only): dt is the same every tick."""
+    f = _DT_FACTORS.get(dt)
+    if f is None:
+        if len(_DT_FACTORS) > 64:
+            _DT_FACTORS.clear()
+        f = _DT_FACTORS[dt] = (np.array([-0.5 * dt * dt, -dt])[:, None, None], dt * _EYE3)
+        for a in f:
+            a.setflags(write=False)
+    return f
+
+
+# -dt [w_i]x for the four contact points as one linear map (12, 3, 12) of dt w (12,):
+# entry (3 i + r, c, 3 i + k) of [w]x = [[0, -w2, w1], [w2, 0, -w0], [-w1, w0, 0]].
+_SKEW_MAP = np.zeros((3 * N_LEGS, 3, 3 * N_LEGS))
+for _i in range(N_LEGS):
+    for _r, _c, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):  # -dt [w]x = +dt w_k
+        _SKEW_MAP[3 * _i + _r, _c, 3 * _i + _k] = 1.0
+    for _r, _c, _k in ((0, 2, 1), (1, 0, 2), (2, 1, 0)):  # -dt [w]x = -dt w_k
+        _SKEW_MAP[3 * _i + _r, _c, 3 * _i + _k] = -1.0
+_SKEW_MAP.setflags(write=False)
 
 
 def kinematic_measurement(x: NominalState) -> np.ndarray:

@@ -34,18 +34,28 @@ class Plane:
 
 def fit_plane(points: np.ndarray, min_spread_m: float) -> Plane | None:
     """Least-squares plane through points (k, 3) [m], or None if they do not span one
-    (fewer than 3, or collinear: second singular value / sqrt(k) < min_spread_m).
-
-    The normal is the eigenvector of the centred points' scatter matrix with the smallest
-    eigenvalue (the last right singular vector of the centred points), in closed form: a
-    LAPACK SVD or eigh, cheap in a loop, costs ~40 us when called once every few ticks."""
+    (fewer than 3, or collinear: second singular value / sqrt(k) < min_spread_m)."""
     pts = np.asarray(points, dtype=float)
     k = pts.shape[0]
     if k < 3:
         return None
-    mean = np.add.reduce(pts, axis=0) / k
-    X = pts - mean
-    eig = _scatter_plane(X.T @ X)
+    A = np.ones((k, 4))
+    A[:, :3] = pts - pts[-1]
+    return _plane_from_moments(A.T @ A, pts[-1], min_spread_m)
+
+
+def _plane_from_moments(M: np.ndarray, ref: np.ndarray, min_spread_m: float) -> Plane | None:
+    """:func:`fit_plane` from the moments ``M = A^T A`` (4, 4) of ``A = [X, 1]``, X (k, 3)
+    the points relative to ``ref`` (3,) [m], one of them (so X is small: the scatter
+    ``sum X X^T - s s^T / k`` loses nothing to cancellation).
+
+    The normal is the eigenvector of the centred points' scatter matrix with the smallest
+    eigenvalue (the last right singular vector of the centred points), in closed form: a
+    LAPACK SVD or eigh, cheap in a loop, costs ~40 us when called once every few ticks."""
+    (xx, xy, xz, sx), (_, yy, yz, sy), (_, _, zz, sz), (_, _, _, k) = M.tolist()
+    C = ((xx - sx * sx / k, xy - sx * sy / k, xz - sx * sz / k),
+         (0.0, yy - sy * sy / k, yz - sy * sz / k), (0.0, 0.0, zz - sz * sz / k))
+    eig = _scatter_plane(C)
     if eig is None:
         return None
     lam_mid, (nx, ny, nz) = eig
@@ -55,19 +65,21 @@ def fit_plane(points: np.ndarray, min_spread_m: float) -> Plane | None:
         nx, ny, nz = -nx, -ny, -nz
     if nz < 1e-3:  # a vertical "terrain": not a ground plane
         return None
-    n = np.array([nx, ny, nz])
-    return Plane(n, float(n @ mean))
+    rx, ry, rz = ref.tolist()
+    offset = nx * (rx + sx / k) + ny * (ry + sy / k) + nz * (rz + sz / k)  # n . mean
+    return Plane(np.array([nx, ny, nz]), offset)
 
 
-def _scatter_plane(C: np.ndarray) -> tuple[float, tuple[float, float, float]] | None:
-    """For a symmetric positive semi-definite C (3, 3): its middle eigenvalue and the
-    unit eigenvector of its smallest one; None if all three eigenvalues are equal.
+def _scatter_plane(C) -> tuple[float, tuple[float, float, float]] | None:
+    """For a symmetric positive semi-definite 3x3 matrix C (nested sequences, upper
+    triangle read): its middle eigenvalue and the unit eigenvector of its smallest one;
+    None if all three eigenvalues are equal.
 
     Eigenvalues by the trigonometric method (Smith 1961); the eigenvector is the largest
     cross product of two rows of ``C - lambda_min I`` (its rows span the other two
     eigenvectors' plane; accurate while lambda_min is separated from the middle one, which
     the plane fit's spread test asks for)."""
-    (a, b, c), (_, d, e), (_, _, f) = C.tolist()
+    (a, b, c), (_, d, e), (_, _, f) = C
     q = (a + d + f) / 3.0
     p1 = b * b + c * c + e * e
     p2 = (a - q) ** 2 + (d - q) ** 2 + (f - q) ** 2 + 2.0 * p1
@@ -125,7 +137,8 @@ class TerrainPlaneEstimator:
     def __init__(self, params: TerrainParams, initial: Plane | None = None) -> None:
         self.params = params
         self.plane = initial or Plane(_UP.copy(), 0.0)
-        self._buf = np.zeros((params.buffer_size, 3))
+        # Rows [x, y, z, 1]: the fit's moments are one product (see _plane_from_moments).
+        self._buf = np.ones((params.buffer_size, 4))
         self._n = 0
         self._head = 0
         self._tick = 0
@@ -140,7 +153,7 @@ class TerrainPlaneEstimator:
     def _push(self, pts: np.ndarray) -> None:
         cap = self._buf.shape[0]
         for p in pts:
-            self._buf[self._head] = p
+            self._buf[self._head, :3] = p
             self._head = (self._head + 1) % cap
             self._n = min(self._n + 1, cap)
 
@@ -150,7 +163,10 @@ class TerrainPlaneEstimator:
         self._tick += 1
         if self._tick % self.params.push_every_ticks == 0 and in_contact.any():
             self._push(contact_points[in_contact])
-            fit = fit_plane(self._buf[: self._n], self.params.min_spread_m)
+            ref = self._buf[self._head - 1].copy()  # the newest point (head > 0 or -1: last)
+            ref[3] = 0.0
+            X = self._buf[: self._n] - ref
+            fit = _plane_from_moments(X.T @ X, ref[:3], self.params.min_spread_m)
             if fit is not None:
                 self.plane = fit
         return self.plane
