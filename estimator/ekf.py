@@ -34,12 +34,14 @@ joint encoders give through the leg kinematics.
 
 The covariance arithmetic is the one of filterpy's functional ``predict``/``update``
 applied to the error state (mean zero before each step): ``P = F P F^T + Q``, and the
-Joseph-form update ``K = P H^T S^-1``, ``S = H P H^T + R``,
-``P = (I - K H) P (I - K H)^T + K R K^T``, ``dx = K r``. It is written out here (same
-formulas, in numpy) because filterpy's generic versions cost more in Python overhead
-than the 27-dimensional arithmetic itself; ``S^-1`` is applied by a Cholesky solve
-(LAPACK dposv) instead of an explicit inverse. Everything on the manifold (the nominal propagation,
-the Jacobians, injecting the correction) is here in numpy too.
+update ``K = P H^T S^-1``, ``S = H P H^T + R``, ``dx = K r`` with filterpy's Joseph form
+``P = (I - K H) P (I - K H)^T + K R K^T`` written as the value it has for this optimal
+gain, ``P - K S K^T = P - P H^T K^T`` (one product instead of five; symmetrized after).
+It is written out here (same formulas, in numpy) because filterpy's generic versions
+cost more in Python overhead than the 27-dimensional arithmetic itself; ``S^-1`` is
+applied by a Cholesky solve (LAPACK dposv) instead of an explicit inverse. Everything on
+the manifold (the nominal propagation, the Jacobians, injecting the correction) is here
+in numpy too.
 """
 
 from __future__ import annotations
@@ -319,30 +321,32 @@ class ErrorStateEkf:
     def update(self, residual: np.ndarray, H: np.ndarray,
                Rn: np.ndarray | float) -> np.ndarray:
         """Update with the residual z - h(x) (m,), H (m, 27) and the noise covariance Rn
-        (m, m), or a float r for ``r I`` (cheaper: K R K^T = (r K) K^T); returns dx."""
+        (m, m), or a float r for ``r I``; returns dx."""
         P = self.P
         PHt = P @ H.T
         S = H @ PHt
-        scalar_noise = isinstance(Rn, (int, float))
-        if scalar_noise:
-            S += _scaled_eye(S.shape[0], Rn)
-        else:
-            S += Rn
+        S += _scaled_eye(S.shape[0], Rn) if isinstance(Rn, (int, float)) else Rn
         _, Kt, info = dposv(S, PHt.T)  # S K^T = H P (S s.p.d.)
-        K = (Kt if info == 0 else np.linalg.solve(S, PHt.T)).T
-        dx = K @ residual
-        I_KH = _EYE - K @ H
-        P = I_KH @ P @ I_KH.T
-        # K R K^T; for R = r I, K R = r K exactly (the other products are zeros).
-        P += (K * Rn if scalar_noise else K @ Rn) @ K.T
+        if info != 0:
+            Kt = np.linalg.solve(S, PHt.T)
+        dx = residual @ Kt  # K r
+        # (I - K H) P (I - K H)^T + K R K^T (Joseph) equals P - K S K^T = P - P H^T K^T
+        # for this (optimal) gain; the latter is one product instead of five.
+        P = P - PHt @ Kt
         self.P = _symmetrized(P)
-        # x [+] dx (NominalState.boxplus), re-orthonormalizing R once it drifts.
+        # x [+] dx (NominalState.boxplus), re-orthonormalizing R once it drifts; the
+        # 3-vectors in Python floats (numpy's per-call cost would be most of the time).
         x = self.x
-        R = so3.exp(dx[TH_]) @ x.R
+        d = dx.tolist()
+        R = so3.exp(d[6:9]) @ x.R
         if abs(_det3(R) - 1.0) > 1e-9:
             R = so3.orthonormalize(R)
-        self.x = NominalState(x.p + dx[P_], x.v + dx[V_], R, x.b_a + dx[BA_],
-                              x.b_g + dx[BG_], x.c + dx[15:].reshape(N_LEGS, 3))
+        (px, py, pz), (vx, vy, vz) = x.p.tolist(), x.v.tolist()
+        (ax, ay, az), (gx, gy, gz) = x.b_a.tolist(), x.b_g.tolist()
+        self.x = NominalState(
+            np.array([px + d[0], py + d[1], pz + d[2]]), np.array([vx + d[3], vy + d[4], vz + d[5]]),
+            R, np.array([ax + d[9], ay + d[10], az + d[11]]),
+            np.array([gx + d[12], gy + d[13], gz + d[14]]), x.c + dx[15:].reshape(N_LEGS, 3))
         return dx
 
     def reset_contact(self, i: int, point: np.ndarray, std_m: float) -> None:
