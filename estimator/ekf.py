@@ -281,24 +281,27 @@ class ErrorStateEkf:
         self._F = _EYE.copy()  # F's constant part stays; predict rewrites the rest
 
     def predict(self, accel: np.ndarray, gyro: np.ndarray, u: np.ndarray, dt: float,
-                gravity: np.ndarray, Q: np.ndarray,
-                gyro_map: np.ndarray | None = None) -> None:
-        """Propagate by dt [s] with the IMU sample (3,) each, the base-frame contact
-        velocities u (4, 3) and their gyro map (4, 3, 3) (:func:`contact_velocity`) and the
-        discrete process noise Q (27, 27)."""
+                gravity: np.ndarray, Q: np.ndarray, gyro_map: np.ndarray | None = None,
+                symmetrize: bool = True) -> None:
+        """Propagate by dt [s] (:func:`propagate`, :func:`process_jacobian`) with the IMU
+        sample (3,) each and the discrete process noise Q (27, 27).
+
+        Args:
+            u: (4, 3) base-frame contact velocities at the current rate estimate
+                ``gyro - b_g`` (what :func:`contact_velocity` rotates into W: ``u + G
+                (gyro - b_g)`` in :func:`propagate`'s terms) [m/s].
+            gyro_map: (4, 3, 3) G, their derivative in that rate (None: zero).
+            symmetrize: False leaves ``F P F^T + Q`` with its round-off asymmetry, for an
+                :meth:`update` that follows (it symmetrizes its result).
+        """
         # propagate and process_jacobian, sharing their terms.
         x = self.x
         R = x.R
-        w = gyro - x.b_g
         # R1 = R exp(phi) and F's theta-b_g block -dt R exp(phi) Jr(phi): one product.
-        RZ = R @ so3.exp_and_left_jacobian(w * dt, -dt)
-        if gyro_map is None:
-            RG = None
-            du_W = u @ R.T
-        else:
-            RG = np.matmul(R, gyro_map)
-            du_W = u @ R.T + RG @ w  # contact_velocity
+        RZ = R @ so3.exp_and_left_jacobian((gyro - x.b_g) * dt, -dt)
+        du_W = u @ R.T
         du_W *= dt
+        RG = None if gyro_map is None else np.matmul(R, gyro_map)
         # The 3-vectors in Python floats (numpy's per-call cost would be most of the time).
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
         fx, fy, fz = (accel - x.b_a).tolist()
@@ -316,7 +319,7 @@ class ErrorStateEkf:
             x.c + du_W)
         P = F @ self.P @ F.T
         P += Q
-        self.P = _symmetrized(P)
+        self.P = _symmetrized(P) if symmetrize else P
 
     def update(self, residual: np.ndarray, H: np.ndarray,
                Rn: np.ndarray | float) -> np.ndarray:

@@ -273,17 +273,18 @@ class StateEstimator:
         used = _ALL_USED if all_used else np.array(used_l, dtype=bool)
 
         # Prediction.
+        update = joints_fresh and any(used_l)
         if imu is not None:
-            # The rolling velocity split into its joint-rate part and its base-rate part
-            # (the filter propagates the latter with gyro - b_g, ekf module doc).
+            # The rolling velocities at the rate estimate and their derivative in it (the
+            # filter propagates the contact points with gyro - b_g, ekf module doc).
             if all_used:  # the common case: no masking needed
                 gmap, u_B = kin.rolling_gyro_map_B, kin.rolling_vel_B
             else:
                 gmap = np.where(used[:, None, None], kin.rolling_gyro_map_B, 0.0)
                 u_B = np.where(used[:, None], kin.rolling_vel_B, 0.0)
-            u_B = u_B - gmap @ omega_B
             Q = self._process_noise(dt, used, kin.rolling_dir_B @ R.T, dqj, all_used)
-            ekf.predict(imu[0], imu[1], u_B, dt, self.gravity_W, Q, gmap)
+            ekf.predict(imu[0], imu[1], u_B, dt, self.gravity_W, Q, gmap,
+                        symmetrize=not update)
 
         # Touch-down: the contact point restarts at its kinematic position.
         if any(touchdown):
@@ -294,7 +295,7 @@ class StateEstimator:
 
         # Kinematic update with the legs in contact.
         legs = _ALL_LEGS if all_used else np.flatnonzero(used)
-        if joints_fresh and legs.size:
+        if update:
             x = ekf.x
             if all_used:  # no gather needed
                 w, s_kin = x.c - x.p, kin.contact_B

@@ -35,18 +35,18 @@ from .so3 import skew
 
 N_JOINTS = 16
 _ONES3 = np.ones(3)
-# Flat positions in a (4, 3, 6) stack of [I | [c_i]x^T] of the entries of [c_i]x^T and the
-# index into c (4, 3), flattened, that goes there: [c]x^T = [[0, c2, -c1], [-c2, 0, c0],
-# [c1, -c0, 0]] in columns 3..5.
-_SK_PLUS = ((0, 1, 2), (1, 2, 0), (2, 0, 1))  # (row, column, k): +c_k
-_SK_MINUS = ((0, 2, 1), (1, 0, 2), (2, 1, 0))  # -c_k
-_W_POS = np.array([(3 * i + r) * 6 + 3 + c for i in range(4) for r, c, _ in _SK_PLUS])
-_W_POS_SRC = np.array([3 * i + k for i in range(4) for _, _, k in _SK_PLUS])
-_W_NEG = np.array([(3 * i + r) * 6 + 3 + c for i in range(4) for r, c, _ in _SK_MINUS])
-_W_NEG_SRC = np.array([3 * i + k for i in range(4) for _, _, k in _SK_MINUS])
-_W_TEMPLATE = np.zeros((4, 3, 6))
-_W_TEMPLATE[:, :, :3] = np.eye(3)
-_W_TEMPLATE.setflags(write=False)
+# [I | [c]x^T] (3, 6) for each row c of a (4, 3) stack of points, as the constant part
+# plus c @ _W_MAP (3, 18) reshaped: [c]x^T = [[0, c2, -c1], [-c2, 0, c0], [c1, -c0, 0]].
+_W_CONST = np.zeros((4, 3, 6))
+_W_CONST[:, :, :3] = np.eye(3)
+_W_CONST.setflags(write=False)
+_W_MAP = np.zeros((3, 3, 6))
+for _r, _c, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    _W_MAP[_k, _r, 3 + _c] = 1.0
+for _r, _c, _k in ((0, 2, 1), (1, 0, 2), (2, 1, 0)):
+    _W_MAP[_k, _r, 3 + _c] = -1.0
+_W_MAP = _W_MAP.reshape(3, 18)
+_W_MAP.setflags(write=False)
 
 
 def _unit_rows(x: np.ndarray) -> np.ndarray:
@@ -148,10 +148,8 @@ class LegKinematics:
         contact = centers - self.radius_m * d
         # J_c = [I | [c]x^T] J on the wheel's support: the velocity of the body point at c
         # is v_0 + omega x c (v_0 the one at the base origin).
-        W = _W_TEMPLATE.copy()
-        Wf, cf = W.reshape(-1), contact.reshape(-1)
-        Wf[_W_POS] = cf[_W_POS_SRC]
-        Wf[_W_NEG] = -cf[_W_NEG_SRC]
+        W = (contact @ _W_MAP).reshape(4, 3, 6)
+        W += _W_CONST
         Jc = (W @ J) * self._support
         # Wheel angular velocities (4, 3): omega rows of J times each wheel's support of v.
         omega = (self._support_v * v) @ J[3:].T

@@ -56,6 +56,30 @@ def test_process_jacobian_matches_finite_differences() -> None:
     assert np.abs(F[15:, 6:9]).max() > 1e-3 and np.abs(F[15:, 12:15]).max() > 1e-4
 
 
+def test_predict_is_propagate_and_process_jacobian() -> None:
+    """ErrorStateEkf.predict (its shared-term arithmetic, contact velocities given at the
+    rate estimate) equals the model functions: propagate and F P F^T + Q."""
+    from estimator.ekf import ErrorStateEkf
+
+    rng = np.random.default_rng(9)
+    x = random_state(rng)
+    acc, gyro = np.array([0.3, -0.2, 9.9]), np.array([0.4, -0.3, 0.8])
+    u, dt = rng.normal(size=(4, 3)), 0.01
+    gmap = 0.1 * rng.normal(size=(4, 3, 3))
+    A = rng.normal(size=(DIM, DIM))
+    P0 = A @ A.T / DIM + 1e-3 * np.eye(DIM)
+    Q = np.diag(rng.uniform(1e-6, 1e-3, DIM))
+    for symmetrize in (True, False):
+        ekf = ErrorStateEkf(x, P0)
+        ekf.predict(acc, gyro, u + gmap @ (gyro - x.b_g), dt, G, Q, gmap, symmetrize=symmetrize)
+        ref = propagate(x, acc, gyro, u, dt, G, gmap)
+        np.testing.assert_allclose(ekf.x.boxminus(ref), 0.0, atol=1e-14)
+        F = process_jacobian(x, acc, gyro, dt, u, gmap)
+        np.testing.assert_allclose(ekf.P, F @ P0 @ F.T + Q, rtol=1e-12, atol=1e-15)
+        if symmetrize:
+            assert np.array_equal(ekf.P, ekf.P.T)
+
+
 def test_rolling_gyro_map_is_the_derivative_in_the_base_rate(kin: LegKinematics) -> None:
     """rolling_vel_B is affine in the base angular rate with slope rolling_gyro_map_B
     (finite differences), and a pitching base rolls the wheels (the map is not zero)."""
