@@ -205,11 +205,11 @@ def _kinematic_jacobian(R: np.ndarray, w: np.ndarray, legs: np.ndarray) -> np.nd
     H = R^T [-I, 0, [w_i]x, 0, 0, (I in the column block of c_i)] per leg: a cached
     template with the constant blocks, the skew entries written at flat positions and one
     product with R^T (exact for the +-I blocks; ~3x cheaper than block assignments)."""
-    G0, pos, pos_src, neg, neg_src = _kinematic_template(legs)
+    G0, pos, src, sign = _kinematic_template(legs)
     G = G0.copy()
-    Gf, wf = G.reshape(-1), w.reshape(-1)
-    Gf[pos] = wf[pos_src]
-    Gf[neg] = -wf[neg_src]
+    vals = w.take(src)
+    vals *= sign
+    G.reshape(-1)[pos] = vals
     return (R.T @ G).reshape(-1, DIM)
 
 
@@ -217,8 +217,8 @@ _KIN_TEMPLATES: dict[bytes, tuple[np.ndarray, ...]] = {}
 
 
 def _kinematic_template(legs: np.ndarray) -> tuple[np.ndarray, ...]:
-    """For leg indices (k,): the template (k, 3, 27) and the flat positions of the +w_j
-    and -w_j entries of [w_i]x in it with the flat indices j into w (k, 3) (cached)."""
+    """For leg indices (k,): the template (k, 3, 27), the flat positions of the entries
+    +-w_j of [w_i]x in it, the flat indices j into w (k, 3) and the signs (cached)."""
     key = np.asarray(legs, dtype=np.int64).tobytes()
     entry = _KIN_TEMPLATES.get(key)
     if entry is None:
@@ -230,12 +230,12 @@ def _kinematic_template(legs: np.ndarray) -> tuple[np.ndarray, ...]:
         # [w]x = [[0, -w2, w1], [w2, 0, -w0], [-w1, w0, 0]]: (row, column, j) of +w_j, -w_j
         plus, minus = ((0, 2, 1), (1, 0, 2), (2, 1, 0)), ((0, 1, 2), (1, 2, 0), (2, 0, 1))
 
-        def flat(entries):
-            return (np.array([(3 * m + r) * DIM + 6 + c for m in range(k) for r, c, _ in entries]),
-                    np.array([3 * m + j for m in range(k) for _, _, j in entries]))
-
+        entries = [(r, c, j, s) for e, s in ((plus, 1.0), (minus, -1.0)) for r, c, j in e]
+        pos = np.array([(3 * m + r) * DIM + 6 + c for m in range(k) for r, c, _, _ in entries])
+        src = np.array([3 * m + j for m in range(k) for _, _, j, _ in entries])
+        sign = np.array([s for _ in range(k) for _, _, _, s in entries])
         G.setflags(write=False)
-        entry = _KIN_TEMPLATES[key] = (G, *flat(plus), *flat(minus))
+        entry = _KIN_TEMPLATES[key] = (G, pos, src, sign)
     return entry
 
 

@@ -152,6 +152,7 @@ class StateEstimator:
         q[BA_] = n.accel_bias_walk ** 2
         q[BG_] = n.gyro_bias_walk ** 2
         self._q_rate = np.diag(q)  # process noise per second, contact blocks excluded
+        self._noise_cache: dict[float, tuple] = {}
 
     # ------------------------------------------------------------------ initialization
     def initialize(self, q_joints: np.ndarray, accel: np.ndarray | None = None,
@@ -321,21 +322,38 @@ class StateEstimator:
         filter uses (``all_used``: all of them), their rolling directions (4, 3) W, the
         joint rates dq (16,) [rad/s]."""
         n = self.params.noise
-        Q = self._q_rate * dt  # base and bias part, contact blocks zero
+        Q_base, lat_eye, swing_eye, extra = self._noise_terms(dt)
+        Q = Q_base.copy()
         Qf = Q.reshape(-1)  # a view, for the flat positions _V_DIAG, _CONTACT_BLOCKS
         # Specific-force error that grows with leg motion (EkfNoise.accel_motion_noise).
         if n.accel_motion_noise > 0.0:  # (zero by default: skip the joint rates)
             dq_legs = dq[_LEG_JOINTS]
             rate2 = float(dq_legs @ dq_legs)
             Qf[_V_DIAG] += n.accel_motion_noise ** 2 * rate2 * dt
-        lat = n.contact_slip_lateral ** 2 * dt
-        extra = (n.contact_slip_rolling ** 2 - n.contact_slip_lateral ** 2) * dt
-        swing = n.contact_swing ** 2 * dt
-        blocks = lat * _EYE3 + extra * roll_dir_W[:, :, None] * roll_dir_W[:, None, :]
+        blocks = roll_dir_W[:, :, None] * (extra * roll_dir_W)[:, None, :]
+        blocks += lat_eye
         if not all_used:
-            blocks = np.where(flags[:, None, None], blocks, swing * _EYE3)
+            blocks = np.where(flags[:, None, None], blocks, swing_eye)
         Qf[_CONTACT_BLOCKS] = blocks.reshape(-1)
         return Q
+
+    def _noise_terms(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """The parts of :meth:`_process_noise` that depend on dt [s] only (cached: dt is
+        the same every tick): the base and bias part of Q (27, 27), the contact blocks'
+        lateral part and a swinging leg's block (3, 3), the rolling direction's extra
+        variance."""
+        terms = self._noise_cache.get(dt)
+        if terms is None:
+            n = self.params.noise
+            if len(self._noise_cache) > 64:
+                self._noise_cache.clear()
+            terms = self._noise_cache[dt] = (
+                self._q_rate * dt, n.contact_slip_lateral ** 2 * dt * _EYE3,
+                n.contact_swing ** 2 * dt * _EYE3,
+                (n.contact_slip_rolling ** 2 - n.contact_slip_lateral ** 2) * dt)
+            for a in terms[:3]:
+                a.setflags(write=False)
+        return terms
 
     def _output(self, time_s: float) -> EstimatorOutput:
         x = self.ekf.x
