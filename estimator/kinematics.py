@@ -24,14 +24,13 @@ function of its state (orientation and gyro bias), not as a fixed world-frame in
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from robot_sim.description import LEGS, RobotDescription, wheel_site_name
-
-from .so3 import skew
 
 N_JOINTS = 16
 _ONES3 = np.ones(3)
@@ -141,23 +140,37 @@ class LegKinematics:
         centers, rots = T[:, :3, 3], T[:, :3, :3]
         J = data.J  # (6, 22), linear rows: velocity of the body point at the base origin
         axis = (rots @ self.axes_local[:, :, None])[:, :, 0]  # unit: R orthonormal
-        n = np.asarray(normal_B, dtype=float)
-        dn = n - (axis @ n)[:, None] * axis
-        inv_len = 1.0 / np.sqrt((dn * dn) @ _ONES3)
-        d = dn * inv_len[:, None]
-        contact = centers - self.radius_m * d
+        # Wheel angular velocities (4, 3): omega rows of J times each wheel's support of v.
+        omega = (self._support_v * v) @ J[3:].T
+        # Per wheel in Python floats (four 3-vectors: numpy's per-call cost would be most
+        # of the time): d = unit(n - (n.a) a), the contact c = w - r d, the rolling
+        # direction a x d = (a x n) / |n - (n.a) a|, the spin a . omega.
+        r = self.radius_m
+        nx, ny, nz = np.asarray(normal_B, dtype=float).tolist()
+        contact, roll, vel, gmap = [], [], [], []
+        for (ax, ay, az), (wx, wy, wz), (ox, oy, oz) in zip(
+                axis.tolist(), centers.tolist(), omega.tolist(), strict=True):
+            s = nx * ax + ny * ay + nz * az
+            dx, dy, dz = nx - s * ax, ny - s * ay, nz - s * az
+            inv = 1.0 / math.sqrt(dx * dx + dy * dy + dz * dz)
+            rd = r * inv
+            contact.append((wx - rd * dx, wy - rd * dy, wz - rd * dz))
+            ex, ey, ez = (ay * nz - az * ny) * inv, (az * nx - ax * nz) * inv, (ax * ny - ay * nx) * inv
+            roll.append((ex, ey, ez))
+            rs = r * (ax * ox + ay * oy + az * oz)
+            vel.append((rs * ex, rs * ey, rs * ez))
+            # d spin / d omega_B = a^T Jw_base = a^T (the identity block, checked in
+            # __init__): the gyro map is r e a^T.
+            rex, rey, rez = r * ex, r * ey, r * ez
+            gmap.append(((rex * ax, rex * ay, rex * az), (rey * ax, rey * ay, rey * az),
+                         (rez * ax, rez * ay, rez * az)))
+        contact = np.array(contact)
         # J_c = [I | [c]x^T] J on the wheel's support: the velocity of the body point at c
         # is v_0 + omega x c (v_0 the one at the base origin).
         W = (contact @ _W_MAP).reshape(4, 3, 6)
         W += _W_CONST
         Jc = (W @ J) * self._support
-        # Wheel angular velocities (4, 3): omega rows of J times each wheel's support of v.
-        omega = (self._support_v * v) @ J[3:].T
-        spin = np.add.reduce(axis * omega, axis=1)
-        # axis x d = (axis x n) / |n - (n.a) a|; (axis x n)^T = axis^T [n]x.
-        roll_dir = (axis @ skew(n)) * inv_len[:, None]
-        # d spin / d omega_B = a^T Jw_base = a^T (the identity block, checked in __init__).
-        gyro_map = self.radius_m * roll_dir[:, :, None] * axis[:, None, :]
+        roll_dir = np.array(roll)
         M = data.M if self._full_M else np.triu(data.M) + np.triu(data.M, 1).T
-        return KinematicsResult(contact, Jc, axis, (self.radius_m * spin)[:, None] * roll_dir,
-                                roll_dir, gyro_map, M, nle)
+        return KinematicsResult(contact, Jc, axis, np.array(vel), roll_dir, np.array(gmap), M,
+                                nle)
