@@ -151,18 +151,23 @@ class TerrainPlaneEstimator:
         self._push(np.asarray(points, dtype=float))
 
     def _push(self, pts: np.ndarray) -> None:
-        cap = self._buf.shape[0]
-        for p in pts:
-            self._buf[self._head, :3] = p
-            self._head = (self._head + 1) % cap
-            self._n = min(self._n + 1, cap)
+        cap, m = self._buf.shape[0], pts.shape[0]
+        if m > cap:  # only the newest cap points stay
+            pts, m = pts[m - cap:], cap
+        head = self._head
+        first = min(m, cap - head)  # up to the end of the buffer, the rest from its start
+        self._buf[head:head + first, :3] = pts[:first]
+        if first < m:
+            self._buf[:m - first, :3] = pts[first:]
+        self._head = (head + m) % cap
+        self._n = min(self._n + m, cap)
 
     def update(self, contact_points: np.ndarray, in_contact: np.ndarray) -> Plane:
         """Add the points (4, 3) W of the legs in contact (4,) bool every
         ``push_every_ticks`` calls and refit; returns the current plane."""
         self._tick += 1
         if self._tick % self.params.push_every_ticks == 0 and in_contact.any():
-            self._push(contact_points[in_contact])
+            self._push(contact_points if in_contact.all() else contact_points[in_contact])
             ref = self._buf[self._head - 1].copy()  # the newest point (head > 0 or -1: last)
             ref[3] = 0.0
             X = self._buf[: self._n] - ref
