@@ -98,9 +98,11 @@ def quat_wxyz_from_rot(R: np.ndarray) -> np.ndarray:
     """Unit quaternion (4,) wxyz of ``R`` (3, 3), with w >= 0."""
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()  # floats: cheaper
     tr = r00 + r11 + r22
-    if tr > 0.0:
+    if tr > 0.0:  # (w > 0.5: no sign flip; normalized in Python floats)
         s = 2.0 * math.sqrt(tr + 1.0)
-        q = np.array([0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s])
+        w, x, y, z = 0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s
+        k = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+        return np.array([w * k, x * k, y * k, z * k])
     else:
         i = int(np.argmax([R[0, 0], R[1, 1], R[2, 2]]))
         j, k = (i + 1) % 3, (i + 2) % 3
