@@ -34,20 +34,6 @@ from robot_sim.description import LEGS, RobotDescription, wheel_site_name
 
 N_JOINTS = 16
 _ONES3 = np.ones(3)
-# [I | [c]x^T] (3, 6) for each row c of a (4, 3) stack of points, as the constant part
-# plus c @ _W_MAP (3, 18) reshaped: [c]x^T = [[0, c2, -c1], [-c2, 0, c0], [c1, -c0, 0]].
-_W_CONST = np.zeros((4, 3, 6))
-_W_CONST[:, :, :3] = np.eye(3)
-_W_CONST.setflags(write=False)
-_W_MAP = np.zeros((3, 3, 6))
-for _r, _c, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-    _W_MAP[_k, _r, 3 + _c] = 1.0
-for _r, _c, _k in ((0, 2, 1), (1, 0, 2), (2, 1, 0)):
-    _W_MAP[_k, _r, 3 + _c] = -1.0
-_W_MAP = _W_MAP.reshape(3, 18)
-_W_MAP.setflags(write=False)
-
-
 def _unit_rows(x: np.ndarray) -> np.ndarray:
     """Rows of x (k, 3) normalized (np.linalg.norm costs ~5 us at this size)."""
     return x / np.sqrt((x * x) @ _ONES3)[:, None]
@@ -103,6 +89,13 @@ class LegKinematics:
                 self._support[i, 0, j.idx_v:j.idx_v + j.nv] = 1.0
                 joint = self.model.parents[joint]
         self._support_v = self._support[:, 0, :]  # (4, nv)
+        # Each wheel frame is on its (1-dof) wheel joint: the joint's angular column of
+        # data.J is the wheel axis in the base frame (checked against the description's
+        # axes below).
+        self._wheel_cols = np.array([self.model.joints[self.model.frames[f].parentJoint].idx_v
+                                     for f in self._fids])
+        if any(self.model.joints[self.model.frames[f].parentJoint].nv != 1 for f in self._fids):
+            raise RuntimeError("a wheel frame is not on a 1-dof wheel joint")
         self._q = pin.neutral(self.model)
         self._zero_nv = np.zeros(nv)
         # The gravity vector is written in place each call (a new pin.Motion per call
@@ -120,6 +113,11 @@ class LegKinematics:
         # every body's angular velocity are the identity (free flyer at the identity pose).
         if not np.array_equal(self.data.J[3:, 3:6], np.eye(3)):
             raise RuntimeError("the base's angular-velocity Jacobian block is not the identity")
+        rots = np.array([pin.updateFramePlacement(self.model, self.data, f).rotation
+                         for f in self._fids])
+        if not np.allclose(self.data.J[3:, self._wheel_cols].T,
+                           (rots @ self.axes_local[:, :, None])[:, :, 0], atol=1e-9):
+            raise RuntimeError("the wheel joints' axes are not the description's wheel axes")
 
     def compute(self, q_joints: np.ndarray, v: np.ndarray, gravity_B: np.ndarray,
                 normal_B: np.ndarray) -> KinematicsResult:
@@ -135,42 +133,42 @@ class LegKinematics:
         # pass; rnea at zero acceleration is C v + g.
         pin.crba(model, data, q, pin.Convention.WORLD)
         nle = pin.rnea(model, data, q, v, self._zero_nv).copy()
-        # (4, 4, 4) wheel-frame placements (homogeneous); refreshes their data.oMf.
-        T = np.array([pin.updateFramePlacement(model, data, f).homogeneous for f in self._fids])
-        centers, rots = T[:, :3, 3], T[:, :3, :3]
+        # Wheel centres (4, 3); refreshes the wheel frames' data.oMf.
+        centers = [pin.updateFramePlacement(model, data, f).translation.tolist()
+                   for f in self._fids]
         J = data.J  # (6, 22), linear rows: velocity of the body point at the base origin
-        axis = (rots @ self.axes_local[:, :, None])[:, :, 0]  # unit: R orthonormal
+        axes = J[3:, self._wheel_cols].T.tolist()  # the wheel joints' axes (unit)
         # Wheel angular velocities (4, 3): omega rows of J times each wheel's support of v.
-        omega = (self._support_v * v) @ J[3:].T
+        omega = ((self._support_v * v) @ J[3:].T).tolist()
         # Per wheel in Python floats (four 3-vectors: numpy's per-call cost would be most
         # of the time): d = unit(n - (n.a) a), the contact c = w - r d, the rolling
-        # direction a x d = (a x n) / |n - (n.a) a|, the spin a . omega.
+        # direction e = a x d = (a x n) / |n - (n.a) a|, the spin a . omega, the gyro map
+        # and [I | [c]x^T] (the contact Jacobian below). One row of ``rows`` per wheel.
         r = self.radius_m
         nx, ny, nz = np.asarray(normal_B, dtype=float).tolist()
-        contact, roll, vel, gmap = [], [], [], []
-        for (ax, ay, az), (wx, wy, wz), (ox, oy, oz) in zip(
-                axis.tolist(), centers.tolist(), omega.tolist(), strict=True):
+        rows = []
+        for (ax, ay, az), (wx, wy, wz), (ox, oy, oz) in zip(axes, centers, omega, strict=True):
             s = nx * ax + ny * ay + nz * az
             dx, dy, dz = nx - s * ax, ny - s * ay, nz - s * az
             inv = 1.0 / math.sqrt(dx * dx + dy * dy + dz * dz)
             rd = r * inv
-            contact.append((wx - rd * dx, wy - rd * dy, wz - rd * dz))
+            cx, cy, cz = wx - rd * dx, wy - rd * dy, wz - rd * dz
             ex, ey, ez = (ay * nz - az * ny) * inv, (az * nx - ax * nz) * inv, (ax * ny - ay * nx) * inv
-            roll.append((ex, ey, ez))
             rs = r * (ax * ox + ay * oy + az * oz)
-            vel.append((rs * ex, rs * ey, rs * ez))
             # d spin / d omega_B = a^T Jw_base = a^T (the identity block, checked in
             # __init__): the gyro map is r e a^T.
             rex, rey, rez = r * ex, r * ey, r * ez
-            gmap.append(((rex * ax, rex * ay, rex * az), (rey * ax, rey * ay, rey * az),
-                         (rez * ax, rez * ay, rez * az)))
-        contact = np.array(contact)
+            rows.append((cx, cy, cz, ex, ey, ez, rs * ex, rs * ey, rs * ez,
+                         rex * ax, rex * ay, rex * az, rey * ax, rey * ay, rey * az,
+                         rez * ax, rez * ay, rez * az, ax, ay, az,
+                         1.0, 0.0, 0.0, 0.0, cz, -cy, 0.0, 1.0, 0.0, -cz, 0.0, cx,
+                         0.0, 0.0, 1.0, cy, -cx, 0.0))
+        # (4, 39) rows [c, e, rolling velocity r spin e, gyro map (row-major), a, [I | [c]x^T]
+        # (row-major)]: one array, the results are views of it.
+        A = np.array(rows)
         # J_c = [I | [c]x^T] J on the wheel's support: the velocity of the body point at c
         # is v_0 + omega x c (v_0 the one at the base origin).
-        W = (contact @ _W_MAP).reshape(4, 3, 6)
-        W += _W_CONST
-        Jc = (W @ J) * self._support
-        roll_dir = np.array(roll)
+        Jc = (A[:, 21:].reshape(4, 3, 6) @ J) * self._support
         M = data.M if self._full_M else np.triu(data.M) + np.triu(data.M, 1).T
-        return KinematicsResult(contact, Jc, axis, np.array(vel), roll_dir, np.array(gmap), M,
-                                nle)
+        return KinematicsResult(A[:, 0:3], Jc, A[:, 18:21], A[:, 6:9], A[:, 3:6],
+                                A[:, 9:18].reshape(4, 3, 3), M, nle)
