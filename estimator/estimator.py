@@ -266,7 +266,7 @@ class StateEstimator:
         # Only the tangential part is slip: a wheel on the ground cannot move along the
         # normal, so the normal part of J_c v is the estimate's own (mostly vertical base
         # velocity) error, common to all legs; counting it would drop every leg at once.
-        slipping = self.slip.update(_tangential_speeds(kin.contact_jac_B @ v_pin, n_B), flags)
+        slipping = self.slip.update(_tangential_speeds(kin.contact_vel_B, n_B), flags)
         used_l = [f and not s for f, s in zip(flags.tolist(), slipping.tolist(), strict=True)]
         all_used = all(used_l)
         touchdown = [u and not was for u, was in zip(used_l, self._used, strict=True)]

@@ -34,6 +34,20 @@ from robot_sim.description import LEGS, RobotDescription, wheel_site_name
 
 N_JOINTS = 16
 _ONES3 = np.ones(3)
+# [I | [c]x^T] (3, 6) for each row c of a (4, 3) stack of points, as the constant part
+# plus c @ _W_MAP (3, 18) reshaped: [c]x^T = [[0, c2, -c1], [-c2, 0, c0], [c1, -c0, 0]].
+_W_CONST = np.zeros((4, 3, 6))
+_W_CONST[:, :, :3] = np.eye(3)
+_W_CONST.setflags(write=False)
+_W_MAP = np.zeros((3, 3, 6))
+for _r, _c, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    _W_MAP[_k, _r, 3 + _c] = 1.0
+for _r, _c, _k in ((0, 2, 1), (1, 0, 2), (2, 1, 0)):
+    _W_MAP[_k, _r, 3 + _c] = -1.0
+_W_MAP = _W_MAP.reshape(3, 18)
+_W_MAP.setflags(write=False)
+
+
 def _unit_rows(x: np.ndarray) -> np.ndarray:
     """Rows of x (k, 3) normalized (np.linalg.norm costs ~5 us at this size)."""
     return x / np.sqrt((x * x) @ _ONES3)[:, None]
@@ -45,6 +59,8 @@ class KinematicsResult:
 
     contact_B: (4, 3) base->contact vectors [m].
     contact_jac_B: (4, 3, 22) contact-point Jacobians (Pinocchio v order).
+    contact_vel_B: (4, 3) velocities J_c v of the wheels' material points at the contacts
+        [m/s] (zero when rolling without slip on a still ground).
     axis_B: (4, 3) unit wheel axes.
     rolling_vel_B: (4, 3) contact-point rolling velocities [m/s] (base frame axes,
         relative to the ground, not to the base).
@@ -56,6 +72,7 @@ class KinematicsResult:
 
     contact_B: np.ndarray
     contact_jac_B: np.ndarray
+    contact_vel_B: np.ndarray
     axis_B: np.ndarray
     rolling_vel_B: np.ndarray
     rolling_dir_B: np.ndarray
@@ -96,6 +113,11 @@ class LegKinematics:
                                      for f in self._fids])
         if any(self.model.joints[self.model.frames[f].parentJoint].nv != 1 for f in self._fids):
             raise RuntimeError("a wheel frame is not on a 1-dof wheel joint")
+        # Rows 0-3: each wheel's support of v (written per call); rows 4-7 pick the wheel
+        # joints' columns: J @ this^T gives the wheels' spatial velocities (at the base
+        # origin) and their axes in one product.
+        self._vel_sel = np.zeros((8, nv))
+        self._vel_sel[4 + np.arange(4), self._wheel_cols] = 1.0
         self._q = pin.neutral(self.model)
         self._zero_nv = np.zeros(nv)
         # The gravity vector is written in place each call (a new pin.Motion per call
@@ -137,17 +159,20 @@ class LegKinematics:
         centers = [pin.updateFramePlacement(model, data, f).translation.tolist()
                    for f in self._fids]
         J = data.J  # (6, 22), linear rows: velocity of the body point at the base origin
-        axes = J[3:, self._wheel_cols].T.tolist()  # the wheel joints' axes (unit)
-        # Wheel angular velocities (4, 3): omega rows of J times each wheel's support of v.
-        omega = ((self._support_v * v) @ J[3:].T).tolist()
+        # (6, 8): columns 0-3 the wheel bodies' velocities [v_0; omega], 4-7 [., a] with a
+        # the wheel joints' axes (unit).
+        sel = self._vel_sel
+        np.multiply(self._support_v, v, out=sel[:4])
+        V = (J @ sel.T).T.tolist()
         # Per wheel in Python floats (four 3-vectors: numpy's per-call cost would be most
         # of the time): d = unit(n - (n.a) a), the contact c = w - r d, the rolling
-        # direction e = a x d = (a x n) / |n - (n.a) a|, the spin a . omega, the gyro map
-        # and [I | [c]x^T] (the contact Jacobian below). One row of ``rows`` per wheel.
+        # direction e = a x d = (a x n) / |n - (n.a) a|, the rolling velocity r (a . omega)
+        # e and the material point's velocity v_0 + omega x c. One row per wheel.
         r = self.radius_m
         nx, ny, nz = np.asarray(normal_B, dtype=float).tolist()
         rows = []
-        for (ax, ay, az), (wx, wy, wz), (ox, oy, oz) in zip(axes, centers, omega, strict=True):
+        for (wx, wy, wz), (v0x, v0y, v0z, ox, oy, oz), (_, _, _, ax, ay, az) in zip(
+                centers, V[:4], V[4:], strict=True):
             s = nx * ax + ny * ay + nz * az
             dx, dy, dz = nx - s * ax, ny - s * ay, nz - s * az
             inv = 1.0 / math.sqrt(dx * dx + dy * dy + dz * dz)
@@ -155,20 +180,18 @@ class LegKinematics:
             cx, cy, cz = wx - rd * dx, wy - rd * dy, wz - rd * dz
             ex, ey, ez = (ay * nz - az * ny) * inv, (az * nx - ax * nz) * inv, (ax * ny - ay * nx) * inv
             rs = r * (ax * ox + ay * oy + az * oz)
-            # d spin / d omega_B = a^T Jw_base = a^T (the identity block, checked in
-            # __init__): the gyro map is r e a^T.
-            rex, rey, rez = r * ex, r * ey, r * ez
-            rows.append((cx, cy, cz, ex, ey, ez, rs * ex, rs * ey, rs * ez,
-                         rex * ax, rex * ay, rex * az, rey * ax, rey * ay, rey * az,
-                         rez * ax, rez * ay, rez * az, ax, ay, az,
-                         1.0, 0.0, 0.0, 0.0, cz, -cy, 0.0, 1.0, 0.0, -cz, 0.0, cx,
-                         0.0, 0.0, 1.0, cy, -cx, 0.0))
-        # (4, 39) rows [c, e, rolling velocity r spin e, gyro map (row-major), a, [I | [c]x^T]
-        # (row-major)]: one array, the results are views of it.
-        A = np.array(rows)
+            rows.append((cx, cy, cz, ex, ey, ez, rs * ex, rs * ey, rs * ez, ax, ay, az,
+                         v0x + oy * cz - oz * cy, v0y + oz * cx - ox * cz, v0z + ox * cy - oy * cx))
+        A = np.array(rows)  # (4, 15): [c, e, rolling velocity, a, J_c v]; results are views
+        contact, roll_dir, axis = A[:, 0:3], A[:, 3:6], A[:, 9:12]
         # J_c = [I | [c]x^T] J on the wheel's support: the velocity of the body point at c
         # is v_0 + omega x c (v_0 the one at the base origin).
-        Jc = (A[:, 21:].reshape(4, 3, 6) @ J) * self._support
+        W = (contact @ _W_MAP).reshape(4, 3, 6)
+        W += _W_CONST
+        Jc = (W @ J) * self._support
+        # d spin / d omega_B = a^T Jw_base = a^T (the identity block, checked in __init__):
+        # the gyro map is r e a^T.
+        gyro_map = (r * roll_dir)[:, :, None] * axis[:, None, :]
         M = data.M if self._full_M else np.triu(data.M) + np.triu(data.M, 1).T
-        return KinematicsResult(A[:, 0:3], Jc, A[:, 18:21], A[:, 6:9], A[:, 3:6],
-                                A[:, 9:18].reshape(4, 3, 3), M, nle)
+        return KinematicsResult(contact, Jc, A[:, 12:15], axis, A[:, 6:9], roll_dir, gyro_map,
+                                M, nle)

@@ -168,6 +168,10 @@ def test_rolling_velocity_without_slip_is_centre_velocity(kin: LegKinematics) ->
     res = kin.compute(q, v, -9.81 * up, up)
     slip = np.einsum("kij,j->ki", res.contact_jac_B, v)
     np.testing.assert_allclose(slip, -res.rolling_vel_B, atol=1e-9)
+    np.testing.assert_allclose(res.contact_vel_B, slip, atol=1e-12)
+    v_any = np.random.default_rng(5).normal(size=22)  # any motion: contact_vel_B is J_c v
+    res_any = kin.compute(q, v_any, -9.81 * up, up)
+    np.testing.assert_allclose(res_any.contact_vel_B, res_any.contact_jac_B @ v_any, atol=1e-12)
     np.testing.assert_allclose(res.rolling_vel_B[:, 0], 5.0 * DESC.wheel.radius_m, atol=1e-3)
 
 
