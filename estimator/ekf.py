@@ -152,8 +152,8 @@ def _process_jacobian(R: np.ndarray, Ra: np.ndarray, dt: float, du_W: np.ndarray
     # Rows p, v; columns theta, b_a: [[-dt^2/2 [Ra]x, -dt^2/2 R], [-dt [Ra]x, -dt R]].
     x, y, z = Ra.tolist()
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
-    SR = np.array([[0.0, -z, y, r00, r01, r02], [z, 0.0, -x, r10, r11, r12],
-                   [-y, x, 0.0, r20, r21, r22]])  # [[Ra]x, R]
+    SR = np.array([0.0, -z, y, r00, r01, r02, z, 0.0, -x, r10, r11, r12,
+                   -y, x, 0.0, r20, r21, r22]).reshape(3, 6)  # [[Ra]x, R]
     coef, dt_eye = _dt_factors(dt)
     np.multiply(coef, SR, out=F[0:6, 6:12].reshape(2, 3, 6))
     F[P_, V_] = dt_eye

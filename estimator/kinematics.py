@@ -170,7 +170,7 @@ class LegKinematics:
         # e and the material point's velocity v_0 + omega x c. One row per wheel.
         r = self.radius_m
         nx, ny, nz = np.asarray(normal_B, dtype=float).tolist()
-        rows = []
+        rows: list[float] = []
         for (wx, wy, wz), (v0x, v0y, v0z, ox, oy, oz), (_, _, _, ax, ay, az) in zip(
                 centers, V[:4], V[4:], strict=True):
             s = nx * ax + ny * ay + nz * az
@@ -180,9 +180,11 @@ class LegKinematics:
             cx, cy, cz = wx - rd * dx, wy - rd * dy, wz - rd * dz
             ex, ey, ez = (ay * nz - az * ny) * inv, (az * nx - ax * nz) * inv, (ax * ny - ay * nx) * inv
             rs = r * (ax * ox + ay * oy + az * oz)
-            rows.append((cx, cy, cz, ex, ey, ez, rs * ex, rs * ey, rs * ez, ax, ay, az,
-                         v0x + oy * cz - oz * cy, v0y + oz * cx - ox * cz, v0z + ox * cy - oy * cx))
-        A = np.array(rows)  # (4, 15): [c, e, rolling velocity, a, J_c v]; results are views
+            rows += (cx, cy, cz, ex, ey, ez, rs * ex, rs * ey, rs * ez, ax, ay, az,
+                     v0x + oy * cz - oz * cy, v0y + oz * cx - ox * cz, v0z + ox * cy - oy * cx)
+        # (4, 15) rows [c, e, rolling velocity, a, J_c v] (flat, then reshaped: numpy
+        # converts a flat list faster); the results are views of it.
+        A = np.array(rows).reshape(4, 15)
         contact, roll_dir, axis = A[:, 0:3], A[:, 3:6], A[:, 9:12]
         # J_c = [I | [c]x^T] J on the wheel's support: the velocity of the body point at c
         # is v_0 + omega x c (v_0 the one at the base origin).

@@ -16,7 +16,7 @@ _SMALL = 1e-9
 def skew(w: np.ndarray) -> np.ndarray:
     """Cross-product matrix (3, 3) of ``w`` (3,): ``skew(w) @ x == cross(w, x)``."""
     x, y, z = w.tolist() if isinstance(w, np.ndarray) else w  # floats: no numpy scalars
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.array([0.0, -z, y, z, 0.0, -x, -y, x, 0.0]).reshape(3, 3)
 
 
 def exp(phi: np.ndarray) -> np.ndarray:
@@ -30,11 +30,11 @@ def exp(phi: np.ndarray) -> np.ndarray:
         a, b = math.sin(th) / th, (1.0 - math.cos(th)) / th2
     # I + a K + b K^2 with K^2 = phi phi^T - |phi|^2 I, written out (scalar arithmetic).
     bxy, bxz, byz = b * x * y, b * x * z, b * y * z
-    return np.array([
-        [1.0 - b * (y * y + z * z), bxy - a * z, bxz + a * y],
-        [bxy + a * z, 1.0 - b * (x * x + z * z), byz - a * x],
-        [bxz - a * y, byz + a * x, 1.0 - b * (x * x + y * y)],
-    ])
+    return np.array([  # flat, then reshaped: numpy converts a flat list faster
+        1.0 - b * (y * y + z * z), bxy - a * z, bxz + a * y,
+        bxy + a * z, 1.0 - b * (x * x + z * z), byz - a * x,
+        bxz - a * y, byz + a * x, 1.0 - b * (x * x + y * y),
+    ]).reshape(3, 3)
 
 
 def log(R: np.ndarray) -> np.ndarray:
@@ -64,10 +64,10 @@ def right_jacobian(phi: np.ndarray) -> np.ndarray:
     # I - a K + b K^2, K^2 = phi phi^T - |phi|^2 I.
     bxy, bxz, byz = b * x * y, b * x * z, b * y * z
     return np.array([
-        [1.0 - b * (y * y + z * z), bxy + a * z, bxz - a * y],
-        [bxy - a * z, 1.0 - b * (x * x + z * z), byz + a * x],
-        [bxz + a * y, byz - a * x, 1.0 - b * (x * x + y * y)],
-    ])
+        1.0 - b * (y * y + z * z), bxy + a * z, bxz - a * y,
+        bxy - a * z, 1.0 - b * (x * x + z * z), byz + a * x,
+        bxz + a * y, byz - a * x, 1.0 - b * (x * x + y * y),
+    ]).reshape(3, 3)
 
 
 def exp_and_left_jacobian(phi: np.ndarray, scale: float) -> np.ndarray:
@@ -84,14 +84,14 @@ def exp_and_left_jacobian(phi: np.ndarray, scale: float) -> np.ndarray:
     # I + a K + b K^2 (exp) and I + c K + d K^2 (Jl), K^2 = phi phi^T - |phi|^2 I.
     xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
     k = scale
-    return np.array([
-        [[1.0 - b * (yy + zz), b * xy - a * z, b * xz + a * y],
-         [b * xy + a * z, 1.0 - b * (xx + zz), b * yz - a * x],
-         [b * xz - a * y, b * yz + a * x, 1.0 - b * (xx + yy)]],
-        [[k * (1.0 - d * (yy + zz)), k * (d * xy - c * z), k * (d * xz + c * y)],
-         [k * (d * xy + c * z), k * (1.0 - d * (xx + zz)), k * (d * yz - c * x)],
-         [k * (d * xz - c * y), k * (d * yz + c * x), k * (1.0 - d * (xx + yy))]],
-    ])
+    return np.array([  # flat, then reshaped: numpy converts a flat list faster
+        1.0 - b * (yy + zz), b * xy - a * z, b * xz + a * y,
+        b * xy + a * z, 1.0 - b * (xx + zz), b * yz - a * x,
+        b * xz - a * y, b * yz + a * x, 1.0 - b * (xx + yy),
+        k * (1.0 - d * (yy + zz)), k * (d * xy - c * z), k * (d * xz + c * y),
+        k * (d * xy + c * z), k * (1.0 - d * (xx + zz)), k * (d * yz - c * x),
+        k * (d * xz - c * y), k * (d * yz + c * x), k * (1.0 - d * (xx + yy)),
+    ]).reshape(2, 3, 3)
 
 
 def quat_wxyz_from_rot(R: np.ndarray) -> np.ndarray:

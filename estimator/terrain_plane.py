@@ -123,7 +123,7 @@ def control_frame(normal: np.ndarray, R_WB: np.ndarray) -> np.ndarray:
     else:
         x0, x1, x2 = x0 / nx, x1 / nx, x2 / nx
     y0, y1, y2 = z1 * x2 - z2 * x1, z2 * x0 - z0 * x2, z0 * x1 - z1 * x0  # z x x
-    return np.array([[x0, y0, z0], [x1, y1, z1], [x2, y2, z2]])
+    return np.array([x0, y0, z0, x1, y1, z1, x2, y2, z2]).reshape(3, 3)
 
 
 class TerrainPlaneEstimator:
