@@ -42,16 +42,20 @@ class ContactDetector:
         Returns:
             (flags (4,) bool, touchdown (4,) bool: legs that just made contact).
         """
-        p = self.params
         prev = self.flags.tolist()
-        force = _floats(normal_force_n)
-        # Per leg in Python floats (four legs: cheaper than numpy's per-call cost).
-        flags = [_hysteresis(f, was, p.on_threshold_n, p.off_threshold_n)
-                 for f, was in zip(force, prev, strict=True)]
-        self.flags = np.array(flags, dtype=bool)
+        flags = self.update_list(_floats(normal_force_n))
         touchdown = np.array([now and not was for now, was in zip(flags, prev, strict=True)],
                              dtype=bool)
-        return np.array(flags, dtype=bool), touchdown
+        return self.flags.copy(), touchdown
+
+    def update_list(self, normal_force_n: list[float]) -> list[bool]:
+        """:meth:`update` on Python floats (4) [N], returning the flags as Python bools
+        (four legs: cheaper than numpy's per-call cost)."""
+        p = self.params
+        flags = [_hysteresis(f, was, p.on_threshold_n, p.off_threshold_n)
+                 for f, was in zip(normal_force_n, self.flags.tolist(), strict=True)]
+        self.flags = np.array(flags, dtype=bool)
+        return flags
 
 
 class SlipDetector:
@@ -74,10 +78,15 @@ class SlipDetector:
     def update(self, slip_speed_mps: np.ndarray, in_contact: np.ndarray) -> np.ndarray:
         """Update from the slip speeds (4,) [m/s] of the legs in contact (4,) bool;
         legs in the air are not slipping. Returns the flags (4,) bool."""
+        self.update_list(_floats(slip_speed_mps), np.asarray(in_contact, dtype=bool).tolist())
+        return self.flags.copy()
+
+    def update_list(self, slip_speed_mps: list[float], in_contact: list[bool]) -> list[bool]:
+        """:meth:`update` on Python floats and bools (4 each), returning the flags as
+        Python bools (four legs: cheaper than numpy's per-call cost)."""
         p = self.params
-        speed = _floats(slip_speed_mps)
-        contact = np.asarray(in_contact, dtype=bool).tolist()
         flags = [_hysteresis(v, was, p.on_mps, p.off_mps) and c
-                 for v, was, c in zip(speed, self.flags.tolist(), contact, strict=True)]
+                 for v, was, c in zip(slip_speed_mps, self.flags.tolist(), in_contact,
+                                      strict=True)]
         self.flags = np.array(flags, dtype=bool)
-        return np.array(flags, dtype=bool)
+        return flags

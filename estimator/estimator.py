@@ -143,6 +143,7 @@ class StateEstimator:
         self.desc = desc or load_description()
         self.kin = LegKinematics(self.desc, pin_model(self.desc.wheel))
         self.gravity_W = np.array([0.0, 0.0, -self.params.gravity_mps2])
+        self._minus_g = -self.params.gravity_mps2  # R^T g_W = -g R[2] (g_W along -z)
         self.ekf: ErrorStateEkf | None = None
         n = self.params.noise
         q = np.zeros(DIM)
@@ -246,28 +247,28 @@ class StateEstimator:
         omega_B = (imu[1] - x.b_g) if imu is not None else self._omega_B
         self._omega_B = omega_B
         n_W = self.terrain.plane.normal
-        # R^T of the base velocity, the terrain normal and gravity (rows): one product.
-        v_B, n_B, g_B = np.array([x.v, n_W, self.gravity_W]) @ R
-        v_pin = np.concatenate([v_B, omega_B, dqj])
-        kin = self.kin.compute(qj, v_pin, g_B, n_B)
+        n_B = n_W @ R  # R^T n_W
+        v_pin = np.concatenate([x.v @ R, omega_B, dqj])
+        kin = self.kin.compute(qj, v_pin, self._minus_g * R[2], n_B)  # R^T g_W
 
         # Contact forces and flags from the momentum observer.
         residual = self.observer.step(kin.M, kin.nle, v_pin, tauj, dt)
         f_W = leg_contact_forces(residual, kin.contact_jac_B) @ R.T
         # tau_ext = J^T f_ext with f_ext the ground's force on the robot.
         self._forces_W = f_W
-        fn = f_W @ n_W
         if self._ticks * dt < p.momentum.settle_s:
-            fn = np.full(4, np.nan)  # observer still converging: keep the flags
+            fn = [math.nan] * 4  # observer still converging: keep the flags
+        else:
+            fn = (f_W @ n_W).tolist()
         self._ticks += 1
-        flags, _ = self.detector.update(fn)
+        flags = self.detector.update_list(fn)
         # A slipping wheel's contact point does not follow the rolling model: the filter
         # treats it like a leg in the air until it rolls again (then re-initializes it).
         # Only the tangential part is slip: a wheel on the ground cannot move along the
         # normal, so the normal part of J_c v is the estimate's own (mostly vertical base
         # velocity) error, common to all legs; counting it would drop every leg at once.
-        slipping = self.slip.update(_tangential_speeds(kin.contact_vel_B, n_B), flags)
-        used_l = [f and not s for f, s in zip(flags.tolist(), slipping.tolist(), strict=True)]
+        slipping = self.slip.update_list(_tangential_speeds(kin.contact_vel_B, n_B), flags)
+        used_l = [f and not s for f, s in zip(flags, slipping, strict=True)]
         all_used = all(used_l)
         touchdown = [u and not was for u, was in zip(used_l, self._used, strict=True)]
         self._used = used_l
