@@ -9,7 +9,7 @@ With the generalized momentum ``p = M(q) v``, the rigid-body dynamics
 obeys ``dr = K (tau_ext - r)``: a first-order filtered estimate of the external
 generalized force, with no joint accelerations needed.
 
-Discretization: ``p - int C^T v`` is written as ``p(0) + int (M dv - C v)`` (again with
+Discretization: ``p - int C^T v`` is written as ``p(0) + int (M dv + C v)`` (again with
 ``dM = C + C^T``), so that
 
     r(t) = K int_0^t (M dv + nle - S^T tau - r) ds,    nle = C v + g,

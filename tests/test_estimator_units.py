@@ -350,6 +350,38 @@ def test_ekf_update_scalar_noise_is_r_times_identity() -> None:
     assert np.array_equal(a.P, a.P.T)
 
 
+def test_momentum_observer_converges_to_the_external_force() -> None:
+    """On M dv = S^T tau + tau_ext - nle over each tick (M constant: the discrete
+    observer is exact there; tau is the torque applied over the tick that ends with v)
+    the residual follows r+ = (1 - K dt) r + K dt tau_ext: after 1 s at K = 60 /s it is
+    tau_ext; a step in tau_ext is followed with the observer's first-order lag."""
+    from estimator.momentum_observer import MomentumObserver
+
+    rng = np.random.default_rng(8)
+    A = rng.normal(size=(22, 22))
+    M = A @ A.T / 22 + np.eye(22)
+    nle, tau_ext = rng.normal(size=22), rng.normal(size=22)
+    obs, dt, gain = MomentumObserver(60.0), 0.0025, 60.0
+    v = rng.normal(size=22)
+    obs.step(M, nle, v, np.zeros(16), dt)  # the first call only records v
+
+    def tick(ext: np.ndarray) -> np.ndarray:
+        nonlocal v
+        tau = rng.normal(size=16)
+        drive = ext - nle
+        drive[6:] += tau
+        v = v + np.linalg.solve(M, drive) * dt
+        return obs.step(M, nle, v, tau, dt)
+
+    for _ in range(400):
+        r = tick(tau_ext)
+    np.testing.assert_allclose(r, tau_ext, atol=1e-9)
+    step = 0.5 * rng.normal(size=22)
+    for _ in range(12):
+        r = tick(tau_ext + step)
+    np.testing.assert_allclose(r, tau_ext + (1.0 - (1.0 - gain * dt) ** 12) * step, atol=1e-9)
+
+
 def test_leg_contact_forces_are_per_leg_least_squares() -> None:
     """The batched block-diagonal solve equals a least-squares solve leg by leg."""
     from estimator.momentum_observer import leg_contact_forces
