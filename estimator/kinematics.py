@@ -1,7 +1,7 @@
 """Leg kinematics and rigid-body dynamics terms from Pinocchio, once per tick.
 
 Everything is evaluated with the floating base at the identity pose, so "world" in
-Pinocchio is the base frame B here: the mass matrix and the Coriolis matrix of a
+Pinocchio is the base frame B here: the mass matrix and the Coriolis terms of a
 free-flyer (with Pinocchio's body-frame base velocity) do not depend on the base pose,
 and the only pose-dependent term, gravity, is handled by setting the model's gravity to
 the base-frame gravity vector ``R^T g`` before the call. One ``pin.Data`` is reused.
@@ -159,8 +159,9 @@ class LegKinematics:
         centers = [pin.updateFramePlacement(model, data, f).translation.tolist()
                    for f in self._fids]
         J = data.J  # (6, 22), linear rows: velocity of the body point at the base origin
-        # (6, 8): columns 0-3 the wheel bodies' velocities [v_0; omega], 4-7 [., a] with a
-        # the wheel joints' axes (unit).
+        # J @ sel^T (6, 8): columns 0-3 the wheel bodies' spatial velocities [v_0; omega]
+        # (v_0 the velocity of their point at the base origin), columns 4-7 the wheel
+        # joints' columns [., a], a the unit wheel axis.
         sel = self._vel_sel
         np.multiply(self._support_v, v, out=sel[:4])
         V = (J @ sel.T).T.tolist()
