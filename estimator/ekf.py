@@ -202,15 +202,27 @@ def kinematic_jacobian(x: NominalState, legs: np.ndarray) -> np.ndarray:
 def _kinematic_jacobian(R: np.ndarray, w: np.ndarray, legs: np.ndarray) -> np.ndarray:
     """:func:`kinematic_jacobian` given R and w = c[legs] - p (k, 3).
 
-    H = R^T [-I, 0, [w_i]x, 0, 0, (I in the column block of c_i)] per leg: a cached
-    template with the constant blocks, the skew entries written at flat positions and one
-    product with R^T (exact for the +-I blocks; ~3x cheaper than block assignments)."""
+    H = R^T [-I, 0, [w_i]x, 0, 0, (I in the column block of c_i)] per leg: the bracket
+    (:func:`kinematic_jacobian_world`) and one product with R^T (exact for the +-I blocks;
+    ~3x cheaper than block assignments)."""
+    return (R.T @ _kinematic_jacobian_world(w, legs).reshape(-1, 3, DIM)).reshape(-1, DIM)
+
+
+def _kinematic_jacobian_world(w: np.ndarray, legs: np.ndarray) -> np.ndarray:
+    """G (3 k, 27) = ``[-I, 0, [w_i]x, 0, 0, (I in the column block of c_i)]`` per leg,
+    w = c[legs] - p (k, 3): the Jacobian of the measurement rotated into W, ``R s_i =
+    c_i - p``. For isotropic noise ``r I`` (rotation invariant) an update with it and the
+    residual rotated into W is the same update: K = P H^T S^-1 and K H, K r do not change
+    when H and r are multiplied by a rotation.
+
+    A cached template with the constant blocks and the skew entries written at flat
+    positions."""
     G0, pos, src, sign = _kinematic_template(legs)
     G = G0.copy()
     vals = w.take(src)
     vals *= sign
     G.reshape(-1)[pos] = vals
-    return (R.T @ G).reshape(-1, DIM)
+    return G.reshape(-1, DIM)
 
 
 _KIN_TEMPLATES: dict[bytes, tuple[np.ndarray, ...]] = {}

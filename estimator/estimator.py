@@ -37,7 +37,7 @@ from .ekf import (
     V_,
     ErrorStateEkf,
     NominalState,
-    _kinematic_jacobian,
+    _kinematic_jacobian_world,
 )
 from .kinematics import LegKinematics
 from .momentum_observer import MomentumObserver, leg_contact_forces
@@ -303,8 +303,10 @@ class StateEstimator:
                 w, s_kin = x.c - x.p, kin.contact_B
             else:
                 w, s_kin = x.c[legs] - x.p, kin.contact_B[legs]
-            res = (s_kin - w @ x.R).ravel()  # measured - predicted R^T (c_i - p)
-            H = _kinematic_jacobian(x.R, w, legs)
+            # measured - predicted R^T (c_i - p), rotated into W with its Jacobian (the
+            # same update for the isotropic noise r I, one product fewer).
+            res = (s_kin @ x.R.T - w).ravel()
+            H = _kinematic_jacobian_world(w, legs)
             ekf.update(res, H, self.params.noise.kinematics_std_m ** 2)  # R = r I
 
         x = ekf.x

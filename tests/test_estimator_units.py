@@ -382,6 +382,27 @@ def test_momentum_observer_converges_to_the_external_force() -> None:
     np.testing.assert_allclose(r, tau_ext + (1.0 - (1.0 - gain * dt) ** 12) * step, atol=1e-9)
 
 
+def test_kinematic_update_in_world_frame_is_the_same_update() -> None:
+    """With isotropic noise r I, the update with the measurement rotated into W
+    (residual R r_B, Jacobian R H_B) gives the same correction and covariance."""
+    from estimator.ekf import ErrorStateEkf, _kinematic_jacobian_world
+
+    rng = np.random.default_rng(10)
+    x = random_state(rng)
+    A = rng.normal(size=(DIM, DIM))
+    P0 = A @ A.T / DIM + 1e-3 * np.eye(DIM)
+    legs = np.array([0, 1, 3])
+    res_B = 0.01 * rng.normal(size=(3, 3))
+    H_W = _kinematic_jacobian_world(x.c[legs] - x.p, legs)
+    np.testing.assert_allclose(np.kron(np.eye(3), x.R.T) @ H_W, kinematic_jacobian(x, legs),
+                               atol=1e-15)
+    a, b = ErrorStateEkf(x, P0), ErrorStateEkf(x, P0)
+    dx_a = a.update(res_B.ravel(), kinematic_jacobian(x, legs), 0.004 ** 2)
+    dx_b = b.update((res_B @ x.R.T).ravel(), H_W, 0.004 ** 2)
+    np.testing.assert_allclose(dx_b, dx_a, rtol=1e-9, atol=1e-14)
+    np.testing.assert_allclose(b.P, a.P, rtol=1e-9, atol=1e-15)
+
+
 def test_leg_contact_forces_are_per_leg_least_squares() -> None:
     """The batched block-diagonal solve equals a least-squares solve leg by leg."""
     from estimator.momentum_observer import leg_contact_forces
