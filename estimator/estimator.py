@@ -414,9 +414,12 @@ def _valid_imu(accel, gyro) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def _valid_joints(q, dq, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    arrs = (np.asarray(q, dtype=float), np.asarray(dq, dtype=float),
-            np.asarray(tau, dtype=float))
-    for a in arrs:
-        if a.shape != (N_JOINTS,) or not _finite(a):
-            return None
+    arrs = q, dq, tau = (np.asarray(q, dtype=float), np.asarray(dq, dtype=float),
+                         np.asarray(tau, dtype=float))
+    if q.shape != (N_JOINTS,) or dq.shape != (N_JOINTS,) or tau.shape != (N_JOINTS,):
+        return None
+    # One finite sum for the three (see _finite); elementwise only if it is not.
+    if not (math.isfinite(sum(q.tolist()) + sum(dq.tolist()) + sum(tau.tolist()))
+            or all(bool(np.isfinite(a).all()) for a in arrs)):
+        return None
     return arrs
