@@ -40,7 +40,6 @@ _LEG_BLOCKS = (np.arange(4)[:, None, None] * 3 * NV + np.arange(3)[None, :, None
 # Flat positions in a (12, 12) matrix of its four 3x3 diagonal blocks, row-major, leg by leg.
 _BLOCK_DIAG = np.array([(3 * i + r) * 12 + 3 * i + c
                         for i in range(4) for r in range(3) for c in range(3)])
-_N_BUF = np.zeros((12, 12))  # leg_contact_forces' normal matrix (diagonal blocks rewritten)
 
 
 class MomentumObserver:
@@ -88,10 +87,10 @@ def leg_contact_forces(residual: np.ndarray, contact_jac: np.ndarray) -> np.ndar
     A = contact_jac.reshape(-1).take(_LEG_BLOCKS)  # (4, 3, 4), see _LEG_BLOCKS
     # Normal equations of J_leg^T f = b, (J J^T) f = J b, as one block-diagonal (12, 12)
     # Cholesky solve: one LAPACK call costs less than numpy's batched solve.
-    N = _N_BUF  # its off-diagonal blocks stay zero (dposv works on a copy)
+    N = np.zeros((12, 12))
     N.reshape(-1)[_BLOCK_DIAG] = (A @ A.transpose(0, 2, 1)).reshape(-1)
     y = (A @ residual[6:].reshape(4, 4, 1)).reshape(12)
     _, f, info = dposv(N, y)
     if info != 0:  # a singular leg Jacobian: least squares of the normal equations
-        f = np.linalg.lstsq(N.copy(), y, rcond=None)[0]
+        f = np.linalg.lstsq(N, y, rcond=None)[0]
     return f.reshape(4, 3)
