@@ -34,12 +34,14 @@ joint encoders give through the leg kinematics.
 
 The covariance arithmetic is the one of filterpy's functional ``predict``/``update``
 applied to the error state (mean zero before each step): ``P = F P F^T + Q``, and the
-Joseph-form update ``K = P H^T S^-1``, ``S = H P H^T + R``,
-``P = (I - K H) P (I - K H)^T + K R K^T``, ``dx = K r``. It is written out here (same
-formulas, in numpy) because filterpy's generic versions cost more in Python overhead
-than the 27-dimensional arithmetic itself; ``S^-1`` is applied by a Cholesky solve
-(LAPACK dposv) instead of an explicit inverse. Everything on the manifold (the nominal propagation,
-the Jacobians, injecting the correction) is here in numpy too.
+update ``K = P H^T S^-1``, ``S = H P H^T + R``, ``dx = K r`` with filterpy's Joseph form
+``P = (I - K H) P (I - K H)^T + K R K^T`` written as the value it has for this optimal
+gain, ``P - K S K^T = P - P H^T K^T`` (one product instead of five; symmetrized after).
+It is written out here (same formulas, in numpy) because filterpy's generic versions
+cost more in Python overhead than the 27-dimensional arithmetic itself; ``S^-1`` is
+applied by a Cholesky solve (LAPACK dposv) instead of an explicit inverse. Everything on
+the manifold (the nominal propagation, the Jacobians, injecting the correction) is here
+in numpy too.
 """
 
 from __future__ import annotations
@@ -121,58 +123,69 @@ def process_jacobian(x: NominalState, accel: np.ndarray, gyro: np.ndarray,
     in the sense of ``f(x [+] d) [-] f(x) = F d + O(|d|^2)``; u, gyro_map (base frame)
     as in :func:`propagate`, None: zero)."""
     phi = (gyro - x.b_g) * dt
-    u_W = None if u is None else contact_velocity(x, gyro, u, gyro_map)
-    return _process_jacobian(x, accel, dt, phi, x.R @ so3.exp(phi), u_W,
-                             gyro_map is not None and u is not None, gyro_map)
+    du_W = None if u is None else contact_velocity(x, gyro, u, gyro_map) * dt
+    RG = None if u is None or gyro_map is None else np.matmul(x.R, gyro_map)
+    th_bg = x.R @ so3.exp_and_left_jacobian(phi, -dt)[1]
+    return _process_jacobian(x.R, x.R @ (accel - x.b_a), dt, du_W, RG, th_bg)
 
 
-def _process_jacobian(x: NominalState, accel: np.ndarray, dt: float, phi: np.ndarray,
-                      R1: np.ndarray, u_W: np.ndarray | None, with_map: bool,
-                      gyro_map: np.ndarray | None,
-                      out: np.ndarray | None = None,
-                      Ra: np.ndarray | None = None) -> np.ndarray:
-    """:func:`process_jacobian` given phi = (w - b_g) dt, R1 = R exp(phi) and the contact
-    velocities u_W (4, 3) W (None: zero), shared with the propagation.
+def _process_jacobian(R: np.ndarray, Ra: np.ndarray, dt: float, du_W: np.ndarray | None,
+                      RG: np.ndarray | None, th_bg: np.ndarray,
+                      out: np.ndarray | None = None) -> np.ndarray:
+    """:func:`process_jacobian` from the terms it shares with the propagation: R (3, 3),
+    Ra = R (accel - b_a) (3,), the contact displacements du_W = dt R v_B (4, 3) W (None:
+    zero), RG = R G (4, 3, 3) (None: zero) and th_bg = -dt R exp(phi) Jr(phi) (3, 3).
 
     out: a (27, 27) array holding F's constant part (identity and zeros, as left by an
-    earlier call) to overwrite with the state-dependent blocks; None: a new array.
-    Ra: R (accel - b_a) (3,) if already computed."""
+    earlier call) to overwrite with the state-dependent blocks; None: a new array."""
     F = _EYE.copy() if out is None else out
-    R = x.R
-    Fr = F.reshape(-1)  # a view, for the flat positions _SKEW_POS, _SKEW_NEG
-    if u_W is not None:
+    if du_W is not None:
         # c+ = c + R v_B dt with R = exp(dtheta) R_hat: dc+ = -dt [R v_B]x dtheta, and
-        # v_B = u + G (w - b_g): dc+ = -dt R G db_g.
-        m = (dt * u_W).reshape(-1)  # -dt [w]x has the entries +-dt w_k
-        Fr[_SKEW_POS] = m[_SKEW_POS_SRC]
-        Fr[_SKEW_NEG] = -m[_SKEW_NEG_SRC]
+        # v_B = u + G (w - b_g): dc+ = -dt R G db_g. The skew blocks as one linear map.
+        np.matmul(_SKEW_MAP, du_W.reshape(-1), out=F[15:, TH_])
     else:
         F[15:, TH_] = 0.0
-    if u_W is not None and with_map:
-        F[15:, BG_] = (-dt) * np.matmul(R, gyro_map).reshape(3 * N_LEGS, 3)
+    if du_W is not None and RG is not None:
+        F[15:, BG_] = (-dt * RG).reshape(3 * N_LEGS, 3)  # (ufuncs into strided out= cost more)
     else:
         F[15:, BG_] = 0.0
-    if Ra is None:
-        Ra = R @ (accel - x.b_a)
     # Rows p, v; columns theta, b_a: [[-dt^2/2 [Ra]x, -dt^2/2 R], [-dt [Ra]x, -dt R]].
-    SR = np.concatenate((so3.skew(Ra), R), axis=1)  # (3, 6)
-    F[0:6, 6:12].reshape(2, 3, 6)[...] = np.array([-0.5 * dt * dt, -dt])[:, None, None] * SR
-    F[P_, V_] = dt * _EYE3
-    F[TH_, BG_] = -dt * (R1 @ so3.right_jacobian(phi))
+    x, y, z = Ra.tolist()
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    SR = np.array([0.0, -z, y, r00, r01, r02, z, 0.0, -x, r10, r11, r12,
+                   -y, x, 0.0, r20, r21, r22]).reshape(3, 6)  # [[Ra]x, R]
+    coef, dt_eye = _dt_factors(dt)
+    np.multiply(coef, SR, out=F[0:6, 6:12].reshape(2, 3, 6))
+    F[P_, V_] = dt_eye
+    F[TH_, BG_] = th_bg
     return F
 
 
-# Flat positions in a (27, 27) F of the entries of -dt [w_i]x in rows 15 + 3 i ...,
-# columns theta (6..8), and which entry of dt * w (4, 3), flattened, goes there:
-# [w]x = [[0, -w2, w1], [w2, 0, -w0], [-w1, w0, 0]].
-_SK_ROWCOL_POS = ((0, 1, 2), (1, 2, 0), (2, 0, 1))  # (row, col, k): -dt [w]x = +dt w_k
-_SK_ROWCOL_NEG = ((0, 2, 1), (1, 0, 2), (2, 1, 0))  # -dt [w]x = -dt w_k
-_SKEW_POS = np.array([(15 + 3 * i + r) * DIM + 6 + c for i in range(N_LEGS)
-                      for r, c, _ in _SK_ROWCOL_POS])
-_SKEW_POS_SRC = np.array([3 * i + k for i in range(N_LEGS) for _, _, k in _SK_ROWCOL_POS])
-_SKEW_NEG = np.array([(15 + 3 * i + r) * DIM + 6 + c for i in range(N_LEGS)
-                      for r, c, _ in _SK_ROWCOL_NEG])
-_SKEW_NEG_SRC = np.array([3 * i + k for i in range(N_LEGS) for _, _, k in _SK_ROWCOL_NEG])
+_DT_FACTORS: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _dt_factors(dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(-dt^2/2, -dt) (2, 1, 1), broadcast over F's p and v rows, and dt I (3, 3);
+    cached (read-only): dt is the same every tick."""
+    f = _DT_FACTORS.get(dt)
+    if f is None:
+        if len(_DT_FACTORS) > 64:
+            _DT_FACTORS.clear()
+        f = _DT_FACTORS[dt] = (np.array([-0.5 * dt * dt, -dt])[:, None, None], dt * _EYE3)
+        for a in f:
+            a.setflags(write=False)
+    return f
+
+
+# -dt [w_i]x for the four contact points as one linear map (12, 3, 12) of dt w (12,):
+# entry (3 i + r, c, 3 i + k) of [w]x = [[0, -w2, w1], [w2, 0, -w0], [-w1, w0, 0]].
+_SKEW_MAP = np.zeros((3 * N_LEGS, 3, 3 * N_LEGS))
+for _i in range(N_LEGS):
+    for _r, _c, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):  # -dt [w]x = +dt w_k
+        _SKEW_MAP[3 * _i + _r, _c, 3 * _i + _k] = 1.0
+    for _r, _c, _k in ((0, 2, 1), (1, 0, 2), (2, 1, 0)):  # -dt [w]x = -dt w_k
+        _SKEW_MAP[3 * _i + _r, _c, 3 * _i + _k] = -1.0
+_SKEW_MAP.setflags(write=False)
 
 
 def kinematic_measurement(x: NominalState) -> np.ndarray:
@@ -189,23 +202,35 @@ def kinematic_jacobian(x: NominalState, legs: np.ndarray) -> np.ndarray:
 def _kinematic_jacobian(R: np.ndarray, w: np.ndarray, legs: np.ndarray) -> np.ndarray:
     """:func:`kinematic_jacobian` given R and w = c[legs] - p (k, 3).
 
-    H = R^T [-I, 0, [w_i]x, 0, 0, (I in the column block of c_i)] per leg: a cached
-    template with the constant blocks, the skew entries written at flat positions and one
-    product with R^T (exact for the +-I blocks; ~3x cheaper than block assignments)."""
-    G0, pos, pos_src, neg, neg_src = _kinematic_template(legs)
+    H = R^T [-I, 0, [w_i]x, 0, 0, (I in the column block of c_i)] per leg: the bracket
+    (:func:`kinematic_jacobian_world`) and one product with R^T (exact for the +-I blocks;
+    ~3x cheaper than block assignments)."""
+    return (R.T @ _kinematic_jacobian_world(w, legs).reshape(-1, 3, DIM)).reshape(-1, DIM)
+
+
+def _kinematic_jacobian_world(w: np.ndarray, legs: np.ndarray) -> np.ndarray:
+    """G (3 k, 27) = ``[-I, 0, [w_i]x, 0, 0, (I in the column block of c_i)]`` per leg,
+    w = c[legs] - p (k, 3): the Jacobian of the measurement rotated into W, ``R s_i =
+    c_i - p``. For isotropic noise ``r I`` (rotation invariant) an update with it and the
+    residual rotated into W is the same update: K = P H^T S^-1 and K H, K r do not change
+    when H and r are multiplied by a rotation.
+
+    A cached template with the constant blocks and the skew entries written at flat
+    positions."""
+    G0, pos, src, sign = _kinematic_template(legs)
     G = G0.copy()
-    Gf, wf = G.reshape(-1), w.reshape(-1)
-    Gf[pos] = wf[pos_src]
-    Gf[neg] = -wf[neg_src]
-    return (R.T @ G).reshape(-1, DIM)
+    vals = w.take(src)
+    vals *= sign
+    G.reshape(-1)[pos] = vals
+    return G.reshape(-1, DIM)
 
 
 _KIN_TEMPLATES: dict[bytes, tuple[np.ndarray, ...]] = {}
 
 
 def _kinematic_template(legs: np.ndarray) -> tuple[np.ndarray, ...]:
-    """For leg indices (k,): the template (k, 3, 27) and the flat positions of the +w_j
-    and -w_j entries of [w_i]x in it with the flat indices j into w (k, 3) (cached)."""
+    """For leg indices (k,): the template (k, 3, 27), the flat positions of the entries
+    +-w_j of [w_i]x in it, the flat indices j into w (k, 3) and the signs (cached)."""
     key = np.asarray(legs, dtype=np.int64).tobytes()
     entry = _KIN_TEMPLATES.get(key)
     if entry is None:
@@ -217,13 +242,28 @@ def _kinematic_template(legs: np.ndarray) -> tuple[np.ndarray, ...]:
         # [w]x = [[0, -w2, w1], [w2, 0, -w0], [-w1, w0, 0]]: (row, column, j) of +w_j, -w_j
         plus, minus = ((0, 2, 1), (1, 0, 2), (2, 1, 0)), ((0, 1, 2), (1, 2, 0), (2, 0, 1))
 
-        def flat(entries):
-            return (np.array([(3 * m + r) * DIM + 6 + c for m in range(k) for r, c, _ in entries]),
-                    np.array([3 * m + j for m in range(k) for _, _, j in entries]))
-
+        entries = [(r, c, j, s) for e, s in ((plus, 1.0), (minus, -1.0)) for r, c, j in e]
+        pos = np.array([(3 * m + r) * DIM + 6 + c for m in range(k) for r, c, _, _ in entries])
+        src = np.array([3 * m + j for m in range(k) for _, _, j, _ in entries])
+        sign = np.array([s for _ in range(k) for _, _, _, s in entries])
         G.setflags(write=False)
-        entry = _KIN_TEMPLATES[key] = (G, *flat(plus), *flat(minus))
+        entry = _KIN_TEMPLATES[key] = (G, pos, src, sign)
     return entry
+
+
+_SCALED_EYES: dict[tuple[int, float], np.ndarray] = {}
+
+
+def _scaled_eye(m: int, r: float) -> np.ndarray:
+    """``r I`` (m, m), cached (read-only): the update's noise is the same every tick."""
+    key = (m, float(r))
+    eye = _SCALED_EYES.get(key)
+    if eye is None:
+        if len(_SCALED_EYES) > 64:
+            _SCALED_EYES.clear()
+        eye = _SCALED_EYES[key] = r * np.eye(m)
+        eye.setflags(write=False)
+    return eye
 
 
 def _symmetrized(P: np.ndarray) -> np.ndarray:
@@ -253,57 +293,75 @@ class ErrorStateEkf:
         self._F = _EYE.copy()  # F's constant part stays; predict rewrites the rest
 
     def predict(self, accel: np.ndarray, gyro: np.ndarray, u: np.ndarray, dt: float,
-                gravity: np.ndarray, Q: np.ndarray,
-                gyro_map: np.ndarray | None = None) -> None:
-        """Propagate by dt [s] with the IMU sample (3,) each, the base-frame contact
-        velocities u (4, 3) and their gyro map (4, 3, 3) (:func:`contact_velocity`) and the
-        discrete process noise Q (27, 27)."""
-        # propagate and process_jacobian, sharing the contact velocities and R exp(phi).
+                gravity: np.ndarray, Q: np.ndarray, gyro_map: np.ndarray | None = None,
+                symmetrize: bool = True) -> None:
+        """Propagate by dt [s] (:func:`propagate`, :func:`process_jacobian`) with the IMU
+        sample (3,) each and the discrete process noise Q (27, 27).
+
+        Args:
+            u: (4, 3) base-frame contact velocities at the current rate estimate
+                ``gyro - b_g`` (what :func:`contact_velocity` rotates into W: ``u + G
+                (gyro - b_g)`` in :func:`propagate`'s terms) [m/s].
+            gyro_map: (4, 3, 3) G, their derivative in that rate (None: zero).
+            symmetrize: False leaves ``F P F^T + Q`` with its round-off asymmetry, for an
+                :meth:`update` that follows (it symmetrizes its result).
+        """
+        # propagate and process_jacobian, sharing their terms.
         x = self.x
         R = x.R
-        w = gyro - x.b_g
-        phi = w * dt
-        R1 = R @ so3.exp(phi)
-        u_W = (u if gyro_map is None else u + gyro_map @ w) @ R.T  # contact_velocity
-        Ra = R @ (accel - x.b_a)
-        F = _process_jacobian(x, accel, dt, phi, R1, u_W, gyro_map is not None, gyro_map,
-                              self._F, Ra)
-        a = Ra + gravity
+        # R1 = R exp(phi) and F's theta-b_g block -dt R exp(phi) Jr(phi): one product.
+        RZ = R @ so3.exp_and_left_jacobian((gyro - x.b_g) * dt, -dt)
+        du_W = u @ R.T
+        du_W *= dt
+        RG = None if gyro_map is None else np.matmul(R, gyro_map)
+        # The 3-vectors in Python floats (numpy's per-call cost would be most of the time).
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+        fx, fy, fz = (accel - x.b_a).tolist()
+        Ra = np.array([r00 * fx + r01 * fy + r02 * fz, r10 * fx + r11 * fy + r12 * fz,
+                       r20 * fx + r21 * fy + r22 * fz])
+        F = _process_jacobian(R, Ra, dt, du_W, RG, RZ[1], self._F)
+        ax, ay, az = (Ra + gravity).tolist()
+        (px, py, pz), (vx, vy, vz) = x.p.tolist(), x.v.tolist()
+        h = 0.5 * dt * dt
         # The biases are shared with the previous state: state arrays are never
         # modified in place.
-        self.x = NominalState(x.p + x.v * dt + 0.5 * dt * dt * a, x.v + a * dt, R1,
-                              x.b_a, x.b_g, x.c + u_W * dt)
+        self.x = NominalState(
+            np.array([px + vx * dt + h * ax, py + vy * dt + h * ay, pz + vz * dt + h * az]),
+            np.array([vx + ax * dt, vy + ay * dt, vz + az * dt]), RZ[0], x.b_a, x.b_g,
+            x.c + du_W)
         P = F @ self.P @ F.T
         P += Q
-        self.P = _symmetrized(P)
+        self.P = _symmetrized(P) if symmetrize else P
 
     def update(self, residual: np.ndarray, H: np.ndarray,
                Rn: np.ndarray | float) -> np.ndarray:
         """Update with the residual z - h(x) (m,), H (m, 27) and the noise covariance Rn
-        (m, m), or a float r for ``r I`` (cheaper: K R K^T = (r K) K^T); returns dx."""
+        (m, m), or a float r for ``r I``; returns dx."""
         P = self.P
         PHt = P @ H.T
         S = H @ PHt
-        scalar_noise = isinstance(Rn, (int, float))
-        if scalar_noise:
-            S.reshape(-1)[::S.shape[0] + 1] += Rn  # the diagonal (a view)
-        else:
-            S += Rn
+        S += _scaled_eye(S.shape[0], Rn) if isinstance(Rn, (int, float)) else Rn
         _, Kt, info = dposv(S, PHt.T)  # S K^T = H P (S s.p.d.)
-        K = (Kt if info == 0 else np.linalg.solve(S, PHt.T)).T
-        dx = K @ residual
-        I_KH = _EYE - K @ H
-        P = I_KH @ P @ I_KH.T
-        # K R K^T; for R = r I, K R = r K exactly (the other products are zeros).
-        P += (K * Rn if scalar_noise else K @ Rn) @ K.T
+        if info != 0:
+            Kt = np.linalg.solve(S, PHt.T)
+        dx = residual @ Kt  # K r
+        # (I - K H) P (I - K H)^T + K R K^T (Joseph) equals P - K S K^T = P - P H^T K^T
+        # for this (optimal) gain; the latter is one product instead of five.
+        P = P - PHt @ Kt
         self.P = _symmetrized(P)
-        # x [+] dx (NominalState.boxplus), re-orthonormalizing R once it drifts.
+        # x [+] dx (NominalState.boxplus), re-orthonormalizing R once it drifts; the
+        # 3-vectors in Python floats (numpy's per-call cost would be most of the time).
         x = self.x
-        R = so3.exp(dx[TH_]) @ x.R
+        d = dx.tolist()
+        R = so3.exp(d[6:9]) @ x.R
         if abs(_det3(R) - 1.0) > 1e-9:
             R = so3.orthonormalize(R)
-        self.x = NominalState(x.p + dx[P_], x.v + dx[V_], R, x.b_a + dx[BA_],
-                              x.b_g + dx[BG_], x.c + dx[15:].reshape(N_LEGS, 3))
+        (px, py, pz), (vx, vy, vz) = x.p.tolist(), x.v.tolist()
+        (ax, ay, az), (gx, gy, gz) = x.b_a.tolist(), x.b_g.tolist()
+        self.x = NominalState(
+            np.array([px + d[0], py + d[1], pz + d[2]]), np.array([vx + d[3], vy + d[4], vz + d[5]]),
+            R, np.array([ax + d[9], ay + d[10], az + d[11]]),
+            np.array([gx + d[12], gy + d[13], gz + d[14]]), x.c + dx[15:].reshape(N_LEGS, 3))
         return dx
 
     def reset_contact(self, i: int, point: np.ndarray, std_m: float) -> None:

@@ -39,7 +39,7 @@ from .ekf import (
     V_,
     ErrorStateEkf,
     NominalState,
-    _kinematic_jacobian,
+    _kinematic_jacobian_world,
 )
 from .kinematics import LegKinematics
 from .momentum_observer import MomentumObserver, leg_contact_forces
@@ -56,6 +56,8 @@ N_JOINTS = 16
 _EYE3 = np.eye(3)
 _LEG_JOINTS = np.array([j for j in range(N_JOINTS) if j % 4 != 3])  # HAA, HFE, KFE
 _ALL_LEGS = np.arange(4)
+_ALL_USED = np.ones(4, dtype=bool)
+_ALL_USED.setflags(write=False)
 # Flat positions in a (27, 27) matrix of the diagonal of the velocity block and of the
 # four 3x3 contact blocks (row-major, leg by leg): written without per-block slicing.
 _V_DIAG = np.array([3, 4, 5]) * (DIM + 1)
@@ -149,6 +151,7 @@ class StateEstimator:
         self.desc = desc or load_description()
         self.kin = LegKinematics(self.desc, pin_model(self.desc.wheel))
         self.gravity_W = np.array([0.0, 0.0, -self.params.gravity_mps2])
+        self._minus_g = -self.params.gravity_mps2  # R^T g_W = -g R[2] (g_W along -z)
         self.ekf: ErrorStateEkf | None = None
         n = self.params.noise
         q = np.zeros(DIM)
@@ -158,6 +161,7 @@ class StateEstimator:
         q[BA_] = n.accel_bias_walk ** 2
         q[BG_] = n.gyro_bias_walk ** 2
         self._q_rate = np.diag(q)  # process noise per second, contact blocks excluded
+        self._noise_cache: dict[float, tuple] = {}
 
     # ------------------------------------------------------------------ initialization
     def initialize(self, q_joints: np.ndarray, accel: np.ndarray | None = None,
@@ -190,7 +194,7 @@ class StateEstimator:
         self.observer = MomentumObserver(p.momentum.gain_1ps)
         self.detector = ContactDetector(p.contact, np.ones(4, dtype=bool))
         self.slip = SlipDetector(p.slip)
-        self._used = np.ones(4, dtype=bool)
+        self._used = [True] * 4  # the legs the filter used at the last tick
         plane = fit_plane(x0.c, 1e-3) or Plane(np.array([0.0, 0.0, 1.0]), ground_height_m)
         self.terrain = TerrainPlaneEstimator(p.terrain, plane)
         self.terrain.reset(x0.c, plane)
@@ -252,65 +256,68 @@ class StateEstimator:
         omega_B = (imu[1] - x.b_g) if imu is not None else self._omega_B
         self._omega_B = omega_B
         n_W = self._steps.normal if self._steps.normal is not None else self.terrain.plane.normal
-        n_B = R.T @ n_W
-        v_pin = np.concatenate([R.T @ x.v, omega_B, dqj])
-        kin = self.kin.compute(qj, v_pin, R.T @ self.gravity_W, n_B)
+        n_B = n_W @ R  # R^T n_W
+        v_pin = np.concatenate([x.v @ R, omega_B, dqj])
+        kin = self.kin.compute(qj, v_pin, self._minus_g * R[2], n_B)  # R^T g_W
 
         # Contact forces and flags from the momentum observer.
-        residual = self.observer.step(kin.M, kin.C, kin.nle, v_pin, tauj, dt)
+        residual = self.observer.step(kin.M, kin.nle, v_pin, tauj, dt)
         f_W = leg_contact_forces(residual, kin.contact_jac_B) @ R.T
         # tau_ext = J^T f_ext with f_ext the ground's force on the robot.
         self._forces_W = f_W
-        fn = f_W @ n_W
         if self._ticks * dt < p.momentum.settle_s:
-            fn = np.full(4, np.nan)  # observer still converging: keep the flags
+            fn = [math.nan] * 4  # observer still converging: keep the flags
+        else:
+            fn = (f_W @ n_W).tolist()
         self._ticks += 1
-        flags, landed = self.detector.update(fn)
-        self._steps.update(time_s, dt, flags, landed, x.p + kin.contact_B @ R.T,
+        flags = self.detector.update_list(fn)
+        self._steps.update(time_s, dt, flags, lambda: x.p + kin.contact_B @ R.T,
                            self.terrain.plane)
         # A slipping wheel's contact point does not follow the rolling model: the filter
         # treats it like a leg in the air until it rolls again (then re-initializes it).
         # Only the tangential part is slip: a wheel on the ground cannot move along the
         # normal, so the normal part of J_c v is the estimate's own (mostly vertical base
         # velocity) error, common to all legs; counting it would drop every leg at once.
-        slip_vel = tangential(kin.contact_jac_B @ v_pin, n_B)
-        slip_speed = np.sqrt(np.add.reduce(slip_vel * slip_vel, axis=1))
-        slipping = self.slip.update(slip_speed, flags)
-        used = flags & ~slipping
-        touchdown = used & ~self._used
-        all_used = bool(used.all())
-        self._used = used
+        slipping = self.slip.update_list(_tangential_speeds(kin.contact_vel_B, n_B), flags)
+        used_l = [f and not s for f, s in zip(flags, slipping, strict=True)]
+        all_used = all(used_l)
+        touchdown = [u and not was for u, was in zip(used_l, self._used, strict=True)]
+        self._used = used_l
+        used = _ALL_USED if all_used else np.array(used_l, dtype=bool)
 
         # Prediction.
+        update = joints_fresh and any(used_l)
         if imu is not None:
-            # The rolling velocity split into its joint-rate part and its base-rate part
-            # (the filter propagates the latter with gyro - b_g, ekf module doc).
+            # The rolling velocities at the rate estimate and their derivative in it (the
+            # filter propagates the contact points with gyro - b_g, ekf module doc).
             if all_used:  # the common case: no masking needed
                 gmap, u_B = kin.rolling_gyro_map_B, kin.rolling_vel_B
             else:
                 gmap = np.where(used[:, None, None], kin.rolling_gyro_map_B, 0.0)
                 u_B = np.where(used[:, None], kin.rolling_vel_B, 0.0)
-            u_B = u_B - gmap @ omega_B
             Q = self._process_noise(dt, used, kin.rolling_dir_B @ R.T, dqj, all_used)
-            ekf.predict(imu[0], imu[1], u_B, dt, self.gravity_W, Q, gmap)
+            ekf.predict(imu[0], imu[1], u_B, dt, self.gravity_W, Q, gmap,
+                        symmetrize=not update)
 
         # Touch-down: the contact point restarts at its kinematic position.
-        if touchdown.any():
+        if any(touchdown):
             x = ekf.x
             kin_W = x.p + kin.contact_B @ x.R.T
-            for i in np.flatnonzero(touchdown):
-                ekf.reset_contact(int(i), kin_W[i], p.noise.touchdown_std_m)
+            for i in np.flatnonzero(touchdown).tolist():
+                ekf.reset_contact(i, kin_W[i], p.noise.touchdown_std_m)
 
         # Kinematic update with the legs in contact.
         legs = _ALL_LEGS if all_used else np.flatnonzero(used)
-        if joints_fresh and legs.size:
+        if update:
             x = ekf.x
             if all_used:  # no gather needed
                 w, s_kin = x.c - x.p, kin.contact_B
             else:
                 w, s_kin = x.c[legs] - x.p, kin.contact_B[legs]
-            res = (s_kin - w @ x.R).ravel()  # measured - predicted R^T (c_i - p)
-            H = _kinematic_jacobian(x.R, w, legs)
+            # measured - predicted R^T (c_i - p), rotated into W with its Jacobian (the
+            # same update for the isotropic noise r I, one product fewer).
+            res = (s_kin @ x.R.T - w).ravel()
+            H = _kinematic_jacobian_world(w, legs)
             ekf.update(res, H, self.params.noise.kinematics_std_m ** 2)  # R = r I
 
         x = ekf.x
@@ -329,51 +336,75 @@ class StateEstimator:
         filter uses (``all_used``: all of them), their rolling directions (4, 3) W, the
         joint rates dq (16,) [rad/s]."""
         n = self.params.noise
-        Q = self._q_rate * dt  # base and bias part, contact blocks zero
+        Q_base, lat_eye, swing_eye, extra = self._noise_terms(dt)
+        Q = Q_base.copy()
         Qf = Q.reshape(-1)  # a view, for the flat positions _V_DIAG, _CONTACT_BLOCKS
         # Specific-force error that grows with leg motion (EkfNoise.accel_motion_noise).
-        dq_legs = dq[_LEG_JOINTS]
-        rate2 = float(dq_legs @ dq_legs)
-        Qf[_V_DIAG] += n.accel_motion_noise ** 2 * rate2 * dt
-        lat = n.contact_slip_lateral ** 2 * dt
-        extra = (n.contact_slip_rolling ** 2 - n.contact_slip_lateral ** 2) * dt
-        swing = n.contact_swing ** 2 * dt
-        blocks = lat * _EYE3 + extra * roll_dir_W[:, :, None] * roll_dir_W[:, None, :]
+        if n.accel_motion_noise > 0.0:  # (zero by default: skip the joint rates)
+            dq_legs = dq[_LEG_JOINTS]
+            rate2 = float(dq_legs @ dq_legs)
+            Qf[_V_DIAG] += n.accel_motion_noise ** 2 * rate2 * dt
+        blocks = roll_dir_W[:, :, None] * (extra * roll_dir_W)[:, None, :]
+        blocks += lat_eye
         if not all_used:
-            blocks = np.where(flags[:, None, None], blocks, swing * _EYE3)
+            blocks = np.where(flags[:, None, None], blocks, swing_eye)
         Qf[_CONTACT_BLOCKS] = blocks.reshape(-1)
         return Q
+
+    def _noise_terms(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """The parts of :meth:`_process_noise` that depend on dt [s] only (cached: dt is
+        the same every tick): the base and bias part of Q (27, 27), the contact blocks'
+        lateral part and a swinging leg's block (3, 3), the rolling direction's extra
+        variance."""
+        terms = self._noise_cache.get(dt)
+        if terms is None:
+            n = self.params.noise
+            if len(self._noise_cache) > 64:
+                self._noise_cache.clear()
+            terms = self._noise_cache[dt] = (
+                self._q_rate * dt, n.contact_slip_lateral ** 2 * dt * _EYE3,
+                n.contact_swing ** 2 * dt * _EYE3,
+                (n.contact_slip_rolling ** 2 - n.contact_slip_lateral ** 2) * dt)
+            for a in terms[:3]:
+                a.setflags(write=False)
+        return terms
 
     def _output(self, time_s: float) -> EstimatorOutput:
         x = self.ekf.x
         plane = self.terrain.plane
-        flags = self.detector.flags.copy()
-        slipping = self.slip.flags.copy()
         pts = self._contact_pts
-        # Footprint centre projected onto the plane: Python floats (3-vectors: numpy's
-        # per-call cost is most of the time) but numpy's (BLAS) dot, for its rounding.
+        # Footprint centre projected onto the plane, and the plane's height under the base:
+        # Python floats (3-vectors: numpy's per-call cost would be most of the time).
         (ax, ay, az), (bx, by, bz), (cx, cy, cz), (dx, dy, dz) = pts.tolist()
-        centre = np.array([(ax + bx + cx + dx) / 4.0, (ay + by + cy + dy) / 4.0,
-                           (az + bz + cz + dz) / 4.0])
-        h = float(plane.normal @ centre) - plane.offset
-        (mx, my, mz), (nx, ny, nz) = centre.tolist(), plane.normal.tolist()
-        origin = np.array([mx - h * nx, my - h * ny, mz - h * nz])
+        mx, my, mz = (ax + bx + cx + dx) / 4.0, (ay + by + cy + dy) / 4.0, (az + bz + cz + dz) / 4.0
+        nx, ny, nz = plane.normal.tolist()
+        h = nx * mx + ny * my + nz * mz - plane.offset
+        px, py, _ = x.p.tolist()
         return EstimatorOutput(
             time_s=float(time_s), base_pos_m=x.p.copy(),
             base_quat_wxyz=so3.quat_wxyz_from_rot(x.R), base_linvel_mps=x.v.copy(),
             base_angvel_radps=self._omega_B.copy(), accel_bias_mps2=x.b_a.copy(),
-            gyro_bias_radps=x.b_g.copy(), covariance=self.ekf.P.copy(), contact=flags, slipping=slipping,
+            gyro_bias_radps=x.b_g.copy(), covariance=self.ekf.P.copy(),
+            contact=self.detector.flags.copy(), slipping=self.slip.flags.copy(),
             contact_force_n=self._forces_W.copy(), contact_points_m=pts.copy(),
             terrain_normal=plane.normal.copy(),
-            terrain_height_m=plane.height_at(x.p[0], x.p[1]),
+            terrain_height_m=(plane.offset - nx * px - ny * py) / nz,
             control_frame_rot=control_frame(plane.normal, x.R),
-            control_frame_origin_m=origin, rejected_imu_samples=self.rejected_imu,
-            rejected_joint_samples=self.rejected_joints)
+            control_frame_origin_m=np.array([mx - h * nx, my - h * ny, mz - h * nz]),
+            rejected_imu_samples=self.rejected_imu, rejected_joint_samples=self.rejected_joints)
 
 
-def tangential(vel: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """Rows of vel (k, 3) without their component along the unit normal (3,)."""
-    return vel - (vel @ normal)[:, None] * normal
+def _tangential_speeds(vel: np.ndarray, normal: np.ndarray) -> list[float]:
+    """Norms (k,) of the rows of vel (k, 3) without their component along the unit normal
+    (3,), in Python floats (four 3-vectors: numpy's per-call cost would be most of the
+    time)."""
+    nx, ny, nz = normal.tolist()
+    out = []
+    for vx, vy, vz in vel.tolist():
+        vn = vx * nx + vy * ny + vz * nz
+        tx, ty, tz = vx - vn * nx, vy - vn * ny, vz - vn * nz
+        out.append(math.sqrt(tx * tx + ty * ty + tz * tz))
+    return out
 
 
 def _finite(a: np.ndarray) -> bool:
@@ -394,9 +425,12 @@ def _valid_imu(accel, gyro) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def _valid_joints(q, dq, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    arrs = (np.asarray(q, dtype=float), np.asarray(dq, dtype=float),
-            np.asarray(tau, dtype=float))
-    for a in arrs:
-        if a.shape != (N_JOINTS,) or not _finite(a):
-            return None
+    arrs = q, dq, tau = (np.asarray(q, dtype=float), np.asarray(dq, dtype=float),
+                         np.asarray(tau, dtype=float))
+    if q.shape != (N_JOINTS,) or dq.shape != (N_JOINTS,) or tau.shape != (N_JOINTS,):
+        return None
+    # One finite sum for the three (see _finite); elementwise only if it is not.
+    if not (math.isfinite(sum(q.tolist()) + sum(dq.tolist()) + sum(tau.tolist()))
+            or all(bool(np.isfinite(a).all()) for a in arrs)):
+        return None
     return arrs

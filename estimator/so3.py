@@ -16,7 +16,7 @@ _SMALL = 1e-9
 def skew(w: np.ndarray) -> np.ndarray:
     """Cross-product matrix (3, 3) of ``w`` (3,): ``skew(w) @ x == cross(w, x)``."""
     x, y, z = w.tolist() if isinstance(w, np.ndarray) else w  # floats: no numpy scalars
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.array([0.0, -z, y, z, 0.0, -x, -y, x, 0.0]).reshape(3, 3)
 
 
 def exp(phi: np.ndarray) -> np.ndarray:
@@ -30,11 +30,11 @@ def exp(phi: np.ndarray) -> np.ndarray:
         a, b = math.sin(th) / th, (1.0 - math.cos(th)) / th2
     # I + a K + b K^2 with K^2 = phi phi^T - |phi|^2 I, written out (scalar arithmetic).
     bxy, bxz, byz = b * x * y, b * x * z, b * y * z
-    return np.array([
-        [1.0 - b * (y * y + z * z), bxy - a * z, bxz + a * y],
-        [bxy + a * z, 1.0 - b * (x * x + z * z), byz - a * x],
-        [bxz - a * y, byz + a * x, 1.0 - b * (x * x + y * y)],
-    ])
+    return np.array([  # flat, then reshaped: numpy converts a flat list faster
+        1.0 - b * (y * y + z * z), bxy - a * z, bxz + a * y,
+        bxy + a * z, 1.0 - b * (x * x + z * z), byz - a * x,
+        bxz - a * y, byz + a * x, 1.0 - b * (x * x + y * y),
+    ]).reshape(3, 3)
 
 
 def log(R: np.ndarray) -> np.ndarray:
@@ -64,19 +64,45 @@ def right_jacobian(phi: np.ndarray) -> np.ndarray:
     # I - a K + b K^2, K^2 = phi phi^T - |phi|^2 I.
     bxy, bxz, byz = b * x * y, b * x * z, b * y * z
     return np.array([
-        [1.0 - b * (y * y + z * z), bxy + a * z, bxz - a * y],
-        [bxy - a * z, 1.0 - b * (x * x + z * z), byz + a * x],
-        [bxz + a * y, byz - a * x, 1.0 - b * (x * x + y * y)],
-    ])
+        1.0 - b * (y * y + z * z), bxy + a * z, bxz - a * y,
+        bxy - a * z, 1.0 - b * (x * x + z * z), byz + a * x,
+        bxz + a * y, byz - a * x, 1.0 - b * (x * x + y * y),
+    ]).reshape(3, 3)
+
+
+def exp_and_left_jacobian(phi: np.ndarray, scale: float) -> np.ndarray:
+    """(2, 3, 3): ``exp(phi)`` and ``scale * Jl(phi)``, with the left Jacobian
+    ``Jl(phi) = exp(phi) Jr(phi) = Jr(phi)^T`` (one array: a product with both costs one
+    call)."""
+    x, y, z = phi.tolist() if isinstance(phi, np.ndarray) else phi
+    th2 = x * x + y * y + z * z
+    th = math.sqrt(th2)
+    # The coefficients of :func:`exp` and :func:`right_jacobian`, same thresholds.
+    s, co = math.sin(th), math.cos(th)
+    a, b = (1.0, 0.5) if th < _SMALL else (s / th, (1.0 - co) / th2)
+    c, d = (0.5, 1.0 / 6.0) if th < 1e-6 else ((1.0 - co) / th2, (th - s) / (th2 * th))
+    # I + a K + b K^2 (exp) and I + c K + d K^2 (Jl), K^2 = phi phi^T - |phi|^2 I.
+    xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
+    k = scale
+    return np.array([  # flat, then reshaped: numpy converts a flat list faster
+        1.0 - b * (yy + zz), b * xy - a * z, b * xz + a * y,
+        b * xy + a * z, 1.0 - b * (xx + zz), b * yz - a * x,
+        b * xz - a * y, b * yz + a * x, 1.0 - b * (xx + yy),
+        k * (1.0 - d * (yy + zz)), k * (d * xy - c * z), k * (d * xz + c * y),
+        k * (d * xy + c * z), k * (1.0 - d * (xx + zz)), k * (d * yz - c * x),
+        k * (d * xz - c * y), k * (d * yz + c * x), k * (1.0 - d * (xx + yy)),
+    ]).reshape(2, 3, 3)
 
 
 def quat_wxyz_from_rot(R: np.ndarray) -> np.ndarray:
     """Unit quaternion (4,) wxyz of ``R`` (3, 3), with w >= 0."""
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()  # floats: cheaper
     tr = r00 + r11 + r22
-    if tr > 0.0:
+    if tr > 0.0:  # (w > 0.5: no sign flip; normalized in Python floats)
         s = 2.0 * math.sqrt(tr + 1.0)
-        q = np.array([0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s])
+        w, x, y, z = 0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s
+        k = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+        return np.array([w * k, x * k, y * k, z * k])
     else:
         i = int(np.argmax([R[0, 0], R[1, 1], R[2, 2]]))
         j, k = (i + 1) % 3, (i + 2) % 3

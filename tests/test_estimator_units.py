@@ -62,6 +62,30 @@ def test_process_jacobian_matches_finite_differences() -> None:
     assert np.abs(F[15:, 6:9]).max() > 1e-3 and np.abs(F[15:, 12:15]).max() > 1e-4
 
 
+def test_predict_is_propagate_and_process_jacobian() -> None:
+    """ErrorStateEkf.predict (its shared-term arithmetic, contact velocities given at the
+    rate estimate) equals the model functions: propagate and F P F^T + Q."""
+    from estimator.ekf import ErrorStateEkf
+
+    rng = np.random.default_rng(9)
+    x = random_state(rng)
+    acc, gyro = np.array([0.3, -0.2, 9.9]), np.array([0.4, -0.3, 0.8])
+    u, dt = rng.normal(size=(4, 3)), 0.01
+    gmap = 0.1 * rng.normal(size=(4, 3, 3))
+    A = rng.normal(size=(DIM, DIM))
+    P0 = A @ A.T / DIM + 1e-3 * np.eye(DIM)
+    Q = np.diag(rng.uniform(1e-6, 1e-3, DIM))
+    for symmetrize in (True, False):
+        ekf = ErrorStateEkf(x, P0)
+        ekf.predict(acc, gyro, u + gmap @ (gyro - x.b_g), dt, G, Q, gmap, symmetrize=symmetrize)
+        ref = propagate(x, acc, gyro, u, dt, G, gmap)
+        np.testing.assert_allclose(ekf.x.boxminus(ref), 0.0, atol=1e-14)
+        F = process_jacobian(x, acc, gyro, dt, u, gmap)
+        np.testing.assert_allclose(ekf.P, F @ P0 @ F.T + Q, rtol=1e-12, atol=1e-15)
+        if symmetrize:
+            assert np.array_equal(ekf.P, ekf.P.T)
+
+
 def test_rolling_gyro_map_is_the_derivative_in_the_base_rate(kin: LegKinematics) -> None:
     """rolling_vel_B is affine in the base angular rate with slope rolling_gyro_map_B
     (finite differences), and a pitching base rolls the wheels (the map is not zero)."""
@@ -150,6 +174,10 @@ def test_rolling_velocity_without_slip_is_centre_velocity(kin: LegKinematics) ->
     res = kin.compute(q, v, -9.81 * up, up)
     slip = np.einsum("kij,j->ki", res.contact_jac_B, v)
     np.testing.assert_allclose(slip, -res.rolling_vel_B, atol=1e-9)
+    np.testing.assert_allclose(res.contact_vel_B, slip, atol=1e-12)
+    v_any = np.random.default_rng(5).normal(size=22)  # any motion: contact_vel_B is J_c v
+    res_any = kin.compute(q, v_any, -9.81 * up, up)
+    np.testing.assert_allclose(res_any.contact_vel_B, res_any.contact_jac_B @ v_any, atol=1e-12)
     np.testing.assert_allclose(res.rolling_vel_B[:, 0], 5.0 * DESC.wheel.radius_m, atol=1e-3)
 
 
@@ -176,6 +204,24 @@ def test_plane_fit_and_control_frame() -> None:
     for k in range(10):
         est.update(pts[(4 * k) % 20:(4 * k) % 20 + 4], np.ones(4, dtype=bool))
     assert np.degrees(np.arccos(est.plane.normal @ n_true)) < 0.1
+
+
+def test_plane_fit_normal_is_the_last_singular_vector() -> None:
+    """The closed-form normal equals the SVD's last right singular vector of the centred
+    points, for point clouds from flat to thick, in any orientation."""
+    rng = np.random.default_rng(12)
+    for thickness in (1e-7, 1e-4, 1e-2, 0.05):
+        for _ in range(20):
+            pts = np.column_stack([rng.uniform(-0.5, 0.5, 32), rng.uniform(-0.3, 0.3, 32),
+                                   thickness * rng.normal(size=32)])
+            tilt = so3.exp(0.5 * rng.normal(size=3))
+            pts = pts @ tilt.T + rng.normal(size=3)
+            plane = fit_plane(pts, 0.05)
+            vt = np.linalg.svd(pts - pts.mean(axis=0))[2]
+            n_ref = vt[2] if vt[2, 2] > 0 else -vt[2]
+            assert plane is not None
+            np.testing.assert_allclose(plane.normal, n_ref, atol=1e-12)
+            assert abs(plane.offset - n_ref @ pts.mean(axis=0)) < 1e-12
 
 
 def test_contact_hysteresis() -> None:
@@ -310,6 +356,59 @@ def test_ekf_update_scalar_noise_is_r_times_identity() -> None:
     assert np.array_equal(a.P, a.P.T)
 
 
+def test_momentum_observer_converges_to_the_external_force() -> None:
+    """On M dv = S^T tau + tau_ext - nle over each tick (M constant: the discrete
+    observer is exact there; tau is the torque applied over the tick that ends with v)
+    the residual follows r+ = (1 - K dt) r + K dt tau_ext: after 1 s at K = 60 /s it is
+    tau_ext; a step in tau_ext is followed with the observer's first-order lag."""
+    from estimator.momentum_observer import MomentumObserver
+
+    rng = np.random.default_rng(8)
+    A = rng.normal(size=(22, 22))
+    M = A @ A.T / 22 + np.eye(22)
+    nle, tau_ext = rng.normal(size=22), rng.normal(size=22)
+    obs, dt, gain = MomentumObserver(60.0), 0.0025, 60.0
+    v = rng.normal(size=22)
+    obs.step(M, nle, v, np.zeros(16), dt)  # the first call only records v
+
+    def tick(ext: np.ndarray) -> np.ndarray:
+        nonlocal v
+        tau = rng.normal(size=16)
+        drive = ext - nle
+        drive[6:] += tau
+        v = v + np.linalg.solve(M, drive) * dt
+        return obs.step(M, nle, v, tau, dt)
+
+    for _ in range(400):
+        r = tick(tau_ext)
+    np.testing.assert_allclose(r, tau_ext, atol=1e-9)
+    step = 0.5 * rng.normal(size=22)
+    for _ in range(12):
+        r = tick(tau_ext + step)
+    np.testing.assert_allclose(r, tau_ext + (1.0 - (1.0 - gain * dt) ** 12) * step, atol=1e-9)
+
+
+def test_kinematic_update_in_world_frame_is_the_same_update() -> None:
+    """With isotropic noise r I, the update with the measurement rotated into W
+    (residual R r_B, Jacobian R H_B) gives the same correction and covariance."""
+    from estimator.ekf import ErrorStateEkf, _kinematic_jacobian_world
+
+    rng = np.random.default_rng(10)
+    x = random_state(rng)
+    A = rng.normal(size=(DIM, DIM))
+    P0 = A @ A.T / DIM + 1e-3 * np.eye(DIM)
+    legs = np.array([0, 1, 3])
+    res_B = 0.01 * rng.normal(size=(3, 3))
+    H_W = _kinematic_jacobian_world(x.c[legs] - x.p, legs)
+    np.testing.assert_allclose(np.kron(np.eye(3), x.R.T) @ H_W, kinematic_jacobian(x, legs),
+                               atol=1e-15)
+    a, b = ErrorStateEkf(x, P0), ErrorStateEkf(x, P0)
+    dx_a = a.update(res_B.ravel(), kinematic_jacobian(x, legs), 0.004 ** 2)
+    dx_b = b.update((res_B @ x.R.T).ravel(), H_W, 0.004 ** 2)
+    np.testing.assert_allclose(dx_b, dx_a, rtol=1e-9, atol=1e-14)
+    np.testing.assert_allclose(b.P, a.P, rtol=1e-9, atol=1e-15)
+
+
 def test_leg_contact_forces_are_per_leg_least_squares() -> None:
     """The batched block-diagonal solve equals a least-squares solve leg by leg."""
     from estimator.momentum_observer import leg_contact_forces
@@ -333,17 +432,14 @@ def _crossing_run(events, params: TerrainParams | None = None, dt: float = 0.002
     n = np.array([0.25, 0.0, 1.0]) / math.hypot(0.25, 1.0)
     tilted = Plane(n, -0.1)
     sc = StepCrossing(params or TerrainParams())
-    prev = np.ones(4, dtype=bool)
     seen = {}
     for (t0, contact, z), (t1, _, _) in zip(events, events[1:] + [(events[-1][0] + dt, None, None)],
                                             strict=True):
         t = t0
         while t < t1 - 1e-12:
-            c = np.asarray(contact, dtype=bool)
-            landed = c & ~prev
             pts = np.column_stack([np.zeros(4), np.zeros(4), np.asarray(z, dtype=float)])
-            sc.update(t, dt, c, landed, pts, flat if t < tilt_after_s else tilted)
-            prev = c
+            sc.update(t, dt, [bool(c) for c in contact], lambda pts=pts: pts,
+                      flat if t < tilt_after_s else tilted)
             seen[round(t, 4)] = None if sc.normal is None else sc.normal.copy()
             t += dt
     return seen
