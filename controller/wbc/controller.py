@@ -84,8 +84,9 @@ def build_levels(dyn: Dynamics, contact: np.ndarray, ref: WbcReference,
 
     Priority 1 is split in two levels: its equalities (equations of motion, rolling
     constraint, zero swing forces) are always consistent, hence met exactly, and its
-    inequalities (torque limits, friction pyramid, and, beyond table 3.2, the knee
-    guard when ``knee_sign`` (4,) is given) come strictly after them.
+    inequalities (torque limits, friction pyramid, and, beyond table 3.2, the leg-joint
+    speed limits and the knee guard when ``knee_sign`` (4,) is given) come strictly
+    after them.
     """
     g = params.gains
     contact = np.asarray(contact, dtype=bool)
@@ -102,6 +103,9 @@ def build_levels(dyn: Dynamics, contact: np.ndarray, ref: WbcReference,
     if knee_sign is not None and params.knee_min_bend_rad > 0.0:
         p1_ineq.append(T.knee_bend(dyn, knee_sign, params.knee_min_bend_rad,
                                    params.knee_horizon_s))
+    if params.joint_speed_max_radps > 0.0:
+        p1_ineq.append(T.joint_speed_limits(dyn, params.joint_speed_max_radps,
+                                            params.joint_speed_horizon_s))
     if contact.any():
         p1_ineq.append(T.friction_pyramid(dyn, contact, params.friction_mu,
                                           params.min_normal_force_n))

@@ -88,6 +88,11 @@ class WbcParams:
         knee_min_bend_rad, knee_horizon_s: priority-1 knee guard (0 disables): each knee
             stays bent by at least this angle [rad], predicted knee_horizon_s [s] ahead
             (see :func:`controller.wbc.tasks.knee_bend`).
+        joint_speed_max_radps, joint_speed_horizon_s: priority-1 leg-joint speed limit
+            (0 disables), predicted joint_speed_horizon_s [s] ahead (see
+            :func:`controller.wbc.tasks.joint_speed_limits`): 6.5 rad/s, where the
+            drives' torque starts to fade (actuator_emulator SeaDriveParams: limit
+            7.5 rad/s, band 1.0 rad/s).
         gains, joint_gains: see :class:`TaskGains`, :class:`JointGains`.
     """
 
@@ -101,6 +106,8 @@ class WbcParams:
     rank_tol: float = 1e-9
     knee_min_bend_rad: float = 0.26  # ~15 deg
     knee_horizon_s: float = 0.05
+    joint_speed_max_radps: float = 6.5
+    joint_speed_horizon_s: float = 0.01
     gains: TaskGains = TaskGains()
     joint_gains: JointGains = JointGains()
 
@@ -113,5 +120,8 @@ class WbcParams:
         _positive("WbcParams", "rank_tol", self.rank_tol, allow_zero=False)
         _positive("WbcParams", "knee_min_bend_rad", self.knee_min_bend_rad)
         _positive("WbcParams", "knee_horizon_s", self.knee_horizon_s, allow_zero=False)
+        _positive("WbcParams", "joint_speed_max_radps", self.joint_speed_max_radps)
+        _positive("WbcParams", "joint_speed_horizon_s", self.joint_speed_horizon_s,
+                  allow_zero=False)
         if not 0.0 < self.torque_margin <= 1.0:
             raise ConfigError(f"WbcParams.torque_margin={self.torque_margin} must be in (0, 1]")

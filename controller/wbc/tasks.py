@@ -115,6 +115,28 @@ def knee_bend(dyn: Dynamics, bend_sign: np.ndarray, min_bend_rad: float,
     return InequalityTask("knee_bend", D, f)
 
 
+_LEG_V = np.array([6 + 4 * i + j for i in range(4) for j in range(3)])  # HAA HFE KFE rows of v
+
+
+def joint_speed_limits(dyn: Dynamics, max_radps: float, horizon_s: float) -> InequalityTask:
+    """Leg joints stay below the speed their drives give torque at (priority 1), 24 rows.
+
+    Per leg joint with rate dq: |dq + udot T| <= max_radps, T = ``horizon_s``. The
+    series-elastic drives fade their torque in the direction of motion to zero over
+    the last 1 rad/s before their 7.5 rad/s limit and brake beyond it; the ideal
+    actuators do not. Measured on drive_course's 0.20 m step, the cascade without this
+    asked up to 16 rad/s (58 ticks above 7.5 rad/s), and through the drives the robot
+    fell there.
+    """
+    T = float(horizon_s)
+    dq = dyn.v[_LEG_V]
+    D = np.zeros((24, NX))
+    D[np.arange(12), _LEG_V] = T
+    D[12 + np.arange(12), _LEG_V] = -T
+    vmax = float(max_radps)
+    return InequalityTask("joint_speed_limits", D, np.concatenate([vmax - dq, vmax + dq]))
+
+
 def friction_pyramid(dyn: Dynamics, contact: np.ndarray, mu: float,
                      min_normal_n: float = 0.0) -> InequalityTask:
     """Friction pyramid aligned with the terrain normal n and the rolling direction.
