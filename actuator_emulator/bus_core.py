@@ -62,6 +62,12 @@ FLAG_SIGNALS = {
     ErrorCode.BUS_ERROR: "err_bus_error",
 }
 SEA, WHEEL = np.arange(3), np.array([3])
+_STATE_NAME = {int(k): v for k, v in STATE_ON_WIRE.items()}
+_FLAG_CODES = tuple(int(code) for code in FLAG_SIGNALS)
+#: A STATE's fields in the order state_frames builds them.
+STATE_FIELDS = ("counter", "state", "mode", "q", "dq", "tau", "temperature",
+                *FLAG_SIGNALS.values())
+_MODE = {m.name: int(m) for m in Mode}
 
 
 def wrap_pi(x: float) -> float:
@@ -116,6 +122,11 @@ class BusEmulator:
         self.torque_nm = np.zeros(4)
         self.last_q = np.zeros(4)
         self.last_dq = np.zeros(4)
+        # Set by DriveGroup.attach: the drives live in the group's banks (this bus's
+        # slice), the group steps them; this core keeps the bus's CAN side.
+        self.group: DriveGroup | None = None
+        self._gi = 0
+        self._sfd_names: list[tuple[str, ...]] | None = None
 
     # -- CAN in ------------------------------------------------------------------
     def on_frame(self, msg: can.Message) -> FrameKind | None:
@@ -174,27 +185,39 @@ class BusEmulator:
             self.wheel = WheelDriveBank(1, wheel, fw, self.tick_s)
         return self.sea, self.wheel
 
-    def _command(self, counter: int | None) -> DriveCommand:
-        fields = []
+    def _command_lists(self, counter: int | None) -> tuple[list, ...]:
+        """The command each drive applies this tick, as lists of 4: mode ints, tau_ff,
+        q_des, dq_des, kp, kd, valid (a drive without one gets FREEZE zeros, not valid)."""
+        latest = counter is None
+        mode, tau, qd, dqd, kp, kd, valid = [], [], [], [], [], [], []
         for i in range(4):
-            f = self.commands[i].get(counter) if counter is not None else None
-            fields.append(f if f is not None else (self.latest[i] if counter is None else None))
-        valid = np.array([f is not None for f in fields])
-        for i, f in enumerate(fields):
-            if f is not None:
-                self.applied[i] = int(f["counter"])
-        if counter is not None:  # due, but not there: lost (one frame per leg, or per drive)
-            missing = int(4 - valid.sum())
+            f = self.latest[i] if latest else self.commands[i].get(counter)
+            if f is None:
+                valid.append(False)
+                mode.append(int(Mode.FREEZE))
+                tau.append(0.0)
+                qd.append(0.0)
+                dqd.append(0.0)
+                kp.append(0.0)
+                kd.append(0.0)
+                continue
+            self.applied[i] = int(f["counter"])
+            valid.append(True)
+            mode.append(_MODE[f["mode"]])
+            tau.append(float(f["tau_ff"]))
+            qd.append(float(f["q_ref"]))
+            dqd.append(float(f["dq_ref"]))
+            kp.append(float(f["kp"]))
+            kd.append(float(f["kd"]))
+        if not latest:  # due, but not there: lost (one frame per leg, or per drive)
+            missing = valid.count(False)
             self.counters.dropped += missing if self.layout == "per_drive" else int(missing > 0)
-        f0 = {"mode": "FREEZE", "q_ref": 0.0, "dq_ref": 0.0, "tau_ff": 0.0, "kp": 0.0, "kd": 0.0}
-        g = [f if f is not None else f0 for f in fields]
-        return DriveCommand(
-            mode=np.array([int(Mode[x["mode"]]) for x in g], dtype=np.int64),
-            tau_ff=np.array([float(x["tau_ff"]) for x in g]),
-            q_des=np.array([float(x["q_ref"]) for x in g]),
-            dq_des=np.array([float(x["dq_ref"]) for x in g]),
-            kp=np.array([float(x["kp"]) for x in g]), kd=np.array([float(x["kd"]) for x in g]),
-            valid=valid)
+        return mode, tau, qd, dqd, kp, kd, valid
+
+    def _command(self, counter: int | None) -> DriveCommand:
+        mode, tau, qd, dqd, kp, kd, valid = self._command_lists(counter)
+        return DriveCommand(np.array(mode, dtype=np.int64), np.array(tau), np.array(qd),
+                            np.array(dqd), np.array(kp), np.array(kd), np.array(valid))
 
     def step(self, t_s: float, q: np.ndarray, dq: np.ndarray,
              counter: int | None) -> DriveCouplingOutput:
@@ -211,6 +234,8 @@ class BusEmulator:
         """The tick instant t_s (arguments as :meth:`step`): the drives take the command and
         sample their state; :meth:`state_frames` then reports the state at t_s, before the
         (costlier) integration over the tick in :meth:`finish_tick`."""
+        if self.group is not None:
+            raise RuntimeError(f"bus {self.bus}: its drives step in a DriveGroup (use the group)")
         q, dq = np.asarray(q, float), np.asarray(dq, float)
         sea, wheel = self._banks(q)
         self.torque_nm = np.concatenate([sea.status.joint_torque_nm if sea.status else
@@ -235,6 +260,8 @@ class BusEmulator:
 
     def prepare(self, q: np.ndarray) -> None:
         """Power the drives up at the joint state of the first tick (and apply words sent before)."""
+        if self.group is not None:
+            raise RuntimeError(f"bus {self.bus}: its drives step in a DriveGroup (use the group)")
         if self.sea is None:
             self._banks(np.asarray(q, float))
             self.last_q = np.asarray(q, float).copy()
@@ -244,17 +271,55 @@ class BusEmulator:
     def sim_ready(self) -> bool:
         return self.sea is not None
 
+    def _fw_index(self) -> tuple[tuple[int, int, int], int]:
+        """This bus's drives in its banks: SEA indices (HAA, HFE, KFE), wheel index."""
+        g = self._gi
+        return (3 * g, 3 * g + 1, 3 * g + 2), g
+
+    def _fw_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Firmware state, errors and temperature of the four drives, (4,) each."""
+        assert self.sea is not None and self.wheel is not None
+        sf, wf = self.sea.fw, self.wheel.fw
+        if self.group is None:
+            return (np.concatenate([sf.state, wf.state]), np.concatenate([sf.errors, wf.errors]),
+                    np.concatenate([sf.temperature_c, wf.temperature_c]))
+        si, wi = self._fw_index()
+        si = list(si)
+        return (np.append(sf.state[si], wf.state[wi]), np.append(sf.errors[si], wf.errors[wi]),
+                np.append(sf.temperature_c[si], wf.temperature_c[wi]))
+
+    def _fw_lists(self) -> tuple[list[int], list[int], list[float]]:
+        """As :meth:`_fw_arrays`, as lists."""
+        assert self.sea is not None and self.wheel is not None
+        sf, wf = self.sea.fw, self.wheel.fw
+        if self.group is None:
+            return (sf.state.tolist() + wf.state.tolist(), sf.errors.tolist() + wf.errors.tolist(),
+                    sf.temperature_c.tolist() + wf.temperature_c.tolist())
+        a, g = 3 * self._gi, self._gi
+        return (sf.state[a:a + 3].tolist() + wf.state[g:g + 1].tolist(),
+                sf.errors[a:a + 3].tolist() + wf.errors[g:g + 1].tolist(),
+                sf.temperature_c[a:a + 3].tolist() + wf.temperature_c[g:g + 1].tolist())
+
+    def _state_fd_names(self) -> list[tuple[str, ...]]:
+        """Per drive, STATE_FD's prefixed signal names in STATE_FIELDS order."""
+        names = self._sfd_names
+        if names is None:
+            by_plain = [dict((p, q) for q, p in d)
+                        for d in self.codec.leg_signal_names(FrameKind.STATE_FD)]
+            names = self._sfd_names = [tuple(d[f] for f in STATE_FIELDS) for d in by_plain]
+        return names
+
     def all_operational(self) -> bool:
         if self.sea is None or self.wheel is None:
             return False
-        return bool((self.sea.fw.state == DriveState.OPERATIONAL).all()
-                    and (self.wheel.fw.state == DriveState.OPERATIONAL).all())
+        return bool((self._fw_arrays()[0] == DriveState.OPERATIONAL).all())
 
     def health(self) -> dict[str, dict[str, object]]:
         """Per drive: firmware state, error names, temperature."""
         if self.sea is None or self.wheel is None:
             return {}
-        fw = [(self.sea.fw, i) for i in range(3)] + [(self.wheel.fw, 0)]
+        si, wi = self._fw_index() if self.group is not None else ((0, 1, 2), 0)
+        fw = [(self.sea.fw, i) for i in si] + [(self.wheel.fw, wi)]
         return {f"{self.bus}_{name}": {
             "state": DriveState(int(f.state[i])).name,
             "errors": [c.name for c in FLAG_SIGNALS if int(f.errors[i]) & int(c)],
@@ -266,8 +331,16 @@ class BusEmulator:
         if not self.pending_words.any() or self.sea is None or self.wheel is None:
             return
         words, self.pending_words = self.pending_words, np.zeros(4, dtype=np.int64)
-        self.sea.fw.control(words[SEA])
-        self.wheel.fw.control(words[WHEEL])
+        if self.group is None:
+            self.sea.fw.control(words[SEA])
+            self.wheel.fw.control(words[WHEEL])
+            return
+        # The group's banks hold every bus's drives: NONE (a no-op) for the others.
+        si, wi = self._fw_index()
+        ws, ww = np.zeros(self.sea.n, dtype=np.int64), np.zeros(self.wheel.n, dtype=np.int64)
+        ws[list(si)], ww[wi] = words[SEA], words[3]
+        self.sea.fw.control(ws)
+        self.wheel.fw.control(ww)
 
     # -- CAN out -----------------------------------------------------------------
     def state_frames(self, counter: int, sim_time_s: float) -> list[can.Message]:
@@ -277,26 +350,112 @@ class BusEmulator:
         if sea is None or wheel is None:
             return []
         q_m, dq_m = self.encoders.measure(self.last_q, self.last_dq)
-        states = np.concatenate([sea.fw.state, wheel.fw.state])
-        errors = np.concatenate([sea.fw.errors, wheel.fw.errors])
-        temps = np.concatenate([sea.fw.temperature_c, wheel.fw.temperature_c])
-        modes = [self.latest[i]["mode"] if self.latest[i] else "FREEZE" for i in range(4)]
-        drives = []
-        for i, name in enumerate(DRIVE_NAMES):
-            q_wire = wrap_pi(float(q_m[i])) if name == "WHEEL" else float(q_m[i])
-            fields = {
-                "counter": counter & 0xFF, "state": STATE_ON_WIRE[DriveState(int(states[i]))],
-                "mode": modes[i], "q": q_wire, "dq": clamp(dq_m[i], -60.0, 60.0),
-                "tau": clamp(self.torque_nm[i], -100.0, 100.0),
-                "temperature": clamp(temps[i], -40.0, 215.0),
-            }
-            for code, sig in FLAG_SIGNALS.items():
-                fields[sig] = int(bool(int(errors[i]) & int(code)))
-            drives.append(fields)
+        states, errors, temps = self._fw_lists()
+        q_m, dq_m, tau = q_m.tolist(), dq_m.tolist(), self.torque_nm.tolist()
+        latest = self.latest
+        c = counter & 0xFF
+        rows = []
+        for i in range(4):
+            e = errors[i]
+            # Order of STATE_FIELDS; the wheel's encoder is single-turn on the wire.
+            rows.append((c, _STATE_NAME[states[i]], latest[i]["mode"] if latest[i] else "FREEZE",
+                         wrap_pi(q_m[i]) if i == 3 else q_m[i], clamp(dq_m[i], -60.0, 60.0),
+                         clamp(tau[i], -100.0, 100.0), clamp(temps[i], -40.0, 215.0),
+                         *[1 if e & code else 0 for code in _FLAG_CODES]))
         if self.layout == "per_leg":
-            out = [self.codec.encode_leg_state(self.bus, drives, timestamp=sim_time_s)]
+            fields = {}
+            for names, row in zip(self._state_fd_names(), rows, strict=True):
+                fields.update(zip(names, row, strict=True))
+            out = [self.codec.encode_leg_fields(FrameKind.STATE_FD, self.bus, fields,
+                                                timestamp=sim_time_s)]
         else:
-            out = [m for name, fields in zip(DRIVE_NAMES, drives, strict=True)
-                   for m in self.codec.encode_state(self.bus, name, fields, timestamp=sim_time_s)]
+            out = [m for name, row in zip(DRIVE_NAMES, rows, strict=True)
+                   for m in self.codec.encode_state(self.bus, name, dict(zip(STATE_FIELDS, row, strict=True)),
+                                                    timestamp=sim_time_s)]
         self.counters.frames_tx += len(out)
         return out
+
+
+class DriveGroup:
+    """The drives of several buses stepped as one bank of SEA drives and one of wheel
+    drives (3 and 1 per bus, in the order of ``cores``), while each bus keeps its own
+    CAN side, counters, encoders and health in its :class:`BusEmulator`.
+
+    Why: a bank's per-tick cost is mostly per call (firmware load/store, list and array
+    conversions), not per drive; one process serving four buses stepped eight small
+    banks per tick. Each drive's arithmetic is the same as in its bus's own banks (the
+    drives are independent), so the results are bitwise the same. Per-drive faults go
+    through the banks as before (``sea.fw`` / ``wheel.fw``, drive ``3 i + j`` / ``i``
+    of bus ``i``); :meth:`BusEmulator.health` reports each bus's slice.
+    """
+
+    def __init__(self, cores: list[BusEmulator]) -> None:
+        self.cores = cores
+        self.sea: SeaDriveBank | None = None
+        self.wheel: WheelDriveBank | None = None
+        for i, core in enumerate(cores):
+            if core.sea is not None or core.group is not None:
+                raise RuntimeError(f"bus {core.bus}: drives already powered or grouped")
+            core.group, core._gi = self, i
+        c0 = cores[0]
+        self.tick_s = c0.tick_s
+        self._sea_idx = [4 * i + j for i in range(len(cores)) for j in range(3)]
+        self._wheel_idx = [4 * i + 3 for i in range(len(cores))]
+
+    @property
+    def n(self) -> int:
+        return 4 * len(self.cores)
+
+    def prepare(self, q: np.ndarray) -> None:
+        """Power every drive up at the joint state ``q`` (4 per core, in core order) of
+        the first tick, and apply the control words sent before."""
+        if self.sea is not None:
+            return
+        q = np.asarray(q, float)
+        si, wi = self._sea_idx, self._wheel_idx
+        sea, wheel, fw = self.cores[0]._params
+        lo = np.concatenate([c._limits[0] for c in self.cores])
+        hi = np.concatenate([c._limits[1] for c in self.cores])
+        self.sea = SeaDriveBank(len(si), sea, fw, self.tick_s, q0_rad=q[si], q_min_rad=lo[si],
+                                q_max_rad=hi[si])
+        self.wheel = WheelDriveBank(len(wi), wheel, fw, self.tick_s)
+        for i, core in enumerate(self.cores):
+            core.sea, core.wheel = self.sea, self.wheel
+            core.last_q = q[4 * i:4 * i + 4].copy()
+            core.apply_control_words_now()
+
+    def begin_tick(self, t_s: float, q: np.ndarray, dq: np.ndarray, counter: int | None) -> None:
+        """:meth:`BusEmulator.begin_tick` of every core at once; ``q``, ``dq`` (4 per core)."""
+        assert self.sea is not None and self.wheel is not None
+        sea, wheel = self.sea, self.wheel
+        q, dq = np.asarray(q, float), np.asarray(dq, float)
+        ql, dql = q.tolist(), dq.tolist()
+        ts = sea.status.joint_torque_nm.tolist() if sea.status else [0.0] * sea.n
+        tw = wheel.status.joint_torque_nm.tolist() if wheel.status else [0.0] * wheel.n
+        sc: list[list] = [[] for _ in range(7)]
+        wc: list[list] = [[] for _ in range(7)]
+        sw: list[int] = []
+        ww: list[int] = []
+        for i, core in enumerate(self.cores):
+            core.torque_nm = np.array(ts[3 * i:3 * i + 3] + tw[i:i + 1])
+            core.last_q, core.last_dq = q[4 * i:4 * i + 4].copy(), dq[4 * i:4 * i + 4].copy()
+            cmd = core._command_lists(counter)
+            for dst, src in zip(sc, cmd, strict=True):
+                dst += src[:3]
+            for dst, src in zip(wc, cmd, strict=True):
+                dst.append(src[3])
+            words = core.pending_words.tolist()
+            core.pending_words = np.zeros(4, dtype=np.int64)
+            sw += words[:3]
+            ww.append(words[3])
+        si, wi = self._sea_idx, self._wheel_idx
+        sea.begin_lists(t_s, [ql[j] for j in si], [dql[j] for j in si], tuple(sc), sw)
+        wheel.begin_lists(t_s, [ql[j] for j in wi], [dql[j] for j in wi], tuple(wc), ww)
+
+    def finish_tick(self) -> DriveCouplingOutput:
+        """Integrate the tick :meth:`begin_tick` opened: what the drives apply, 4 per core."""
+        assert self.sea is not None and self.wheel is not None
+        out_s = self.sea.finish()
+        out_w = self.wheel.finish()
+        return DriveCouplingOutput.scatter(self.n, [(np.array(self._sea_idx), out_s),
+                                                    (np.array(self._wheel_idx), out_w)])

@@ -15,11 +15,11 @@ Per tick k (lockstep): the plant's joint state of tick k arrives; the drives wai
 the master's command of tick k-1 (stamped (k-1) mod 256; at k = 0 the bring-up command,
 stamped 255) on every bus, take it and sample their state at the tick instant; the
 STATE(k) frames go out right away (the master's SYNC(k) finds them on the bus, and the
-locomotion loop computes while the drives integrate), followed by one Zenoh
-``states_sent`` message: the master's barrier, one wake-up instead of one per frame;
-then the drives integrate over [k, k+1] and send the plant what they apply (one
-message for the four buses). In
-realtime nobody waits: the newest command applies, the watchdog runs. Every frame on a
+locomotion loop computes while the drives integrate), bus by bus in BUS_NAMES order:
+the master waits on the last bus's socket, one wake-up per tick and no barrier
+message (likewise the drives on the master's COMMAND frames); then the drives
+integrate over [k, k+1] and send the plant what they apply (one message for the four
+buses). In realtime nobody waits: the newest command applies, the watchdog runs. Every frame on a
 bus is logged with sim time to ``can/<bus>.log``.
 """
 
@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from actuator_emulator.bus_core import BusEmulator
+from actuator_emulator.bus_core import BusEmulator, DriveGroup
 from actuator_emulator.protocol.buses import mission_layout, open_mission_bus
 from actuator_emulator.protocol.busload import frame_time_s
 from actuator_emulator.protocol.canlog import CanRunLog
@@ -40,7 +40,7 @@ from actuator_emulator.protocol.codec import BUS_NAMES, CanCodec, FrameKind
 from actuator_emulator.protocol.multiplex import Multiplexer
 from robot_sim.description import load_description
 from rwlink.keys import key
-from rwlink.messages import JointCommand, JointState, TickAck
+from rwlink.messages import JointCommand, JointState
 from rwlink.node_context import NodeContext
 from rwlink.participant import solve_ms_percentiles
 from rwlink.session import NodeIO
@@ -133,16 +133,18 @@ class DrivesNode:
             core = BusEmulator(bus, codec, desc.position_lower[j], desc.position_upper[j],
                                ctx.rng(b), ctx.tick_s, layout=self.layout)
             self.shells[bus] = BusShell(bus, core, canbus, canlog)
+        # The drives of every bus step as one SEA bank and one wheel bank (DriveGroup):
+        # per-bank call overhead, not the per-drive arithmetic, was most of the step.
+        self.group = DriveGroup([sh.core for sh in self.shells.values()])
+        self.joints = np.concatenate([np.arange(16)[sh.joints] for sh in self.shells.values()])
         self.publish = io.publisher("output")
         self.answered: dict[int, JointCommand] = {}
         self.mux = Multiplexer(dict(canbuses))
         io.subscribe(key(ctx.run_id, "world", "plant", "joint_state"), JointState, self.mux.post)
-        # Lockstep barrier: the master announces on Zenoh that its COMMAND frames of a
-        # tick are out, so the drives wait for one wake-up instead of one per frame.
-        master_host, _, master_node = str(ctx.params.get("master", "lpc/controller")).partition("/")
-        io.subscribe(key(ctx.run_id, master_host, master_node, "commands_sent"), TickAck,
-                     self.mux.post)
-        self.publish_states_sent = io.publisher("states_sent")
+        # Lockstep barrier: the master sends its COMMAND frames of a tick bus by bus in
+        # BUS_NAMES order, so the drives wait on the last bus still missing its command
+        # (one wake-up per tick; no wake-up per frame, no extra message).
+        self.order = [b for b in BUS_NAMES if b in self.shells]
         self.tick = -1  # last tick advanced
         self.sim_time_s = 0.0
         for bus, sh in self.shells.items():
@@ -197,8 +199,6 @@ class DrivesNode:
                              self.sim_time_s)
                 if ev[0] == "can":
                     self._on_can(ev[1], ev[2])
-                elif isinstance(ev[1], TickAck):
-                    continue  # a wake-up only; the frames themselves are what count
                 elif ev[1].tick <= self.tick:
                     if ev[1].tick in self.answered:  # the plant is still waiting
                         self.publish(self.answered[ev[1].tick])
@@ -216,8 +216,8 @@ class DrivesNode:
     def _advance(self, js: JointState, lockstep: bool) -> None:
         q, dq = np.asarray(js.q_rad), np.asarray(js.dq_radps)
         shells = self.shells.values()
-        for sh in shells:
-            sh.core.prepare(q[sh.joints])
+        qg, dqg = q[self.joints], dq[self.joints]
+        self.group.prepare(qg)
         self.sim_time_s = t = js.sim_time_s
         counter = (js.tick - 1) & 0xFF
         if lockstep and not self._await_commands(counter, js.tick):
@@ -227,29 +227,32 @@ class DrivesNode:
         # Sample at the tick (the SYNC instant) and transmit right away, on every bus,
         # so the master's SYNC(k) finds STATE(k) already there instead of costing a
         # round trip; a SYNC(k) repeated because STATE(k) got lost is answered again.
+        # A bus's step time is its share of the group's drive step plus its own frames.
+        t0 = time.perf_counter()
+        self.group.begin_tick(t, qg, dqg, c)
+        share_ms = (time.perf_counter() - t0) * 1e3 / len(self.shells)
         for sh in shells:
             t0 = time.perf_counter()
-            sh.core.begin_tick(t, q[sh.joints], dq[sh.joints], c)
             frames = sh.core.state_frames(self.tick & 0xFF, t)
-            sh.step_ms.append((time.perf_counter() - t0) * 1e3)
+            sh.step_ms.append((time.perf_counter() - t0) * 1e3 + share_ms)
             # per_drive: the master's SYNC(k) of every tick finds STATE(k) sent already;
             # per_leg has no such SYNC: any SYNC(k) re-requests a lost STATE_FD(k).
             sh.sync_answered = self.layout == "per_leg"
             sh.send(frames, t)
-        if lockstep:  # the master's barrier: STATE(k) of every bus is in its sockets now
-            self.publish_states_sent(TickAck(js.tick, js.tick))
-        outs = []
+        t0 = time.perf_counter()
+        out = self.group.finish_tick()
+        share_ms = (time.perf_counter() - t0) * 1e3 / len(self.shells)
         for sh in shells:
-            t0 = time.perf_counter()
-            outs.append(sh.core.finish_tick())
-            sh.step_ms[-1] += (time.perf_counter() - t0) * 1e3
+            sh.step_ms[-1] += share_ms
         # One message for every bus served here: the plant's clock waits for all of them
         # anyway, and a delivery per bus would cost both ends a wake-up each.
-        if len(outs) == len(BUS_NAMES):
-            cols = {f: np.concatenate([getattr(o, f) for o in outs]).tolist()
-                    for f in ("q_des", "dq_des", "tau_ff", "kp", "kd")}
-            msg = JointCommand(js.tick, js.tick, cols["q_des"], cols["dq_des"], cols["tau_ff"],
-                               cols["kp"], cols["kd"])
+        if len(self.shells) == len(BUS_NAMES):
+            cols = []
+            for f in (out.q_des, out.dq_des, out.tau_ff, out.kp, out.kd):
+                a = np.empty(16)
+                a[self.joints] = f  # group order -> joint order
+                cols.append(a.tolist())
+            msg = JointCommand(js.tick, js.tick, *cols)
             self.publish(msg)
             self.answered[js.tick] = msg
             if len(self.answered) > 64:
@@ -273,12 +276,13 @@ class DrivesNode:
                 first = False
             io.heartbeat("waiting", tick, self.sim_time_s, f"commands {counter}")
             later = []
-            # Woken by the master's barrier (or a joint state); CAN is drained then.
-            for ev in self.mux.poll(0.02, wake_on_can=False):
+            # Woken by the last bus's COMMAND (the barrier, see __init__) or a joint state;
+            # every bus is drained then.
+            last = next((b for b in reversed(self.order)
+                         if not self.shells[b].core.has_commands(counter)), None)
+            for ev in self.mux.poll(0.02, wake_on_can=False, wake_on=last):
                 if ev[0] == "can":
                     self._on_can(ev[1], ev[2])
-                elif isinstance(ev[1], TickAck):
-                    continue
                 else:
                     later.append(ev)  # a later joint state: for after this tick
             self.mux.deferred.extend(later)

@@ -40,6 +40,10 @@ NEXT_WORD = {"SWITCH_ON_DISABLED": "ENABLE", "READY_TO_SWITCH_ON": "ENABLE",
              "NOT_READY_TO_SWITCH_ON": "NONE"}
 
 
+#: A drive's COMMAND fields (but the counter) in the order command_frames builds them.
+COMMAND_FIELDS = ("mode", "control", "q_ref", "dq_ref", "tau_ff", "kp", "kd")
+
+
 class BringUpError(RollerwalkError):
     """Drives did not reach OPERATION_ENABLED; the message names them."""
 
@@ -87,6 +91,15 @@ class DriveMaster:
         self._tau = np.zeros(N)
         self._wheel_turns = np.zeros(4)
         self._wheel_raw = np.full(4, np.nan)
+        self._cfd_names: list[tuple[str, ...]] | None = None
+
+    def _command_fd_names(self) -> list[tuple[str, ...]]:
+        """Per drive, COMMAND_FD's prefixed signal names in COMMAND_FIELDS order."""
+        if self._cfd_names is None:
+            by_plain = [{p: q for q, p in d}
+                        for d in self.codec.leg_signal_names(FrameKind.COMMAND_FD)]
+            self._cfd_names = [tuple(d[f] for f in COMMAND_FIELDS) for d in by_plain]
+        return self._cfd_names
 
     # -- frames in -----------------------------------------------------------------
     def on_frame(self, bus: str, msg: can.Message) -> None:
@@ -163,30 +176,27 @@ class DriveMaster:
         OPERATION_ENABLED). Setpoints are clipped into what the DBC can carry.
         """
         b = BUS_NAMES.index(bus)
-        drives = []
-        for i, name in enumerate(DRIVE_NAMES):
-            j = 4 * b + i
-            q = float(q_des[j])
-            if name == "WHEEL":
-                q = (q + math.pi) % (2 * math.pi) - math.pi
-            fields = {
-                "counter": counter & 0xFF, "mode": mode,
-                "control": control or NEXT_WORD.get(self.health[j].state, "ENABLE"),
-                "q_ref": clamp(q, -4 * math.pi, 4 * math.pi),
-                "dq_ref": clamp(dq_des[j], -60.0, 60.0),
-                "tau_ff": clamp(tau_ff[j], -100.0, 100.0),
-                "kp": clamp(kp[j], 0.0, 1000.0),
-                "kd": clamp(kd[j], 0.0, 50.0),
-            }
-            drives.append(fields)
+        j0 = 4 * b
+        q4, dq4, tau4, kp4, kd4 = (np.asarray(x, float)[j0:j0 + 4].tolist()
+                                   for x in (q_des, dq_des, tau_ff, kp, kd))
+        q4[3] = (q4[3] + math.pi) % (2 * math.pi) - math.pi  # the wheel: single-turn
+        health = self.health
+        rows = [(mode, control or NEXT_WORD.get(health[j0 + i].state, "ENABLE"),
+                 clamp(q4[i], -4 * math.pi, 4 * math.pi), clamp(dq4[i], -60.0, 60.0),
+                 clamp(tau4[i], -100.0, 100.0), clamp(kp4[i], 0.0, 1000.0),
+                 clamp(kd4[i], 0.0, 50.0)) for i in range(4)]
         if self.layout == "per_leg":
-            for d in drives:
-                del d["counter"]
-            us = int(round(sim_time_s * 1e6))
-            out = [self.codec.encode_leg_command(bus, counter, us, drives, timestamp=sim_time_s)]
+            fields = {"counter": counter % 256, "sim_time_us": int(round(sim_time_s * 1e6)) % 2**32}
+            for names, row in zip(self._command_fd_names(), rows, strict=True):
+                fields.update(zip(names, row, strict=True))
+            out = [self.codec.encode_leg_fields(FrameKind.COMMAND_FD, bus, fields,
+                                                timestamp=sim_time_s)]
         else:
-            out = [m for name, fields in zip(DRIVE_NAMES, drives, strict=True)
-                   for m in self.codec.encode_command(bus, name, fields, timestamp=sim_time_s)]
+            c = counter & 0xFF
+            out = [m for name, row in zip(DRIVE_NAMES, rows, strict=True)
+                   for m in self.codec.encode_command(
+                       bus, name, {"counter": c, **dict(zip(COMMAND_FIELDS, row, strict=True))},
+                       timestamp=sim_time_s)]
         self.counters.frames_tx += len(out)
         return out
 

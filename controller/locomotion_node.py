@@ -37,7 +37,7 @@ from controller.loop_shell import (
 )
 from robot_sim.description import load_description
 from rwlink.keys import key
-from rwlink.messages import ImuSample, TickAck
+from rwlink.messages import ImuSample
 from rwlink.node_context import NodeContext
 from rwlink.participant import LoopStats
 from rwlink.session import NodeIO
@@ -63,12 +63,6 @@ class LocomotionLoop:
                                self.publish_state)
         self.mux = Multiplexer(buses)
         io.subscribe(key(ctx.run_id, "world", "plant", "imu"), ImuSample, self.mux.post)
-        # Lockstep barrier: the drives announce that their STATE frames of a tick are out,
-        # so the loop waits for one wake-up instead of one per frame (sixteen per tick).
-        drives_host, _, drives_node = str(ctx.params.get("drives", "world/drives")).partition("/")
-        io.subscribe(key(ctx.run_id, drives_host, drives_node, "states_sent"), TickAck,
-                     self.mux.post)
-        self.publish_sent = io.publisher("commands_sent")
         self.stats_master = LoopStats()
         self.last_frames: list[tuple[str, Any]] = []
         self.tick = -1
@@ -85,17 +79,18 @@ class LocomotionLoop:
         for b in BUS_NAMES:
             self._send(b, [self.master.sync_frame(counter, self.sim_time_s)])
 
-    def _pump(self, timeout_s: float, wake_on_can: bool = True) -> list[ImuSample]:
+    def _pump(self, timeout_s: float, wake_on_can: bool = True,
+              wake_on: str | None = None) -> list[ImuSample]:
         """Hand every CAN frame to the master; return the IMU samples that arrived."""
         samples = []
-        for ev in self.mux.poll(timeout_s, wake_on_can):
+        for ev in self.mux.poll(timeout_s, wake_on_can, wake_on):
             # A flood of frames (realtime, behind the wall clock) must not silence us.
             self.io.heartbeat("running" if self.tick >= 0 else "starting", self.tick,
                               self.sim_time_s)
             if ev[0] == "can":
                 self.master.on_frame(ev[1], ev[2])
             elif isinstance(ev[1], ImuSample):
-                samples.append(ev[1])  # (a TickAck is a wake-up only)
+                samples.append(ev[1])
         return samples
 
     def _defer(self, samples: list[ImuSample]) -> None:
@@ -167,8 +162,12 @@ class LocomotionLoop:
         while missing := self.master.missing(k):
             if self.io.stop_requested.is_set():
                 return False
-            if lockstep:  # woken by the drives' barrier (or an IMU sample); CAN drained then
-                self._defer(self._pump(0.02, wake_on_can=False))
+            if lockstep:
+                # Lockstep barrier: the drives send STATE(k) bus by bus in BUS_NAMES order,
+                # so the loop waits on the last bus still missing (one wake-up, not one per
+                # frame, and no extra message); every bus is drained then.
+                last = BUS_NAMES[max(missing) // 4]
+                self._defer(self._pump(0.02, wake_on_can=False, wake_on=last))
                 if time.monotonic() > resend:
                     self._sync_all(k)
                     resend = time.monotonic() + RESEND_AFTER_S
@@ -195,8 +194,7 @@ class LocomotionLoop:
                                                 out.tau_ff, out.kp, out.kd, self.sim_time_s)
             self._send(b, frames)
             self.last_frames.append((b, frames))
-        if lockstep:  # the drives' barrier: COMMAND(k) is in their sockets now
-            self.publish_sent(TickAck(k + 1, k))
+        # (The drives' barrier: COMMAND(k) of the last bus, RH, is sent last.)
         t3 = time.perf_counter()
         self.parts.add(self.sim_time_s)
         self.stats_master.add(self.sim_time_s, ((t1 - t0) + (t3 - t2)) * 1e3)

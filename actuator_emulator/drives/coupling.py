@@ -205,33 +205,44 @@ class DriveBank:
         the setpoint law. Afterwards ``fw`` holds the state at t_s (what a STATE frame
         sampled at the tick reports); :meth:`finish` then integrates over the tick."""
         n = self.n
-        ql = as_list(q, n)
-        dql = as_list(dq, n)
-        fw = self.fw
-        s = fw._load()
-        refused = ([False] * n if control_words is None
-                   else fw._control_l(s, as_list(control_words, n, np.int64)))
         if command is None:
-            valid = [False] * n
+            cmd = None
         else:
             c = command
-            cm = as_list(c.mode, n, None)
-            ct, cq, cdq = as_list(c.tau_ff, n), as_list(c.q_des, n), as_list(c.dq_des, n)
-            ckp, ckd = as_list(c.kp, n), as_list(c.kd, n)
+            cmd = (as_list(c.mode, n, None), as_list(c.tau_ff, n), as_list(c.q_des, n),
+                   as_list(c.dq_des, n), as_list(c.kp, n), as_list(c.kd, n),
+                   as_list(c.valid, n, bool))
+        self.begin_lists(t_s, as_list(q, n), as_list(dq, n), cmd,
+                         None if control_words is None else as_list(control_words, n, np.int64),
+                         None if bus_error is None else as_list(bus_error, n, bool))
+
+    def begin_lists(self, t_s: float, ql: list[float], dql: list[float],
+                    cmd: tuple[list, ...] | None, words: list[int] | None = None,
+                    bus_error: list[bool] | None = None) -> None:
+        """:meth:`begin` on Python lists of n each (the per-tick path of a caller that has
+        lists already): ``cmd`` = (mode ints, tau_ff, q_des, dq_des, kp, kd, valid bools)
+        or None; ``words`` control word ints or None; ``bus_error`` bools or None. The lists
+        of ``cmd`` are taken over (not copied)."""
+        n = self.n
+        fw = self.fw
+        s = fw._load()
+        refused = [False] * n if words is None else fw._control_l(s, words)
+        if cmd is None:
+            valid = [False] * n
+        else:
+            cm, ct, cq, cdq, ckp, ckd, cv = cmd
             sup, fin = self._supported, math.isfinite
             valid = [bool(v) and m in sup and fin(a) and fin(b) and fin(e) and fin(f) and fin(g)
                      and f >= 0 and g >= 0
-                     for v, m, a, b, e, f, g in zip(as_list(c.valid, n, bool), cm, ct, cq, cdq,
-                                                   ckp, ckd, strict=True)]
-            if all(valid):  # the usual case: take the fresh lists (owned: from tolist)
+                     for v, m, a, b, e, f, g in zip(cv, cm, ct, cq, cdq, ckp, ckd, strict=True)]
+            if all(valid):  # the usual case: take the fresh lists (owned)
                 self._cmd = (cm, ct, cq, cdq, ckp, ckd)
             else:
                 for i, v in enumerate(valid):
                     if v:
                         for dst, src in zip(self._cmd, (cm, ct, cq, cdq, ckp, ckd), strict=True):
                             dst[i] = src[i]
-        fw._supervise_l(s, t_s, valid, ql, dql,
-                        None if bus_error is None else as_list(bus_error, n, bool))
+        fw._supervise_l(s, t_s, valid, ql, dql, bus_error)
         mode, c_tau, c_q, c_dq, c_kp, c_kd = self._cmd
         freeze, damping, limp = fw._reaction_l(s.state, mode)
         fp = fw.params

@@ -346,6 +346,18 @@ class CanCodec:
         missing = [k for k, v in fields.items() if v is _MISSING]
         if missing:
             raise EncodeError(f"{dbc.name}: missing fields {missing}")
+        return self.encode_leg_fields(kind, bus, fields, timestamp=timestamp)
+
+    def leg_signal_names(self, kind: FrameKind) -> tuple[tuple[tuple[str, str], ...], ...]:
+        """Per drive (HAA, HFE, KFE, WHEEL): the (prefixed, plain) signal names of a per-leg
+        frame (``("HAA_q", "q")``, ...), for callers that build its fields themselves."""
+        return self._leg_names[kind]
+
+    def encode_leg_fields(self, kind: FrameKind, bus: str | None,
+                          fields: Mapping[str, FieldValue], *, timestamp: float = 0.0) -> can.Message:
+        """A COMMAND_FD or STATE_FD from its signals by their own (prefixed) names, every
+        one given: the cyclic path's encoder (validated as :meth:`encode`)."""
+        dbc = self._by_key[(kind, 0)]
         layout = self._layout[dbc.frame_id]
         try:
             data = layout.encode(fields) if layout is not None else dbc.encode(

@@ -28,6 +28,8 @@ class Multiplexer:
     def __init__(self, buses: dict[str, can.BusABC]) -> None:
         self.buses = buses
         self._by_fd = {bus.fileno(): (name, bus) for name, bus in buses.items()}
+        self._fd_of = {name: fd for fd, (name, _) in self._by_fd.items()}
+        self._fds = list(self._by_fd)
         self._r, self._w = os.pipe()
         os.set_blocking(self._r, False)
         os.set_blocking(self._w, False)
@@ -50,7 +52,8 @@ class Multiplexer:
         except (BlockingIOError, OSError):
             pass
 
-    def poll(self, timeout_s: float, wake_on_can: bool = True) -> Iterator[Any]:
+    def poll(self, timeout_s: float, wake_on_can: bool = True,
+             wake_on: str | None = None) -> Iterator[Any]:
         """Events available now, or within ``timeout_s`` (deferred ones first).
 
         ``wake_on_can=False`` blocks on Zenoh deliveries only and then drains the CAN
@@ -58,16 +61,23 @@ class Multiplexer:
         instead of waking this process once per frame. On two cores every such wake-up
         preempts the sender in the middle of its ``sendto``; a lockstep tick carries 36
         frames, and waking per frame made the CAN path several times slower.
+
+        ``wake_on`` (with ``wake_on_can=False``): also wake when the bus of that name has a
+        frame, then drain every bus. A peer that sends one frame per bus in a fixed bus
+        order (the lockstep cyclic exchange) has sent the others when the last bus's
+        frame is there: waiting on that bus alone is the barrier, one wake-up per tick
+        and no extra message.
         """
         while self.deferred:
             yield self.deferred.popleft()
         if self._posted:
-            ready, _, _ = select.select(list(self._by_fd), [], [], 0.0)
+            ready, _, _ = select.select(self._fds, [], [], 0.0)
         elif wake_on_can:
-            ready, _, _ = select.select([self._r, *self._by_fd], [], [], max(timeout_s, 0.0))
+            ready, _, _ = select.select([self._r, *self._fds], [], [], max(timeout_s, 0.0))
         else:
-            ready, _, _ = select.select([self._r], [], [], max(timeout_s, 0.0))
-            ready += select.select(list(self._by_fd), [], [], 0.0)[0]
+            wait = [self._r] if wake_on is None else [self._r, self._fd_of[wake_on]]
+            got, _, _ = select.select(wait, [], [], max(timeout_s, 0.0))
+            ready = ([self._r] if self._r in got else []) + select.select(self._fds, [], [], 0.0)[0]
         for fd in ready:
             if fd == self._r:
                 self._drain_pipe()
