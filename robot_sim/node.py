@@ -84,7 +84,9 @@ class PlantNode:
                          lambda m, g=gate: g.put(m.due_tick, m))
         if self.emulated:
             pub_imu, pub_js = io.publisher("imu"), io.publisher("joint_state")
-            self.pub_inputs = lambda msgs: (pub_imu(msgs[0]), pub_js(msgs[1]))
+            # The joint state first: the drives' STATE frames, which the LPC waits for
+            # along with the IMU sample, start from it.
+            self.pub_inputs = lambda msgs: (pub_js(msgs[1]), pub_imu(msgs[0]))
         else:
             pub_sensors = io.publisher("sensors")
             self.pub_inputs = lambda msgs: pub_sensors(msgs[0])

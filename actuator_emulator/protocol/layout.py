@@ -178,7 +178,9 @@ def _generate(layout: MessageLayout) -> tuple[Callable[[Mapping], bytes | None],
             num.append(f"if not (v <= {hi}) or v != v or v - v != 0: return None")
         else:
             num.append("if v != v or v - v != 0: return None")
-        num.append(f"raw = round((v - {s.offset!r}) / {s.scale!r})")
+        # (v - 0.0) / 1.0 is v exactly (a -0.0 rounds to 0 either way): dropped where so.
+        x = "v" if s.offset == 0.0 else f"(v - {s.offset!r})"
+        num.append(f"raw = round({x})" if s.scale == 1.0 else f"raw = round({x} / {s.scale!r})")
         if s.to_raw is not None:
             env[f"to_raw{i}"] = s.to_raw
             enc.append(f"    if v.__class__ is str: raw = to_raw{i}[v]")
@@ -196,8 +198,12 @@ def _generate(layout: MessageLayout) -> tuple[Callable[[Mapping], bytes | None],
             dec.append(f"    v{i} = to_name{i}.get(raw)")
             dec.append(f"    if v{i} is None: return None")
         else:
+            # raw * 1 + 0 is raw; raw * scale + 0.0 is raw * scale for scale > 0 (never -0.0).
             if s.integral:
-                dec.append(f"    v{i} = raw * {int(s.scale)} + {int(s.offset)}")
+                dec.append(f"    v{i} = raw" if (s.scale, s.offset) == (1.0, 0.0)
+                           else f"    v{i} = raw * {int(s.scale)} + {int(s.offset)}")
+            elif s.offset == 0.0 and s.scale > 0.0:
+                dec.append(f"    v{i} = raw * {s.scale!r}")
             else:
                 dec.append(f"    v{i} = raw * {s.scale!r} + {s.offset!r}")
             conds = []
