@@ -79,11 +79,11 @@ class LocomotionLoop:
         for b in BUS_NAMES:
             self._send(b, [self.master.sync_frame(counter, self.sim_time_s)])
 
-    def _pump(self, timeout_s: float, wake_on_can: bool = True,
-              wake_on: str | None = None) -> list[ImuSample]:
+    def _pump(self, timeout_s: float, wake_on_can: bool = True, wake_on: str | None = None,
+              wake_on_posted: bool = True) -> list[ImuSample]:
         """Hand every CAN frame to the master; return the IMU samples that arrived."""
         samples = []
-        for ev in self.mux.poll(timeout_s, wake_on_can, wake_on):
+        for ev in self.mux.poll(timeout_s, wake_on_can, wake_on, wake_on_posted):
             # A flood of frames (realtime, behind the wall clock) must not silence us.
             self.io.heartbeat("running" if self.tick >= 0 else "starting", self.tick,
                               self.sim_time_s)
@@ -133,10 +133,17 @@ class LocomotionLoop:
         while not io.stop_requested.is_set():
             io.heartbeat("running" if self.tick >= 0 else "ready", self.tick, self.sim_time_s)
             # Between cycles only the IMU sample of the next tick matters: late frames
-            # (the drives' early STATE of it) wait in the socket, not in a wake-up.
-            samples = sorted((m for m in self._pump(0.02, wake_on_can=False)
-                              if m.tick > self.tick),
-                             key=lambda m: m.tick)
+            # (the drives' early STATE of it) wait in the socket, not in a wake-up. In
+            # lockstep the next tick needs both, and the plant's IMU sample nearly always
+            # comes before the drives' STATE (the drives answer the plant's joint state):
+            # one wake-up, on the last bus's STATE (the barrier, see _cycle).
+            missing = self.master.missing(self.tick + 1) if lockstep and self.tick >= 0 else []
+            if missing:
+                got = self._pump(0.02, wake_on_can=False, wake_on=BUS_NAMES[max(missing) // 4],
+                                 wake_on_posted=False)
+            else:
+                got = self._pump(0.02, wake_on_can=False)
+            samples = sorted((m for m in got if m.tick > self.tick), key=lambda m: m.tick)
             if not samples:
                 if lockstep and self.last_frames and time.monotonic() - last_send > RESEND_AFTER_S:
                     for b, frames in self.last_frames:  # the drives may have missed them

@@ -53,7 +53,7 @@ class Multiplexer:
             pass
 
     def poll(self, timeout_s: float, wake_on_can: bool = True,
-             wake_on: str | None = None) -> Iterator[Any]:
+             wake_on: str | None = None, wake_on_posted: bool = True) -> Iterator[Any]:
         """Events available now, or within ``timeout_s`` (deferred ones first).
 
         ``wake_on_can=False`` blocks on Zenoh deliveries only and then drains the CAN
@@ -67,6 +67,10 @@ class Multiplexer:
         order (the lockstep cyclic exchange) has sent the others when the last bus's
         frame is there: waiting on that bus alone is the barrier, one wake-up per tick
         and no extra message.
+
+        ``wake_on_posted=False`` (with ``wake_on``): wake on that bus only; what was posted
+        meanwhile is returned all the same (for a loop that needs both a Zenoh delivery
+        and the bus's frames, the delivery nearly always first: one wake-up, not two).
         """
         while self.deferred:
             yield self.deferred.popleft()
@@ -76,8 +80,11 @@ class Multiplexer:
             ready, _, _ = select.select([self._r, *self._fds], [], [], max(timeout_s, 0.0))
         else:
             wait = [self._r] if wake_on is None else [self._r, self._fd_of[wake_on]]
+            if not wake_on_posted and wake_on is not None:
+                wait = wait[1:]
             got, _, _ = select.select(wait, [], [], max(timeout_s, 0.0))
-            ready = ([self._r] if self._r in got else []) + select.select(self._fds, [], [], 0.0)[0]
+            ready = ([self._r] if self._r in got or (self._posted and not wake_on_posted) else [])
+            ready += select.select(self._fds, [], [], 0.0)[0]
         for fd in ready:
             if fd == self._r:
                 self._drain_pipe()
