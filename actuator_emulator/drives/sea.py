@@ -103,6 +103,7 @@ class SeaDriveBank(DriveBank):
         tau_ff, q_des, dq_des, kp, kd = law
         m, ts = self.substeps, self._ts
         sqrt, tanh = math.sqrt, math.tanh
+        mtm = -tm
         theta, dtheta = self.theta.tolist(), self.dtheta.tolist()
         q_out, dq_out, torque, current, i2_out, sat_out = [], [], [], [], [], []
         t_end, pmt, i2_den = m * h, self._plant_mean_t, m * self._kt_n ** 2
@@ -116,7 +117,6 @@ class SeaDriveBank(DriveBank):
             if not vary:
                 tau_set = lo if a0 < lo else a0
                 tau_set = hi if tau_set > hi else tau_set
-            on = 1.0 if powered[j] else 0.0
             pw = powered[j]
             th, w = theta[j], dtheta[j]
             sum_dlt = sum_w = i2 = 0.0
@@ -139,7 +139,7 @@ class SeaDriveBank(DriveBank):
                 if rel > 0.0:
                     x = dmax - dlt
                     if x <= 0.0 or rel > sqrt(a_brake * x):
-                        tau_m = -tm
+                        tau_m = mtm
                 elif rel < 0.0:
                     x = dmax + dlt
                     if x <= 0.0 or -rel > sqrt(a_brake * x):
@@ -148,11 +148,12 @@ class SeaDriveBank(DriveBank):
                     tau_m = tm
                     if pw:
                         nsat += 1
-                elif tau_m <= -tm:
-                    tau_m = -tm
+                elif tau_m <= mtm:
+                    tau_m = mtm
                     if pw:
                         nsat += 1
-                tau_m = tau_m * on
+                if not pw:  # limp (tau_m * 1.0 is tau_m: multiplied only where unpowered)
+                    tau_m = tau_m * 0.0
                 i2 += tau_m * tau_m
                 w = w + hj * (tau_m - tau_s - fc * tanh(w / eps) - b * w)
                 th = th + h * w
