@@ -479,3 +479,52 @@ def test_log_lines_are_python_cans_own(tmp_path: Path):
         writer.on_message_received(g)
     writer.stop()
     assert log_path(tmp_path / "a", "RF").read_text() == ref.read_text()
+
+
+# ---- waiting on buses and Zenoh deliveries (Multiplexer) -----------------------------------------
+def test_multiplexer_wakes_on_the_last_bus_and_drains_every_bus():
+    """The lockstep barrier: waiting on the last bus of the send order alone returns the
+    frames of every bus and what was posted meanwhile (without waking on it)."""
+    import threading
+    import time
+    from contextlib import ExitStack
+
+    from actuator_emulator.protocol.multiplex import Multiplexer
+
+    run = _run_id()
+    buses = ("LF", "RH")
+    with ExitStack() as stack:
+        try:
+            tx = {b: stack.enter_context(open_run_bus("udp_multicast", run, b, side="master"))
+                  for b in buses}
+            rx = {b: stack.enter_context(open_run_bus("udp_multicast", run, b, side="drive"))
+                  for b in buses}
+        except ConfigError as exc:
+            pytest.skip(f"udp_multicast cannot open here: {exc}")
+        mux = Multiplexer(rx)
+        stack.callback(mux.close)
+        frame = _frames_for_test()[0]
+        time.sleep(0.2)  # a socket that has just joined its group can miss the first datagram
+
+        def later() -> None:  # while the owner waits: a Zenoh delivery, then the frames
+            time.sleep(0.05)
+            mux.post("imu")
+            time.sleep(0.05)
+            for b in buses:
+                tx[b].send(frame)
+
+        sender = threading.Thread(target=later)
+        t0 = time.monotonic()
+        sender.start()
+        got = list(mux.poll(1.0, wake_on_can=False, wake_on="RH", wake_on_posted=False))
+        dt = time.monotonic() - t0
+        sender.join()
+        assert 0.09 < dt < 0.5  # woken by RH, not by the delivery
+        assert sorted(e[1] for e in got if e[0] == "can") == ["LF", "RH"]
+        assert [e[1] for e in got if e[0] == "msg"] == ["imu"]
+        # Only the first bus's frame: no wake-up until the timeout, the frame drained then.
+        tx["LF"].send(frame)
+        t0 = time.monotonic()
+        got = list(mux.poll(0.1, wake_on_can=False, wake_on="RH", wake_on_posted=False))
+        assert time.monotonic() - t0 >= 0.09
+        assert [(e[0], e[1]) for e in got] == [("can", "LF")]
