@@ -193,7 +193,14 @@ class DrivesNode:
             states: list[JointState] = []
             # Once the clock runs, the next joint state starts the next step; the frames
             # that arrive meanwhile (SYNC, COMMAND) are read then, without a wake-up each.
-            for ev in self.mux.poll(0.02, wake_on_can=self.tick < 0):
+            # In lockstep the master's COMMAND frames for the next step are taken when the
+            # last bus's is there (the barrier: one wake-up), while the plant steps, so
+            # that decoding them is off the plant <-> drives round trip.
+            last = None
+            if lockstep and self.tick >= 0:
+                last = next((b for b in reversed(self.order)
+                             if not self.shells[b].core.has_commands(self.tick & 0xFF)), None)
+            for ev in self.mux.poll(0.02, wake_on_can=self.tick < 0, wake_on=last):
                 # A flood of frames (realtime, behind the wall clock) must not silence us.
                 io.heartbeat("running" if self.tick >= 0 else "ready", self.tick,
                              self.sim_time_s)
