@@ -83,10 +83,10 @@ class PlantNode:
             io.subscribe(key(ctx.run_id, p.host, p.node, p.topic), SCHEMA_BY_NAME[p.schema],
                          lambda m, g=gate: g.put(m.due_tick, m))
         if self.emulated:
-            pub_imu, pub_js = io.publisher("imu"), io.publisher("joint_state")
+            self.pub_imu, self.pub_js = io.publisher("imu"), io.publisher("joint_state")
             # The joint state first: the drives' STATE frames, which the LPC waits for
             # along with the IMU sample, start from it.
-            self.pub_inputs = lambda msgs: (pub_js(msgs[1]), pub_imu(msgs[0]))
+            self.pub_inputs = lambda msgs: (self.pub_js(msgs[1]), self.pub_imu(msgs[0]))
         else:
             pub_sensors = io.publisher("sensors")
             self.pub_inputs = lambda msgs: pub_sensors(msgs[0])
@@ -97,19 +97,26 @@ class PlantNode:
     # -- publishing ------------------------------------------------------------
     def _publish(self) -> None:
         p, k = self.plant, self.plant.tick
-        s, t = p.sense(), p.truth()
         if self.emulated:
+            # The drives' joint state goes out first, before the sensors and the truth are
+            # computed: the plant <-> drives round trip is what a lockstep tick waits on.
+            q, dq = p.joint_state()
+            js = JointState(k, p.sim_time_s, q.tolist(), dq.tolist())
+            self.pub_js(js)
+            s, t = p.sense(), p.truth()
             msgs: tuple[Any, ...] = (
                 ImuSample(k, p.sim_time_s, s.imu_accel_mps2.tolist(), s.imu_gyro_radps.tolist()),
-                JointState(k, p.sim_time_s, t.joint_pos_rad.tolist(), t.joint_vel_radps.tolist()))
+                js)
+            self.pub_imu(msgs[0])
         else:
+            s, t = p.sense(), p.truth()
             msgs = (SensorFrame(k, p.sim_time_s, s.imu_accel_mps2.tolist(),
                                 s.imu_gyro_radps.tolist(), s.joint_pos_rad.tolist(),
                                 s.joint_vel_radps.tolist(), s.joint_tau_nm.tolist()),)
+            self.pub_inputs(msgs)
         self.history[k] = msgs
         while len(self.history) > 256:
             self.history.popitem(last=False)
-        self.pub_inputs(msgs)
         truth = TruthState(
             k, p.sim_time_s, t.base_pos_m.tolist(), t.base_quat_wxyz.tolist(),
             t.base_linvel_mps.tolist(), t.base_angvel_radps.tolist(), t.joint_pos_rad.tolist(),

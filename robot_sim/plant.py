@@ -202,6 +202,12 @@ class Plant:
         q_m, dq_m = self.encoders.measure(d.qpos[self._qadr], d.qvel[self._vadr])
         return Sensing(acc_m, gyr_m, q_m, dq_m, self._tau.copy())
 
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The joints' true position (16,) rad and velocity (16,) rad/s, copies: what
+        :meth:`truth` reports, without its contact scan."""
+        d = self.data
+        return d.qpos[self._qadr].copy(), d.qvel[self._vadr].copy()
+
     def truth(self) -> Truth:
         d = self.data
         wheel = np.zeros(4, dtype=bool)
