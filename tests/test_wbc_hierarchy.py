@@ -187,6 +187,33 @@ def test_knee_guard_keeps_a_straightening_knee_bent(robot):
     assert predicted_bend(WbcParams(knee_min_bend_rad=0.0)) < margin - 0.05
 
 
+def test_joint_speed_limit_holds_a_fast_swing_joint(robot):
+    """LF in swing, its knee closing at 6 rad/s and its wheel asked to speed forward
+    (+3 m/s, +150 m/s^2): with the limit the step's knee acceleration keeps the knee at
+    6.5 rad/s 10 ms ahead; without it the same demand drives it to ~8.9 rad/s (so the
+    limit is what binds)."""
+    desc, geo = robot
+    inp = driving_input(desc, geo, speed=0.0, yaw_rate=0.0,
+                        contact=(False, True, True, True))
+    v = inp.v.copy()
+    v[8] = -6.0  # LF KFE [rad/s]
+    acc, vel = inp.reference.wheel_acc_W.copy(), inp.reference.wheel_vel_W.copy()
+    acc[0, 0] += 150.0
+    vel[0, 0] += 3.0
+    inp = dataclasses.replace(inp, v=v, reference=dataclasses.replace(
+        inp.reference, wheel_acc_W=acc, wheel_vel_W=vel))
+    T, vmax = 0.01, 6.5
+
+    def predicted_speed(params: WbcParams) -> float:
+        cmd = WholeBodyController(params, desc).step(inp)
+        assert cmd.status in ("ok", "degraded"), cmd.message
+        return abs(v[8] + cmd.udot[8] * T)
+
+    assert predicted_speed(WbcParams(joint_speed_max_radps=vmax, joint_speed_horizon_s=T)) \
+        <= vmax + 1e-6
+    assert predicted_speed(WbcParams(joint_speed_max_radps=0.0)) > vmax + 1.0
+
+
 def test_impossible_motion_demand_degrades_gracefully(robot):
     """100 m/s^2 upwards with 2 % of the torque limits: priority 1 stays met (the torques
     stay legal), the base task simply is not reached, and that is reported."""

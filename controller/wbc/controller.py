@@ -104,8 +104,10 @@ def build_levels(dyn: Dynamics, contact: np.ndarray, ref: WbcReference,
         p1_ineq.append(T.knee_bend(dyn, knee_sign, params.knee_min_bend_rad,
                                    params.knee_horizon_s))
     if params.joint_speed_max_radps > 0.0:
-        p1_ineq.append(T.joint_speed_limits(dyn, params.joint_speed_max_radps,
-                                            params.joint_speed_horizon_s))
+        speed = T.joint_speed_limits(dyn, params.joint_speed_max_radps,
+                                     params.joint_speed_horizon_s)
+        if speed.D.shape[0]:
+            p1_ineq.append(speed)
     if contact.any():
         p1_ineq.append(T.friction_pyramid(dyn, contact, params.friction_mu,
                                           params.min_normal_force_n))

@@ -119,22 +119,26 @@ _LEG_V = np.array([6 + 4 * i + j for i in range(4) for j in range(3)])  # HAA HF
 
 
 def joint_speed_limits(dyn: Dynamics, max_radps: float, horizon_s: float) -> InequalityTask:
-    """Leg joints stay below the speed their drives give torque at (priority 1), 24 rows.
+    """Leg joints stay below the speed their drives give torque at (priority 1), one row
+    per leg joint already faster than half the limit (0 to 12 rows).
 
-    Per leg joint with rate dq: |dq + udot T| <= max_radps, T = ``horizon_s``. The
-    series-elastic drives fade their torque in the direction of motion to zero over
+    Per such joint with rate dq: sign(dq) (dq + udot T) <= max_radps, T = ``horizon_s``.
+    The series-elastic drives fade their torque in the direction of motion to zero over
     the last 1 rad/s before their 7.5 rad/s limit and brake beyond it; the ideal
     actuators do not. Measured on drive_course's 0.20 m step, the cascade without this
     asked up to 16 rad/s (58 ticks above 7.5 rad/s), and through the drives the robot
-    fell there.
+    fell there. Only the side towards the limit, only for fast joints: 24 always-present
+    rows kept piqp from converging on a lower level (test_wbc_hierarchy).
     """
-    T = float(horizon_s)
-    dq = dyn.v[_LEG_V]
-    D = np.zeros((24, NX))
-    D[np.arange(12), _LEG_V] = T
-    D[12 + np.arange(12), _LEG_V] = -T
+    inv_T = 1.0 / float(horizon_s)
     vmax = float(max_radps)
-    return InequalityTask("joint_speed_limits", D, np.concatenate([vmax - dq, vmax + dq]))
+    dq = dyn.v[_LEG_V]
+    fast = np.flatnonzero(np.abs(dq) > 0.5 * vmax)
+    sign = np.sign(dq[fast])
+    D = np.zeros((fast.size, NX))
+    D[np.arange(fast.size), _LEG_V[fast]] = sign
+    # As a bound on udot [rad/s^2]: rows of unit scale, like the QP's other rows.
+    return InequalityTask("joint_speed_limits", D, (vmax - sign * dq[fast]) * inv_T)
 
 
 def friction_pyramid(dyn: Dynamics, contact: np.ndarray, mu: float,
