@@ -3,7 +3,7 @@ PY      ?= python3
 VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
-MISSION ?= drive_flat
+MISSION ?= drive_course
 PYTEST_ARGS ?=
 
 .PHONY: run test bench lint clean

@@ -54,7 +54,9 @@ class TruthMetrics:
         height_ref_m: float | None,
         fallen: bool,
     ) -> None:
-        """Add one tick. Arrays: pos (3,), quat (4,), linvel (3,) in W, joints (16,)."""
+        """Add one tick. Arrays: pos (3,), quat (4,), linvel (3,) in W, joints (16,);
+        height_ref_m: the base height [m] W the stance would have here (its start height
+        above the ground plus the terrain height under the base), None: not tracked."""
         self.n += 1
         if tick % self.every == 0:
             pose = np.concatenate([base_pos_m, base_quat_wxyz])

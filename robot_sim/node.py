@@ -128,7 +128,8 @@ class PlantNode:
         self.evaluation.on_com(k, p.data.subtree_com[self._root_body])
         if k > 0:
             self.metrics.update(k, t.base_pos_m, t.base_quat_wxyz, t.base_linvel_mps,
-                                t.joint_tau_nm, t.joint_vel_radps, p.start_height_m,
+                                t.joint_tau_nm, t.joint_vel_radps,
+                                p.start_height_m + p.ground_height_m(*t.base_pos_m[:2]),
                                 p.fallen(t))
 
     # -- the clock ---------------------------------------------------------------

@@ -158,6 +158,11 @@ class Plant:
         self._imu_mean: tuple[np.ndarray, np.ndarray] | None = None  # tick_mean sampling
         self.start_height_m = float(d.qpos[2]) - DROP_CLEARANCE_M - ground
 
+    def ground_height_m(self, x_m: float, y_m: float) -> float:
+        """Terrain height [m] at world (x, y), as the start pose takes it (0 where no
+        element has a surface)."""
+        return max(height_at(self.cfg.terrain, x_m, y_m), 0.0)
+
     def step(self, u: JointTargets) -> None:
         """Advance one tick: ``substeps`` physics steps with the ideal actuators."""
         m, d = self.model, self.data
