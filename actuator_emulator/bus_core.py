@@ -121,6 +121,12 @@ class BusEmulator:
         self.syncs: set[int] = set()
         self.torque_nm = np.zeros(4)
         self.last_q = np.zeros(4)
+        # STATE of one sample is measured once (encoder noise drawn once) and re-sent as
+        # is: a re-sent SYNC measured again drew new noise, advanced the generator and
+        # could replace the first frame's values at the master, which made lockstep
+        # runs through CAN differ with the machine's load (re-sends are timed).
+        self.sample_seq = 0
+        self._state_cache: tuple[tuple[int, int], list[can.Message]] | None = None
         self.last_dq = np.zeros(4)
         # Set by DriveGroup.attach: the drives live in the group's banks (this bus's
         # slice), the group steps them; this core keeps the bus's CAN side.
@@ -243,6 +249,7 @@ class BusEmulator:
                                          wheel.status.joint_torque_nm if wheel.status else
                                          np.zeros(1)])
         self.last_q, self.last_dq = q.copy(), dq.copy()
+        self.sample_seq += 1  # a new sample: state_frames measures afresh
         cmd = self._command(counter)
         words, self.pending_words = self.pending_words, np.zeros(4, dtype=np.int64)
         take = lambda c, idx: DriveCommand(*(getattr(c, k)[idx] for k in  # noqa: E731
@@ -265,6 +272,7 @@ class BusEmulator:
         if self.sea is None:
             self._banks(np.asarray(q, float))
             self.last_q = np.asarray(q, float).copy()
+            self.sample_seq += 1  # a new sample: state_frames measures afresh
             self.apply_control_words_now()
 
     @property
@@ -330,6 +338,7 @@ class BusEmulator:
         """Bring-up, before the clock runs: apply pending control words without physics."""
         if not self.pending_words.any() or self.sea is None or self.wheel is None:
             return
+        self.sample_seq += 1  # the drive states change: a fresh STATE
         words, self.pending_words = self.pending_words, np.zeros(4, dtype=np.int64)
         if self.group is None:
             self.sea.fw.control(words[SEA])
@@ -349,6 +358,10 @@ class BusEmulator:
         sea, wheel = self.sea, self.wheel
         if sea is None or wheel is None:
             return []
+        key = (counter & 0xFF, self.sample_seq)
+        if self._state_cache is not None and self._state_cache[0] == key:
+            self.counters.frames_tx += len(self._state_cache[1])
+            return self._state_cache[1]
         q_m, dq_m = self.encoders.measure(self.last_q, self.last_dq)
         states, errors, temps = self._fw_lists()
         q_m, dq_m, tau = q_m.tolist(), dq_m.tolist(), self.torque_nm.tolist()
@@ -372,6 +385,7 @@ class BusEmulator:
             out = [m for name, row in zip(DRIVE_NAMES, rows, strict=True)
                    for m in self.codec.encode_state(self.bus, name, dict(zip(STATE_FIELDS, row, strict=True)),
                                                     timestamp=sim_time_s)]
+        self._state_cache = (key, out)
         self.counters.frames_tx += len(out)
         return out
 
@@ -422,6 +436,7 @@ class DriveGroup:
         for i, core in enumerate(self.cores):
             core.sea, core.wheel = self.sea, self.wheel
             core.last_q = q[4 * i:4 * i + 4].copy()
+            core.sample_seq += 1  # a new sample: state_frames measures afresh
             core.apply_control_words_now()
 
     def begin_tick(self, t_s: float, q: np.ndarray, dq: np.ndarray, counter: int | None) -> None:
@@ -439,6 +454,7 @@ class DriveGroup:
         for i, core in enumerate(self.cores):
             core.torque_nm = np.array(ts[3 * i:3 * i + 3] + tw[i:i + 1])
             core.last_q, core.last_dq = q[4 * i:4 * i + 4].copy(), dq[4 * i:4 * i + 4].copy()
+            core.sample_seq += 1  # a new sample: state_frames measures afresh
             cmd = core._command_lists(counter)
             for dst, src in zip(sc, cmd, strict=True):
                 dst += src[:3]

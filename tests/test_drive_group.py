@@ -39,8 +39,10 @@ def _bring_up(master: DriveMaster, cores: list[BusEmulator], q: np.ndarray) -> N
     assert all(c.all_operational() for c in cores)
 
 
-def _run(grouped: bool, ticks: int, fault_at: int | None = None) -> tuple[list, list, list]:
-    """Outputs (16,) x 3 and STATE frame payloads per tick, random commands and joints."""
+def _run(grouped: bool, ticks: int, fault_at: int | None = None,
+         resend_at: int | None = None) -> tuple[list, list, list]:
+    """Outputs (16,) x 3 and STATE frame payloads per tick, random commands and joints;
+    at tick ``resend_at`` every bus answers a re-sent SYNC after the integration."""
     rng = np.random.default_rng(7)
     q0 = np.asarray(load_description().q_stand_joints, float)
     cores = _cores()
@@ -83,6 +85,9 @@ def _run(grouped: bool, ticks: int, fault_at: int | None = None) -> tuple[list, 
                         for f in ("q_des", "dq_des", "tau_ff"))
         outs.append(np.concatenate(res))
         frames.append([bytes(m.data) for f in fr for m in f])
+        if k == resend_at:
+            again = [bytes(m.data) for c in cores for m in c.state_frames(k & 0xFF, t)]
+            assert again == frames[-1], "a re-sent SYNC must report the tick's sample"
     return outs, frames, cores
 
 
@@ -121,3 +126,15 @@ def test_grouped_cores_refuse_their_own_step() -> None:
         cores[0].begin_tick(0.0, np.zeros(4), np.zeros(4), None)
     with pytest.raises(RuntimeError, match="already"):
         DriveGroup(cores)
+
+
+@pytest.mark.parametrize("grouped", [False, True])
+def test_a_resent_sync_changes_nothing(grouped: bool) -> None:
+    """STATE answered twice for one tick (the master re-sends SYNC when its STATE is
+    late, which depends on the machine's load): the same bytes, and every later tick as
+    without it (the encoders' noise is drawn once per sample, not once per answer)."""
+    a_out, a_frames, _ = _run(grouped, 60)
+    b_out, b_frames, _ = _run(grouped, 60, resend_at=20)
+    assert a_frames == b_frames
+    for x, y in zip(a_out, b_out, strict=True):
+        assert np.array_equal(x, y)
