@@ -125,7 +125,10 @@ class BusEmulator:
         # is: a re-sent SYNC measured again drew new noise, advanced the generator and
         # could replace the first frame's values at the master, which made lockstep
         # runs through CAN differ with the machine's load (re-sends are timed).
+        # Likewise the encoders read each sample once, however often the master polls
+        # (bring-up polls are timed): one draw of their noise per sample.
         self.sample_seq = 0
+        self._meas: tuple[np.ndarray, np.ndarray] | None = None
         self._state_cache: tuple[tuple[int, int], list[can.Message]] | None = None
         self.last_dq = np.zeros(4)
         # Set by DriveGroup.attach: the drives live in the group's banks (this bus's
@@ -250,6 +253,7 @@ class BusEmulator:
                                          np.zeros(1)])
         self.last_q, self.last_dq = q.copy(), dq.copy()
         self.sample_seq += 1  # a new sample: state_frames measures afresh
+        self._meas = None
         cmd = self._command(counter)
         words, self.pending_words = self.pending_words, np.zeros(4, dtype=np.int64)
         take = lambda c, idx: DriveCommand(*(getattr(c, k)[idx] for k in  # noqa: E731
@@ -273,6 +277,7 @@ class BusEmulator:
             self._banks(np.asarray(q, float))
             self.last_q = np.asarray(q, float).copy()
             self.sample_seq += 1  # a new sample: state_frames measures afresh
+            self._meas = None
             self.apply_control_words_now()
 
     @property
@@ -362,7 +367,9 @@ class BusEmulator:
         if self._state_cache is not None and self._state_cache[0] == key:
             self.counters.frames_tx += len(self._state_cache[1])
             return self._state_cache[1]
-        q_m, dq_m = self.encoders.measure(self.last_q, self.last_dq)
+        if self._meas is None:
+            self._meas = self.encoders.measure(self.last_q, self.last_dq)
+        q_m, dq_m = self._meas
         states, errors, temps = self._fw_lists()
         q_m, dq_m, tau = q_m.tolist(), dq_m.tolist(), self.torque_nm.tolist()
         latest = self.latest
@@ -437,6 +444,7 @@ class DriveGroup:
             core.sea, core.wheel = self.sea, self.wheel
             core.last_q = q[4 * i:4 * i + 4].copy()
             core.sample_seq += 1  # a new sample: state_frames measures afresh
+            core._meas = None
             core.apply_control_words_now()
 
     def begin_tick(self, t_s: float, q: np.ndarray, dq: np.ndarray, counter: int | None) -> None:
@@ -455,6 +463,7 @@ class DriveGroup:
             core.torque_nm = np.array(ts[3 * i:3 * i + 3] + tw[i:i + 1])
             core.last_q, core.last_dq = q[4 * i:4 * i + 4].copy(), dq[4 * i:4 * i + 4].copy()
             core.sample_seq += 1  # a new sample: state_frames measures afresh
+            core._meas = None
             cmd = core._command_lists(counter)
             for dst, src in zip(sc, cmd, strict=True):
                 dst += src[:3]

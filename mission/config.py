@@ -88,14 +88,17 @@ class SupervisionConfig:
     """How the launcher watches its processes.
 
     stale_after_s: a node whose heartbeats stop for this long (wall time) is
-        declared hung; heartbeats come every 0.05 s.
+        declared hung; heartbeats come every 0.05 s. 1.0 s by default: 0.3 s took a
+        loaded 2-core machine for a hang (four CAN runs at once: a controller
+        descheduled for 0.33 s ended its run); a crash is seen at once anyway (the
+        process exits, its liveliness token goes).
     policy: what a crashed or hung node triggers: end the run cleanly
         ("abort") or start its process again ("restart", at most max_restarts;
         the plant is never restarted).
     """
 
     policy: Literal["abort", "restart"] = "abort"
-    stale_after_s: float = 0.3
+    stale_after_s: float = 1.0
     startup_timeout_s: float = 60.0
     max_restarts: int = 2
 

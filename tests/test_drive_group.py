@@ -27,9 +27,20 @@ def _cores(seed: int = 0) -> list[BusEmulator]:
             for i, b in enumerate(BUS_NAMES)]
 
 
-def _bring_up(master: DriveMaster, cores: list[BusEmulator], q: np.ndarray) -> None:
+def _bring_up(master: DriveMaster, cores: list[BusEmulator], q: np.ndarray,
+              polls: int = 5) -> None:
+    """Bring-up polls; beyond the 5 it takes, the master re-sends OPERATE (as a master
+    does whose STATE answers are late) and polls again."""
     z = np.zeros(16)
-    for _ in range(5):
+    for k in range(polls):
+        if k >= 5:
+            for b, c in zip(BUS_NAMES, cores, strict=True):
+                for m in master.command_frames(b, 255, "FREEZE", q, z, z, z, z, 0.0, "OPERATE"):
+                    c.on_frame(m)
+                c.apply_control_words_now()
+                for m in c.state_frames(255, 0.0):
+                    master.on_frame(b, m)
+            continue
         for b, c in zip(BUS_NAMES, cores, strict=True):
             for m in master.command_frames(b, 255, "FREEZE", q, z, z, z, z, 0.0):
                 c.on_frame(m)
@@ -40,7 +51,7 @@ def _bring_up(master: DriveMaster, cores: list[BusEmulator], q: np.ndarray) -> N
 
 
 def _run(grouped: bool, ticks: int, fault_at: int | None = None,
-         resend_at: int | None = None) -> tuple[list, list, list]:
+         resend_at: int | None = None, polls: int = 5) -> tuple[list, list, list]:
     """Outputs (16,) x 3 and STATE frame payloads per tick, random commands and joints;
     at tick ``resend_at`` every bus answers a re-sent SYNC after the integration."""
     rng = np.random.default_rng(7)
@@ -53,7 +64,7 @@ def _run(grouped: bool, ticks: int, fault_at: int | None = None,
         for i, c in enumerate(cores):
             c.prepare(q0[4 * i:4 * i + 4])
     master = DriveMaster(CODEC)
-    _bring_up(master, cores, q0)
+    _bring_up(master, cores, q0, polls)
     outs, frames = [], []
     for k in range(ticks):
         t = k * TICK
@@ -135,6 +146,16 @@ def test_a_resent_sync_changes_nothing(grouped: bool) -> None:
     without it (the encoders' noise is drawn once per sample, not once per answer)."""
     a_out, a_frames, _ = _run(grouped, 60)
     b_out, b_frames, _ = _run(grouped, 60, resend_at=20)
+    assert a_frames == b_frames
+    for x, y in zip(a_out, b_out, strict=True):
+        assert np.array_equal(x, y)
+
+
+def test_bring_up_polls_do_not_shift_the_run() -> None:
+    """How often the master polls at bring-up is timing (it polls until all drives are
+    up): 5 or 9 polls, the same frames and outputs from tick 0 on."""
+    a_out, a_frames, _ = _run(True, 40, polls=5)
+    b_out, b_frames, _ = _run(True, 40, polls=9)
     assert a_frames == b_frames
     for x, y in zip(a_out, b_out, strict=True):
         assert np.array_equal(x, y)
