@@ -251,9 +251,7 @@ class BusEmulator:
                                          np.zeros(3),
                                          wheel.status.joint_torque_nm if wheel.status else
                                          np.zeros(1)])
-        self.last_q, self.last_dq = q.copy(), dq.copy()
-        self.sample_seq += 1  # a new sample: state_frames measures afresh
-        self._meas = None
+        self.take_sample(q, dq)
         cmd = self._command(counter)
         words, self.pending_words = self.pending_words, np.zeros(4, dtype=np.int64)
         take = lambda c, idx: DriveCommand(*(getattr(c, k)[idx] for k in  # noqa: E731
@@ -275,10 +273,16 @@ class BusEmulator:
             raise RuntimeError(f"bus {self.bus}: its drives step in a DriveGroup (use the group)")
         if self.sea is None:
             self._banks(np.asarray(q, float))
-            self.last_q = np.asarray(q, float).copy()
-            self.sample_seq += 1  # a new sample: state_frames measures afresh
-            self._meas = None
+            self.take_sample(q, self.last_dq)
             self.apply_control_words_now()
+
+    def take_sample(self, q: np.ndarray, dq: np.ndarray) -> None:
+        """The joints' state at this instant, (4,) each [rad, rad/s]: what STATE reports
+        until the next sample (measured by the encoders once, at the first report)."""
+        self.last_q = np.array(q, dtype=float)
+        self.last_dq = np.array(dq, dtype=float)
+        self.sample_seq += 1
+        self._meas = None
 
     @property
     def sim_ready(self) -> bool:
@@ -442,9 +446,7 @@ class DriveGroup:
         self.wheel = WheelDriveBank(len(wi), wheel, fw, self.tick_s)
         for i, core in enumerate(self.cores):
             core.sea, core.wheel = self.sea, self.wheel
-            core.last_q = q[4 * i:4 * i + 4].copy()
-            core.sample_seq += 1  # a new sample: state_frames measures afresh
-            core._meas = None
+            core.take_sample(q[4 * i:4 * i + 4], core.last_dq)
             core.apply_control_words_now()
 
     def begin_tick(self, t_s: float, q: np.ndarray, dq: np.ndarray, counter: int | None) -> None:
@@ -461,9 +463,7 @@ class DriveGroup:
         ww: list[int] = []
         for i, core in enumerate(self.cores):
             core.torque_nm = np.array(ts[3 * i:3 * i + 3] + tw[i:i + 1])
-            core.last_q, core.last_dq = q[4 * i:4 * i + 4].copy(), dq[4 * i:4 * i + 4].copy()
-            core.sample_seq += 1  # a new sample: state_frames measures afresh
-            core._meas = None
+            core.take_sample(q[4 * i:4 * i + 4], dq[4 * i:4 * i + 4])
             cmd = core._command_lists(counter)
             for dst, src in zip(sc, cmd, strict=True):
                 dst += src[:3]

@@ -123,8 +123,7 @@ def test_wheel_angle_unwraps_across_turns(layout: str) -> None:
     angles = np.linspace(0.0, 6 * math.pi, 60)  # three turns, 0.32 rad per step
     for k, a in enumerate(angles):
         emu.prepare(np.zeros(4))
-        emu.last_q = np.array([0.0, 0.5, -0.8, a])
-        emu.last_dq = np.zeros(4)
+        emu.take_sample(np.array([0.0, 0.5, -0.8, a]), np.zeros(4))
         for fr in emu.state_frames(k, 0.0):
             master.on_frame("LF", fr)
         q, _, _ = master.joint_state()

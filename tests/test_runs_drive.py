@@ -37,7 +37,10 @@ def test_drive_flat_ideal_reaches_4mps_and_scores_itself(tmp_path: Path) -> None
 def test_teleop_drives_a_running_mission(tmp_path: Path) -> None:
     """No scripted command: the robot moves only because teleop says so."""
     m = yaml.safe_load(Path("mission/missions/drive_flat.yaml").read_text())
-    m.update(name="teleop_test", duration_s=6.0)
+    # Lockstep runs faster than real time with ideal actuators (RTF ~2): 12 s of sim
+    # outlast the 3 s of wall-clock teleop (6 s took in only 27 of 61 commands once the
+    # estimator got faster).
+    m.update(name="teleop_test", duration_s=12.0)
     m["controller"]["command"] = {"keyframes": []}
     path = tmp_path / "teleop_test.yaml"
     path.write_text(yaml.safe_dump(m))
