@@ -45,4 +45,6 @@ def bench(steps: int = 2000, seed: int = 0) -> dict:
 
 
 if __name__ == "__main__":
-    print(bench())
+    import json
+
+    print(json.dumps(bench(), indent=2))

@@ -66,6 +66,16 @@ def zenoh_rtt(n: int = 3000) -> dict[str, float]:
             "samples": int(us.size), "lost": lost}
 
 
+def fresh_process(module: str) -> dict:
+    """A component benchmark run as ``python -m module`` (it prints its figures as JSON):
+    in this process, after the launches, the heap and the launcher's threads doubled
+    the estimator's and the WBC's step times (measured: estimator p50 0.28 ms here,
+    0.15 ms alone)."""
+    out = subprocess.run([sys.executable, "-m", module], capture_output=True, text=True,
+                         check=True, timeout=900)
+    return json.loads(out.stdout)
+
+
 def plant_speed(ticks: int = 2000) -> dict[str, float]:
     from controller.impedance import ImpedanceController, ImpedanceGains
     from robot_sim.config import PlantConfig
@@ -188,13 +198,11 @@ def main() -> None:
         on, off = stand[f"{act}_dashboard"], stand[act]
         results[f"dashboard_loop_time_cost_{act}"] = (
             on["loop_wall_time_s"] / off["loop_wall_time_s"] - 1.0)  # type: ignore[index,operator]
-    print("Estimator update (in-process) ...", flush=True)
-    from benchmarks.estimator_bench import bench as estimator_bench
-    from benchmarks.wbc_bench import bench as wbc_bench
-    results["estimator_update"] = estimator_bench()
+    print("Estimator update (in-process, fresh process) ...", flush=True)
+    results["estimator_update"] = fresh_process("benchmarks.estimator_bench")
     print("  ", results["estimator_update"])
-    print("WBC step (in-process, 2 m/s driving state) ...", flush=True)
-    results["wbc"] = wbc_bench()
+    print("WBC step (in-process, 2 m/s driving state, fresh process) ...", flush=True)
+    results["wbc"] = fresh_process("benchmarks.wbc_bench")
     print("  ", results["wbc"])
     drive: dict[str, object] = {}
     for act, dur, dash in (("ideal", 12.0, False), ("ideal", 12.0, True),
@@ -211,9 +219,8 @@ def main() -> None:
             on["loop_wall_time_s"] / off["loop_wall_time_s"] - 1.0)  # type: ignore[index,operator]
     results["rtf_emulated_over_ideal_drive_flat"] = (
         drive["emulated"]["rtf"] / drive["ideal"]["rtf"])  # type: ignore[index,operator]
-    print("MPC real-time iteration (in-process, hybrid trot) ...", flush=True)
-    from benchmarks.mpc_bench import bench as mpc_bench
-    results["mpc"] = mpc_bench()
+    print("MPC real-time iteration (in-process, hybrid trot, fresh process) ...", flush=True)
+    results["mpc"] = fresh_process("benchmarks.mpc_bench")
     print("  ", results["mpc"])
     print("RTF emulated / ideal (stand, drive_flat):", round(results["rtf_emulated_over_ideal"], 3),
           round(results["rtf_emulated_over_ideal_drive_flat"], 3))
