@@ -121,16 +121,15 @@ class BusEmulator:
         self.syncs: set[int] = set()
         self.torque_nm = np.zeros(4)
         self.last_q = np.zeros(4)
-        # STATE of one sample is measured once (encoder noise drawn once) and re-sent as
-        # is: a re-sent SYNC measured again drew new noise, advanced the generator and
-        # could replace the first frame's values at the master, which made lockstep
-        # runs through CAN differ with the machine's load (re-sends are timed).
-        # Likewise the encoders read each sample once, however often the master polls
-        # (bring-up polls are timed): one draw of their noise per sample.
+        self.last_dq = np.zeros(4)
+        # The encoders read a sample once (one draw of their noise), and a STATE is
+        # built once per sample and counter and re-sent as is. Measured again for each
+        # re-sent SYNC or bring-up poll, whose number is timing, the noise stream
+        # shifted and the master could take the later values: lockstep runs through
+        # CAN differed with the machine's load.
         self.sample_seq = 0
         self._meas: tuple[np.ndarray, np.ndarray] | None = None
         self._state_cache: tuple[tuple[int, int], list[can.Message]] | None = None
-        self.last_dq = np.zeros(4)
         # Set by DriveGroup.attach: the drives live in the group's banks (this bus's
         # slice), the group steps them; this core keeps the bus's CAN side.
         self.group: DriveGroup | None = None

@@ -67,10 +67,10 @@ def zenoh_rtt(n: int = 3000) -> dict[str, float]:
 
 
 def fresh_process(module: str) -> dict:
-    """A component benchmark run as ``python -m module`` (it prints its figures as JSON):
-    in this process, after the launches, the heap and the launcher's threads doubled
-    the estimator's and the WBC's step times (measured: estimator p50 0.28 ms here,
-    0.15 ms alone)."""
+    """A component benchmark run as ``python -m module`` (it prints its figures as JSON).
+    Run in this process after the launches, the estimator's and the WBC's step times
+    were about twice those of a fresh process (estimator p50 0.28 vs 0.15 ms, WBC
+    1.16 vs 0.57 ms); what in this process causes it was not pinned down."""
     out = subprocess.run([sys.executable, "-m", module], capture_output=True, text=True,
                          check=True, timeout=900)
     return json.loads(out.stdout)
