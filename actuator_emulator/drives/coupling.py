@@ -43,24 +43,6 @@ from actuator_emulator.drives.params import FirmwareParams
 from rwlink.errors import ConfigError
 
 
-def setpoint_band(tau_ff: float, kp: float, kd: float, q_des: float, dq_des: float,
-                  q: float, dq: float, lim: float, vlim: float,
-                  band: float) -> tuple[float, float, float, float]:
-    """One drive's setpoint law over a tick, on plain floats (the drives' hot loop).
-
-    With the joint estimate q(t) = q + dq t the law tau_ff + kp (q_des - q(t)) +
-    kd (dq_des - dq) is ``a0 + slope t``; it is clipped to [lo, hi]: the torque limit
-    ``lim`` [N m], faded to zero in the direction of motion over ``band`` [rad/s] below
-    the speed limit ``vlim`` [rad/s] (braking beyond it). Returns (a0, slope, lo, hi).
-    """
-    a0 = tau_ff + kp * (q_des - q) + kd * (dq_des - dq)
-    x = (vlim - dq) / band
-    hi = lim * (-1.0 if x < -1.0 else 1.0 if x > 1.0 else x)
-    x = (vlim + dq) / band
-    lo = -lim * (-1.0 if x < -1.0 else 1.0 if x > 1.0 else x)
-    return a0, -kp * dq, lo, hi
-
-
 @dataclass(frozen=True)
 class DriveCommand:
     """Joint-level command of n drives, all (n,).

@@ -18,12 +18,11 @@ dtheta (rad/s). At each substep h (10 kHz):
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from actuator_emulator.drives.coupling import DriveBank, DriveCouplingOutput, setpoint_band
+from actuator_emulator.drives.coupling import DriveBank, DriveCouplingOutput
 from actuator_emulator.drives.firmware import Mode
+from actuator_emulator.drives.kernels import sea_substeps
 from actuator_emulator.drives.params import FirmwareParams, SeaParams
 
 
@@ -60,7 +59,6 @@ class SeaDriveBank(DriveBank):
         ps = min(plant_substep_s, tick_s)
         self._plant_mean_t = 0.5 * (tick_s - ps)
         self._kt_n = p.torque_constant_nm_per_a * p.gear_ratio
-        self._ts = self._t.tolist()
         self._consts_for: SeaParams | None = None
         self._consts: tuple = ()
 
@@ -100,76 +98,14 @@ class SeaDriveBank(DriveBank):
     def _advance(self, q, dq, law, powered):
         (h, k, d, kpt, kdt, hj, lim, tm, fc, eps, b, vlim, band, a_brake,
          dmax) = self._constants()
-        tau_ff, q_des, dq_des, kp, kd = law
-        m, ts = self.substeps, self._ts
-        sqrt, tanh = math.sqrt, math.tanh
-        mtm = -tm
-        theta, dtheta = self.theta.tolist(), self.dtheta.tolist()
-        q_out, dq_out, torque, current, i2_out, sat_out = [], [], [], [], [], []
-        t_end, pmt, i2_den = m * h, self._plant_mean_t, m * self._kt_n ** 2
-        # Plain floats per drive; everything that depends only on the tick's (q, dq) and
-        # the law is hoisted out of the substep loop.
-        for j in range(self.n):
-            qj, dqj = q[j], dq[j]
-            a0, slope, lo, hi = setpoint_band(tau_ff[j], kp[j], kd[j], q_des[j], dq_des[j],
-                                              qj, dqj, lim, vlim, band)
-            vary = slope != 0.0
-            if not vary:
-                tau_set = lo if a0 < lo else a0
-                tau_set = hi if tau_set > hi else tau_set
-            pw = powered[j]
-            th, w = theta[j], dtheta[j]
-            sum_dlt = sum_w = i2 = 0.0
-            nsat = 0
-            tau_m = 0.0
-            for t in ts:
-                if vary:
-                    x = a0 + slope * t
-                    tau_set = lo if x < lo else x
-                    tau_set = hi if tau_set > hi else tau_set
-                rel = w - dqj
-                dlt = th - (qj + dqj * t)
-                tau_s = k * dlt + d * rel
-                tau_m = tau_set + kpt * (tau_set - tau_s) - kdt * rel
-                sum_dlt += dlt
-                sum_w += w
-                # Deflection guard: above the motor speed from which full braking still
-                # stops the spring end before the torque limit, brake at full current.
-                # Without it a saturated -80 -> +80 flip overshoots the spring torque ~4 %.
-                if rel > 0.0:
-                    x = dmax - dlt
-                    if x <= 0.0 or rel > sqrt(a_brake * x):
-                        tau_m = mtm
-                elif rel < 0.0:
-                    x = dmax + dlt
-                    if x <= 0.0 or -rel > sqrt(a_brake * x):
-                        tau_m = tm
-                if tau_m >= tm:
-                    tau_m = tm
-                    if pw:
-                        nsat += 1
-                elif tau_m <= mtm:
-                    tau_m = mtm
-                    if pw:
-                        nsat += 1
-                if not pw:  # limp (tau_m * 1.0 is tau_m: multiplied only where unpowered)
-                    tau_m = tau_m * 0.0
-                i2 += tau_m * tau_m
-                w = w + hj * (tau_m - tau_s - fc * tanh(w / eps) - b * w)
-                th = th + h * w
-            theta[j], dtheta[j] = th, w
-            torque.append(k * (th - (qj + dqj * t_end)) + d * (w - dqj))
-            current.append(tau_m / self._kt_n)
-            # Momentum-consistent anchor: the motor felt sum_i k dlt_i h over the tick
-            # (left points, as integrated); the plant sums k (q_des - q(t_j)) h_p at its own
-            # sample times t_j, whose mean is q_k + dq_k * mean(t_j). Equal impulses <=>
-            # q_des = mean(dlt) + q_k + dq_k * mean(t_j); likewise dq_des = mean(dtheta).
-            q_out.append(sum_dlt / m + qj + dqj * pmt)
-            dq_out.append(sum_w / m)
-            i2_out.append(i2 / i2_den)
-            sat_out.append(nsat / m)
-        self.theta, self.dtheta = np.array(theta), np.array(dtheta)
         n = self.n
-        out = DriveCouplingOutput(np.array(q_out), np.array(dq_out), np.zeros(n),
-                                  np.full(n, k), np.full(n, d))
-        return out, torque, current, i2_out, sat_out
+        f = np.asarray
+        q_out, dq_out, torque, current, i2, sat = (np.empty(n) for _ in range(6))
+        # New state arrays each tick (the kernel writes in place; a caller may hold the old).
+        self.theta, self.dtheta = np.array(self.theta, float), np.array(self.dtheta, float)
+        sea_substeps(f(q, float), f(dq, float), *(f(x, float) for x in law),
+                     f(powered, bool), self.theta, self.dtheta, self._t, self._plant_mean_t,
+                     self._kt_n, h, k, d, kpt, kdt, hj, lim, tm, fc, eps, b, vlim, band,
+                     a_brake, dmax, q_out, dq_out, torque, current, i2, sat)
+        out = DriveCouplingOutput(q_out, dq_out, np.zeros(n), np.full(n, k), np.full(n, d))
+        return out, torque, current, i2.tolist(), sat.tolist()
