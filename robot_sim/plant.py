@@ -121,6 +121,7 @@ class Plant:
         self._vlimit = self.desc.velocity_limits.copy()
         self._wheel_geoms = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM,
                                                         wheel_geom_name(leg)) for leg in LEGS])
+        self._wheel_index = {int(g): i for i, g in enumerate(self._wheel_geoms)}
         names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in range(m.ngeom)]
         self._is_terrain = np.array([n.startswith(GEOM_PREFIX) for n in names])
         self._acc_adr = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "imu_acc")]
@@ -215,18 +216,19 @@ class Plant:
 
     def truth(self) -> Truth:
         d = self.data
+        # Contacts between a robot geom and the terrain, as arrays: iterating d.contact
+        # through the bindings cost ~20 us per contact, more than a physics step.
+        g = d.contact.geom  # (ncon, 2)
+        t = self._is_terrain[g]
+        robot = np.where(t[:, 0], g[:, 1], g[:, 0])[t[:, 0] != t[:, 1]].tolist()
         wheel = np.zeros(4, dtype=bool)
         body = False
-        for c in d.contact[: d.ncon]:
-            g1, g2 = int(c.geom1), int(c.geom2)
-            if self._is_terrain[g1] == self._is_terrain[g2]:
-                continue
-            robot_geom = g2 if self._is_terrain[g1] else g1
-            hit = np.nonzero(self._wheel_geoms == robot_geom)[0]
-            if hit.size:
-                wheel[hit[0]] = True
-            else:
+        for r in robot:
+            i = self._wheel_index.get(r)
+            if i is None:
                 body = True
+            else:
+                wheel[i] = True
         return Truth(
             base_pos_m=d.qpos[0:3].copy(), base_quat_wxyz=d.qpos[3:7].copy(),
             base_linvel_mps=d.qvel[0:3].copy(), base_angvel_radps=d.qvel[3:6].copy(),
