@@ -25,6 +25,7 @@ from robot_sim.description import (
     wheel_contacts_mj,
     wheel_geom_name,
 )
+from robot_sim.joint_law import apply_joint_law
 from robot_sim.nan_guard import NanGuard
 from robot_sim.sensors import EncoderModel, ImuModel
 from robot_sim.terrain import add_terrain, height_at
@@ -111,14 +112,14 @@ class Plant:
         self.guard = NanGuard(cfg.nan_history_ticks, dump_dir, cfg.tick_s)
         m = self.model
         jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in JOINT_NAMES]
-        self._qadr = np.array([m.jnt_qposadr[j] for j in jids])
-        self._vadr = np.array([m.jnt_dofadr[j] for j in jids])
+        self._qadr = np.array([m.jnt_qposadr[j] for j in jids], dtype=np.int64)
+        self._vadr = np.array([m.jnt_dofadr[j] for j in jids], dtype=np.int64)
         self._act = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n)
-                              for n in JOINT_NAMES])
+                              for n in JOINT_NAMES], dtype=np.int64)
         if (self._act < 0).any():
             raise ValueError("every joint needs an actuator named after it")
-        self._limit = self.desc.effort_limits.copy()
-        self._vlimit = self.desc.velocity_limits.copy()
+        self._limit = np.array(self.desc.effort_limits, float)
+        self._vlimit = np.array(self.desc.velocity_limits, float)
         self._wheel_geoms = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM,
                                                         wheel_geom_name(leg)) for leg in LEGS])
         self._wheel_index = {int(g): i for i, g in enumerate(self._wheel_geoms)}
@@ -170,19 +171,14 @@ class Plant:
         bad_before = [d.warning[w].number for w in _BAD_WARNINGS]
         mean_imu = self.cfg.imu.sampling == "tick_mean"
         acc_sum, gyr_sum = np.zeros(3), np.zeros(3)
+        f = np.array  # fresh float64 copies: the targets may be read-only views
+        law = (f(u.tau_ff, float), f(u.kp, float), f(u.kd, float), f(u.q_des, float),
+               f(u.dq_des, float), self._limit, self._vlimit)
+        tau = np.empty(len(self._qadr))
         for _ in range(self.cfg.substeps):
-            q = d.qpos[self._qadr]
-            dq = d.qvel[self._vadr]
-            tau = u.tau_ff + u.kp * (u.q_des - q) + u.kd * (u.dq_des - dq)
-            tau = np.clip(tau, -self._limit, self._limit)
-            # A drive at its speed limit gives no torque that would speed it up further.
-            tau = np.where((np.abs(dq) >= self._vlimit) & (tau * dq > 0), 0.0, tau)
-            d.ctrl[self._act] = tau
-            if not (np.isfinite(tau).all() and np.isfinite(d.qpos).all()
-                    and np.isfinite(d.qvel).all()):
-                # MuJoCo would silently zero a bad ctrl or reset a bad state (hiding
-                # the NaN); stop here so the guard sees and dumps the bad state.
-                break
+            if not apply_joint_law(d.qpos, d.qvel, self._qadr, self._vadr, self._act, *law,
+                                   tau, d.ctrl):
+                break  # not finite: the guard sees and dumps the bad state
             mujoco.mj_step(m, d)
             if mean_imu:
                 acc_sum += d.sensordata[self._acc_adr:self._acc_adr + 3]
