@@ -172,3 +172,34 @@ def test_contact_velocity_is_world_point_velocity(model):
     c = contact_velocity(x, u, kin, model.const.com_B, n)
     np.testing.assert_allclose(c.normal, vE @ n, atol=1e-6)
     np.testing.assert_allclose(c.lateral, np.sum(aW * vE, axis=1), atol=1e-6)
+
+
+def test_leg_chain_matches_pinocchio_joint_jacobians():
+    """The batched leg kinematics equal Pinocchio's computeJointJacobians (base at the
+    origin): joint axes, wheel-centre Jacobian, wheel axis and centre, to 1e-12."""
+    import pinocchio as pin
+
+    from planner.mpc.model import LEG_JOINT_IDX, KinodynamicModel
+
+    m = KinodynamicModel()
+    rng = np.random.default_rng(3)
+    qs = m.const.q_nominal + rng.uniform(-0.6, 0.6, (7, 12))
+    q = m.desc.q_stand_pin()
+    q[:3], q[3:7] = 0.0, (0.0, 0.0, 0.0, 1.0)
+    data = m.pin.createData()
+    cols = np.array([6 + 4 * i + np.arange(3) for i in range(4)])
+    wheel_ids = [m.pin.getJointId(f"{leg}_WHEEL") for leg in m.desc.leg_names]
+    fr = m._chain.frames(qs)
+    kin = m.leg_kinematics(qs, np.array([0.0, 0.0, 1.0]))
+    for k, qk in enumerate(qs):
+        q[7:][LEG_JOINT_IDX] = qk
+        q[7:][[3, 7, 11, 15]] = rng.uniform(-3, 3, 4)  # the wheel angles change nothing
+        J = pin.computeJointJacobians(m.pin, data, q)
+        Z = J[3:, cols].transpose(1, 0, 2)
+        c = np.array([data.oMi[j].translation for j in wheel_ids])
+        V = J[:3, cols].transpose(1, 0, 2) + np.swapaxes(
+            np.cross(np.swapaxes(Z, -1, -2), c[:, None, :]), -1, -2)
+        np.testing.assert_allclose(fr.z[k], Z, atol=1e-12)
+        np.testing.assert_allclose(fr.c[k], c, atol=1e-12)
+        np.testing.assert_allclose(fr.a[k], J[3:, 6 + 4 * np.arange(4) + 3].T, atol=1e-12)
+        np.testing.assert_allclose(kin.V[k], V, atol=1e-12)

@@ -23,8 +23,9 @@ r (1 - cos(tilt error)), under a millimetre for a few degrees.
 Every function takes leading batch dimensions ``...`` (e.g. the N nodes of a horizon at
 once): the SQP linearises a whole trajectory with one vectorised evaluation.
 
-Derivatives are analytic. The leg Jacobians come from Pinocchio (computeJointJacobians,
-getFrameJacobian in LOCAL_WORLD_ALIGNED with the base at the origin, so world = B);
+Derivatives are analytic. The leg Jacobians come from the legs' joint axes and origins
+(:mod:`.leg_chain`: Pinocchio's joint placements, evaluated for all nodes at once; a
+test holds them to Pinocchio's computeJointJacobians with the base at the origin);
 the derivative of J(q) u with respect to q follows from the revolute-chain identities
 d z_j / d q_i = z_i x z_j (i < j), d c / d q_i = J_v,i.
 """
@@ -38,6 +39,8 @@ import pinocchio as pin
 
 from robot_sim.description import RobotDescription, load_description, pin_model, wheel_site_name
 from rwlink.errors import ModelError
+
+from .leg_chain import LegChain
 
 NX = 24
 NU = 24
@@ -264,16 +267,12 @@ class KinodynamicModel:
         self.const = robot_constants(self.desc, self.pin)
         self._Iinv = self.const.inertia_inv
         self._fids = [self.pin.getFrameId(wheel_site_name(leg)) for leg in self.desc.leg_names]
-        self._leg_cols = np.array([6 + 4 * i + np.arange(3) for i in range(N_LEGS)])  # (4, 3) of v
-        self._wheel_cols = 6 + 4 * np.arange(N_LEGS) + 3
+        self._chain = LegChain(self.pin, tuple(self.desc.leg_names))
         self._wheel_jids = [self.pin.getJointId(f"{leg}_WHEEL") for leg in self.desc.leg_names]
         for fid, jid in zip(self._fids, self._wheel_jids, strict=True):
             f = self.pin.frames[fid]
             if f.parentJoint != jid or not f.placement.isIdentity():
                 raise ModelError(f"frame {f.name!r} is not at its wheel joint's origin")
-        self._q = self.desc.q_stand_pin()
-        self._q[:3] = 0.0  # base at the origin, level: Pinocchio's world frame is B
-        self._q[3:7] = (0.0, 0.0, 0.0, 1.0)
         self.gravity_W = np.array([0.0, 0.0, -G_MPS2])
         self._force_to_acc = np.tile(_I3 / self.const.mass_kg, (1, N_LEGS))
         self._eye12 = np.eye(12)
@@ -284,26 +283,11 @@ class KinodynamicModel:
         """Contact points and Jacobians (B) of leg joints qj (..., 12) for terrain normal n_B (..., 3)."""
         qj = np.asarray(qj, dtype=float)
         batch = qj.shape[:-1]
-        flat = qj.reshape(-1, 12)
-        K = flat.shape[0]
-        c = np.empty((K, 4, 3))
-        a = np.empty((K, 4, 3))
-        Z = np.empty((K, 4, 3, 3))
-        V = np.empty((K, 4, 3, 3))
-        q = self._q
-        cols = self._leg_cols
-        for k in range(K):
-            q[7:][LEG_JOINT_IDX] = flat[k]
-            # data.J holds each joint's spatial Jacobian in WORLD (= B here) convention, so one
-            # call gives every leg; the wheel frame sits at the wheel joint's origin.
-            J = pin.computeJointJacobians(self.pin, self.data, q)
-            Z[k] = J[3:, cols].transpose(1, 0, 2)
-            V[k] = J[:3, cols].transpose(1, 0, 2)
-            a[k] = J[3:, self._wheel_cols].T
-            for i, jid in enumerate(self._wheel_jids):
-                c[k, i] = self.data.oMi[jid].translation
-        # linear velocity of the wheel centre: v_o + omega x c
-        V += np.swapaxes(cross(np.swapaxes(Z, -1, -2), c[:, :, None, :]), -1, -2)
+        fr = self._chain.frames(qj.reshape(-1, 12))
+        Z, c, a = fr.z, fr.c, fr.a
+        # linear velocity of the wheel centre per joint rate: z_j x (c - p_j)
+        V = np.swapaxes(cross(np.swapaxes(Z, -1, -2), c[:, :, None, :] - np.swapaxes(fr.p, -1, -2)),
+                        -1, -2)
         c, a = c.reshape(*batch, 4, 3), a.reshape(*batch, 4, 3)
         Z, V = Z.reshape(*batch, 4, 3, 3), V.reshape(*batch, 4, 3, 3)
         nB = np.asarray(n_B, dtype=float)
