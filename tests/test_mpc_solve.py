@@ -51,6 +51,22 @@ def test_params_validate():
     with pytest.raises(ConfigError):
         MpcParams(dt_s=0.0)
     assert MpcParams().n_intervals == 20
+    with pytest.raises(ConfigError, match="qp_kkt_solver.*sparse_ldlt"):
+        SolverSettings(qp_kkt_solver="dense")
+
+
+def test_multistage_kkt_backend_gives_the_sparse_ldlt_solution():
+    """piqp's multistage KKT backend (the default) solves the MPC's QP to the same plan as
+    its general sparse LDL^T: states within 1e-7, forces within 1e-5 N."""
+    plans = []
+    for kkt in ("sparse_ldlt", "sparse_multistage"):
+        m = WholeBodyMpc(dataclasses.replace(MpcParams(), solver=SolverSettings(qp_kkt_solver=kkt)))
+        x0, ref, contact = _problem(m, "trot", 1.0, moving=True)
+        plans.append(m.solve(x0, 0.0, ref, contact, UP))
+    a, b = plans
+    assert a.status == b.status == "solved"
+    np.testing.assert_allclose(a.x, b.x, atol=1e-7)
+    np.testing.assert_allclose(a.u, b.u, atol=1e-5)
 
 
 def test_swing_profile_returns_to_ground():

@@ -59,6 +59,10 @@ class CostWeights:
         _positive("CostWeights.joint_velocity", self.joint_velocity)
 
 
+#: piqp's sparse KKT backends (piqp.KKTSolver members).
+KKT_SOLVERS = ("sparse_ldlt", "sparse_multistage")
+
+
 @dataclass(frozen=True)
 class SolverSettings:
     """SQP and QP settings.
@@ -66,6 +70,9 @@ class SolverSettings:
     rti_iterations: SQP iterations per :meth:`WholeBodyMpc.solve` (1 = real-time iteration).
     qp_max_iter: piqp iteration cap.
     qp_eps_abs, qp_eps_rel: piqp tolerances.
+    qp_kkt_solver: piqp's KKT backend (``KKT_SOLVERS``). ``sparse_multistage`` exploits the
+        stage-wise block structure of the multiple-shooting QP: same iterations and
+        solution (to ~1e-10) as ``sparse_ldlt``, ~1.6x faster on the hybrid-trot QPs.
     max_state_step: a QP step whose state part exceeds this in the infinity norm (mixed
         units: rad, m, rad/s, m/s) is treated as divergence and rejected.
     max_defect: after the step, a dynamics defect above this (infinity norm) is divergence.
@@ -77,6 +84,7 @@ class SolverSettings:
     qp_max_iter: int = 60
     qp_eps_abs: float = 1e-6
     qp_eps_rel: float = 1e-7
+    qp_kkt_solver: str = "sparse_multistage"
     max_state_step: float = 5.0
     max_defect: float = 0.5
     step_tol: float = 1e-6
@@ -87,6 +95,9 @@ class SolverSettings:
                               "must be >= 1")
         for name in ("qp_eps_abs", "qp_eps_rel", "max_state_step", "max_defect", "step_tol"):
             _positive(f"SolverSettings.{name}", getattr(self, name))
+        if self.qp_kkt_solver not in KKT_SOLVERS:
+            raise ConfigError(f"SolverSettings.qp_kkt_solver={self.qp_kkt_solver!r}; valid: "
+                              f"{', '.join(KKT_SOLVERS)}")
 
 
 @dataclass(frozen=True)

@@ -45,6 +45,7 @@ def solve_qp(qp: QpProblem, params: MpcParams) -> QpSolution:
     st.eps_abs = params.solver.qp_eps_abs
     st.eps_rel = params.solver.qp_eps_rel
     st.max_iter = params.solver.qp_max_iter
+    st.kkt_solver = getattr(piqp.KKTSolver, params.solver.qp_kkt_solver)
     st.verbose = False
     s.setup(qp.P, qp.c, qp.A, qp.b, qp.G, qp.h_l, qp.h_u, qp.x_l, qp.x_u)
     status = s.solve()
