@@ -35,6 +35,7 @@ from controller.wbc import (
     WholeBodyController,
     drive_reference,
 )
+from controller.wbc.dynamics import cross_rows
 from controller.wbc.references import WbcReference
 from estimator import EstimatorOutput, StateEstimator
 from robot_sim.description import RobotDescription, pin_model, rot_from_wxyz
@@ -267,7 +268,7 @@ class LocomotionCore:
         R = rot_from_wxyz(np.array([qp[6], qp[3], qp[4], qp[5]]))
         r = self.geometry.contact_offsets_P @ R.T  # (4, 3) W
         omega_W, v_W = R @ vp[3:6], R @ vp[:3]
-        vel = v_W + np.cross(omega_W, r)
+        vel = v_W + cross_rows(omega_W, r)
         return dataclasses.replace(ref, contact_pos_W=qp[:3] + r, contact_vel_W=vel)
 
     def _with_swing(self, ref: WbcReference, plan, normal: np.ndarray) -> WbcReference:

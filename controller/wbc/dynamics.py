@@ -115,7 +115,7 @@ def _skew(w: np.ndarray) -> np.ndarray:
     return out.reshape(w.shape[:-1] + (3, 3))
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise cross product of (..., 3) stacks (np.cross costs ~25 us at this size)."""
     return a.take(_I1, axis=-1) * b.take(_I2, axis=-1) - a.take(_I2, axis=-1) * b.take(_I1, axis=-1)
 
@@ -215,7 +215,7 @@ class DynamicsModel:
         a_c, alpha = acc[:, :3], acc[:, 3:]
         W = _skew(omega)  # omega x
         adot = (W @ a[:, :, None])[:, :, 0]
-        addot_drift = _cross(alpha, a) + (W @ adot[:, :, None])[:, :, 0]
+        addot_drift = cross_rows(alpha, a) + (W @ adot[:, :, None])[:, :, 0]
         d, dd, ddd, L = contact_geometry(a, n, adot, addot_drift)
         rho = -r * d
         p = c + rho
@@ -228,7 +228,7 @@ class DynamicsModel:
         JCC = K @ Jw
         JCC += Jv
         w_rho = (W @ rho[:, :, None])[:, :, 0]
-        dJv_C = a_c + _cross(alpha, rho) + (W @ w_rho[:, :, None])[:, :, 0]
+        dJv_C = a_c + cross_rows(alpha, rho) + (W @ w_rho[:, :, None])[:, :, 0]
         dJv_Cp = a_c - r * ddd
         S_n = _skew(n)  # a x n = a @ [n]x, n x b = -(b @ [n]x)
         cx = a @ S_n
@@ -246,6 +246,6 @@ class DynamicsModel:
         return Dynamics(
             q=np.asarray(q, dtype=float), v=np.asarray(v, dtype=float), M=M, h=h, R_WB=R_WB,
             base_pos=base.translation.copy(), base_vel=R_WB @ v_B,
-            base_omega=R_WB @ w_B, base_acc_drift=R_WB @ _cross(w_B, v_B), normal=n,
+            base_omega=R_WB @ w_B, base_acc_drift=R_WB @ cross_rows(w_B, v_B), normal=n,
             wheels=wheels,
         )
