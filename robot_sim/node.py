@@ -243,6 +243,12 @@ def run(ctx: NodeContext) -> None:
         node = PlantNode(ctx, io)
         try:
             node.run()
+        except Exception as e:
+            # A bug, not a simulation failure: the launcher must see "failed" (a plant
+            # that only says "stopping" while it waits below keeps a run up forever).
+            node.state, node.detail = "failed", f"{type(e).__name__}: {e}"
+            log.exception("plant loop failed")
+            raise
         finally:
             # Stay up, reporting the final state, until the launcher says stop:
             # it still has to query our statistics.
