@@ -137,6 +137,7 @@ class DrivesNode:
         # per-bank call overhead, not the per-drive arithmetic, was most of the step.
         self.group = DriveGroup([sh.core for sh in self.shells.values()])
         self.joints = np.concatenate([np.arange(16)[sh.joints] for sh in self.shells.values()])
+        self._identity = bool((self.joints == np.arange(len(self.joints))).all())
         self.publish = io.publisher("output")
         self.answered: dict[int, JointCommand] = {}
         self.mux = Multiplexer(dict(canbuses))
@@ -256,6 +257,9 @@ class DrivesNode:
         if len(self.shells) == len(BUS_NAMES):
             cols = []
             for f in (out.q_des, out.dq_des, out.tau_ff, out.kp, out.kd):
+                if self._identity:
+                    cols.append(f.tolist())
+                    continue
                 a = np.empty(16)
                 a[self.joints] = f  # group order -> joint order
                 cols.append(a.tolist())

@@ -26,19 +26,23 @@ Wheel joints (no spring) return ``tau_ff`` = mean output torque over the tick, k
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from actuator_emulator.drives.firmware import (
+    _NEXT64,
     ControlWord,
     DriveState,
     ErrorCode,
     Firmware,
     Mode,
     as_list,
+    fw_control,
+    fw_reaction,
+    fw_supervise,
 )
+from actuator_emulator.drives.kernels import setpoint_law, take_commands
 from actuator_emulator.drives.params import FirmwareParams
 from rwlink.errors import ConfigError
 
@@ -138,11 +142,10 @@ class DriveBank:
 
     Subclasses implement ``_advance(q, dq, law, powered) -> (output, torque, current,
     current_sq_mean, saturated_fraction)`` over one tick, where ``law`` is the
-    setpoint law (tau_ff, q_des, dq_des, kp, kd), evaluated at the substep rate. For
-    speed on the few drives of a bank, everything here runs on Python lists of floats
-    (n each) with numpy only at the tick boundary: ``q``, ``dq``, the law, ``powered``
-    and the returned torque, current, current_sq_mean and saturated_fraction are lists;
-    ``output`` is a :class:`DriveCouplingOutput` of arrays.
+    setpoint law, rows tau_ff, q_des, dq_des, kp, kd of a (5, n) array, evaluated at the
+    substep rate; every input and output is an (n,) array and ``output`` a
+    :class:`DriveCouplingOutput`. The per-tick firmware and law logic runs in compiled
+    functions (``firmware.fw_*``, ``kernels``) on the bank's state arrays.
     """
 
     SUPPORTED_MODES: tuple[Mode, ...] = ()
@@ -157,12 +160,13 @@ class DriveBank:
         self.tick_s = tick_s
         self.substeps = int(round(m))
         self.fw = Firmware(n, firmware, thermal, q_min_rad, q_max_rad, t0_s)
-        # Last valid command, as lists: mode, tau_ff, q_des, dq_des, kp, kd.
-        self._cmd = ([int(Mode.FREEZE)] * n, [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n,
-                     [0.0] * n)
-        self._hold_q = [0.0] * n
-        self._freezing = [False] * n
-        self._supported = frozenset(int(x) for x in self.SUPPORTED_MODES)
+        # Last valid command: mode (n,) and rows tau_ff, q_des, dq_des, kp, kd (5, n).
+        self._mode = np.full(n, int(Mode.FREEZE), dtype=np.int64)
+        self._cmd = np.zeros((5, n))
+        self._hold_q = np.zeros(n)
+        self._freezing = np.zeros(n, dtype=bool)
+        self._supported = np.zeros(len(Mode), dtype=bool)
+        self._supported[[int(x) for x in self.SUPPORTED_MODES]] = True
         self.status: DriveStatus | None = None
         self._pending: tuple | None = None  # begin() -> finish()
 
@@ -198,87 +202,47 @@ class DriveBank:
                          None if control_words is None else as_list(control_words, n, np.int64),
                          None if bus_error is None else as_list(bus_error, n, bool))
 
-    def begin_lists(self, t_s: float, ql: list[float], dql: list[float],
-                    cmd: tuple[list, ...] | None, words: list[int] | None = None,
-                    bus_error: list[bool] | None = None) -> None:
-        """:meth:`begin` on Python lists of n each (the per-tick path of a caller that has
-        lists already): ``cmd`` = (mode ints, tau_ff, q_des, dq_des, kp, kd, valid bools)
-        or None; ``words`` control word ints or None; ``bus_error`` bools or None. The lists
-        of ``cmd`` are taken over (not copied)."""
+    def begin_lists(self, t_s: float, ql, dql, cmd: tuple | None, words=None,
+                    bus_error=None) -> None:
+        """:meth:`begin` on sequences of n each (lists or arrays; the per-tick path of a
+        caller that has lists already): ``cmd`` = (mode ints, tau_ff, q_des, dq_des, kp,
+        kd, valid bools) or None; ``words`` control word ints or None; ``bus_error``
+        bools or None."""
         n = self.n
         fw = self.fw
-        s = fw._load()
-        refused = [False] * n if words is None else fw._control_l(s, words)
-        if cmd is None:
-            valid = [False] * n
-        else:
-            cm, ct, cq, cdq, ckp, ckd, cv = cmd
-            sup, fin = self._supported, math.isfinite
-            valid = [bool(v) and m in sup and fin(a) and fin(b) and fin(e) and fin(f) and fin(g)
-                     and f >= 0 and g >= 0
-                     for v, m, a, b, e, f, g in zip(cv, cm, ct, cq, cdq, ckp, ckd, strict=True)]
-            if all(valid):  # the usual case: take the fresh lists (owned)
-                self._cmd = (cm, ct, cq, cdq, ckp, ckd)
-            else:
-                for i, v in enumerate(valid):
-                    if v:
-                        for dst, src in zip(self._cmd, (cm, ct, cq, cdq, ckp, ckd), strict=True):
-                            dst[i] = src[i]
-        fw._supervise_l(s, t_s, valid, ql, dql, bus_error)
-        mode, c_tau, c_q, c_dq, c_kp, c_kd = self._cmd
-        freeze, damping, limp = fw._reaction_l(s.state, mode)
+        q, dq = np.array(ql, dtype=float), np.array(dql, dtype=float)
+        refused = np.zeros(n, dtype=bool)
+        if words is not None:
+            fw_control(fw.state, fw.errors, fw.saturated_time_s, fw.temperature_c,
+                       np.array(words, dtype=np.int64), _NEXT64, fw.reset_temperature_c,
+                       refused)
+        valid = np.zeros(n, dtype=bool)
+        if cmd is not None:
+            take_commands(self._mode, self._cmd, np.array(cmd[0], dtype=np.int64),
+                          np.array(cmd[1:6], dtype=float), np.array(cmd[6], dtype=bool),
+                          self._supported, valid)
+        fw_supervise(fw.state, fw.errors, fw.last_command_s, fw.fault_time_s, float(t_s),
+                     valid, q, dq, fw.q_min, fw.q_max, float(fw.params.command_timeout_s),
+                     fw.no_bus_error if bus_error is None else np.array(bus_error, dtype=bool))
+        freeze, damping, limp = (np.zeros(n, dtype=bool) for _ in range(3))
+        fw_reaction(fw.state, self._mode, fw.safe_freeze, freeze, damping, limp)
         fp = fw.params
-        fkp, fkd, dkd = fp.freeze_kp_nm_per_rad, fp.freeze_kd_nms_per_rad, fp.damping_kd_nms_per_rad
-        vgain = self._velocity_gain()
-        torque_m, vel_m = int(Mode.TORQUE), int(Mode.VELOCITY)
-        hold, freezing = self._hold_q, self._freezing
-        tau_ff, q_des, dq_des, kp, kd = [], [], [], [], []
-        for i in range(n):
-            fr, dm, md = freeze[i], damping[i], mode[i]
-            if fr and not freezing[i]:
-                hold[i] = ql[i]
-            freezing[i] = fr
-            if fr:
-                tau_ff.append(0.0)
-                q_des.append(hold[i])
-                dq_des.append(0.0)
-                kp.append(fkp)
-                kd.append(fkd)
-                continue
-            q_des.append(c_q[i])
-            if dm:
-                tau_ff.append(0.0)
-                dq_des.append(0.0)
-                kp.append(0.0)
-                kd.append(dkd)
-                continue
-            tau_ff.append(c_tau[i])
-            dq_des.append(c_dq[i])
-            if md == torque_m:
-                kp.append(0.0)
-                kd.append(0.0)
-            elif md == vel_m:
-                kp.append(0.0)
-                kd.append(vgain)
-            else:
-                kp.append(c_kp[i])
-                kd.append(c_kd[i])
-        fw._store(s)
-        self._pending = (t_s, ql, dql, (tau_ff, q_des, dq_des, kp, kd), [not x for x in limp],
-                         refused)
+        law = np.empty((5, n))
+        setpoint_law(q, self._mode, self._cmd, freeze, damping, self._hold_q, self._freezing,
+                     float(fp.freeze_kp_nm_per_rad), float(fp.freeze_kd_nms_per_rad),
+                     float(fp.damping_kd_nms_per_rad), float(self._velocity_gain()), law)
+        self._pending = (t_s, q, dq, law, ~limp, refused)
 
     def finish(self) -> DriveCouplingOutput:
         """Integrate the tick :meth:`begin` opened; returns what the drives apply over it."""
         if self._pending is None:
             raise RuntimeError("DriveBank.finish() without begin()")
-        (t_s, ql, dql, law, powered, refused), self._pending = self._pending, None
+        (t_s, q, dq, law, powered, refused), self._pending = self._pending, None
         fw = self.fw
-        out, torque, current, i2, sat = self._advance(ql, dql, law, powered)
-        s = fw._load()
-        fw._account_l(s, t_s + self.tick_s, self.tick_s, i2, sat)
-        fw._store(s)
-        self.status = DriveStatus(fw.state.copy(), fw.errors.copy(), np.array(refused, bool),
-                                  np.array(torque, float), np.array(current, float),
+        out, torque, current, i2, sat = self._advance(q, dq, law, powered)
+        fw.account(t_s + self.tick_s, self.tick_s, i2, sat)
+        self.status = DriveStatus(fw.state.copy(), fw.errors.copy(), refused,
+                                  np.asarray(torque, float), np.asarray(current, float),
                                   fw.temperature_c.copy())
         return out
 

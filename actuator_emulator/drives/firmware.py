@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from enum import IntEnum, IntFlag
 
+import numba
 import numpy as np
 
 from actuator_emulator.drives.params import FirmwareParams, SafeReaction, ThermalParams
@@ -80,12 +81,6 @@ _NEXT = np.full((4, 5), -1, dtype=np.int8)
 for (_s, _w), _t in _TRANSITIONS.items():
     _NEXT[_s, _w] = _t
 _NEXT[:, _W.NONE] = np.arange(4)
-_NEXT_L: list[list[int]] = _NEXT.tolist()
-
-# Plain-int constants for the list-based per-tick code (IntEnum compares are slower).
-_DISABLED, _READY, _OPERATIONAL, _FAULT = 0, 1, 2, 3
-_FAULT_RESET = int(_W.FAULT_RESET)
-_M_FREEZE, _M_DISABLE = int(Mode.FREEZE), int(Mode.DISABLE)
 
 
 def as_list(x, n: int, dtype=float) -> list:
@@ -96,11 +91,97 @@ def as_list(x, n: int, dtype=float) -> list:
     return a.tolist()
 
 
-class _Lists:
-    """The firmware state of one tick as Python lists (scalar math beats numpy calls on
-    the few drives of a bank); loaded from and stored back to the Firmware's arrays."""
+def as_array(x, n: int, dtype=float) -> np.ndarray:
+    """``x`` broadcast to a fresh contiguous (n,) array of ``dtype``."""
+    a = np.asarray(x, dtype)
+    return np.array(np.broadcast_to(a, (n,)) if a.shape != (n,) else a, dtype)
 
-    __slots__ = ("state", "errors", "temp", "sat_t", "last", "fault_t")
+
+# -- the per-tick logic, compiled with numba (see .kernels for why); arrays are (n,) ------
+# State codes: DISABLED 0, READY 1, OPERATIONAL 2, FAULT 3; control word FAULT_RESET 4;
+# modes FREEZE 0, TORQUE 1, JOINT_PD 2, VELOCITY 3, DISABLE 4; error bits as ErrorCode.
+_NEXT64 = _NEXT.astype(np.int64)
+
+
+@numba.njit(cache=True, nogil=True)
+def fw_control(state, errors, sat_t, temp, words, next_state, reset_temp_c,
+               refused):  # pragma: no cover - compiled
+    """Apply control words (int64) to ``state`` (int8) in place; ``refused`` (bool) out."""
+    for i in range(state.shape[0]):
+        w = words[i]
+        bad = w < 0 or w > 4
+        if bad:
+            w = 0
+        cur = state[i]
+        nxt = next_state[cur, w]
+        # FAULT_RESET is refused while the cause persists: winding still hot.
+        if cur == 3 and w == 4 and not temp[i] > reset_temp_c:
+            nxt = 0
+            errors[i] = 0
+            sat_t[i] = 0.0
+        refused[i] = bad or nxt < 0
+        if nxt >= 0:
+            state[i] = nxt
+
+
+@numba.njit(cache=True, nogil=True)
+def fw_fault(state, errors, fault_t, mask, code, t_s):  # pragma: no cover - compiled
+    """Latch error ``code`` and FAULT where ``mask``; the entry time where newly faulted."""
+    for i in range(state.shape[0]):
+        if mask[i]:
+            if state[i] != 3:
+                fault_t[i] = t_s
+            errors[i] |= code
+            state[i] = 3
+
+
+@numba.njit(cache=True, nogil=True)
+def fw_supervise(state, errors, last, fault_t, t_s, valid, q, dq, q_min, q_max, timeout_s,
+                 bus_error):  # pragma: no cover - compiled
+    """Watchdog, position limits and bus errors at sim time t_s (``bus_error`` bool (n,))."""
+    n = state.shape[0]
+    timeout = np.zeros(n, np.bool_)
+    limit = np.zeros(n, np.bool_)
+    for i in range(n):
+        if valid[i]:
+            last[i] = t_s
+        active = state[i] != 0
+        # A watchdog only matters while the drive is energised and expects commands.
+        timeout[i] = active and state[i] != 3 and t_s - last[i] > timeout_s
+        limit[i] = active and ((q[i] > q_max[i] and dq[i] > 0) or (q[i] < q_min[i] and dq[i] < 0))
+    fw_fault(state, errors, fault_t, timeout, 8, t_s)  # COMMAND_TIMEOUT
+    fw_fault(state, errors, fault_t, limit, 4, t_s)  # POSITION_LIMIT
+    fw_fault(state, errors, fault_t, bus_error, 16, t_s)  # BUS_ERROR
+
+
+@numba.njit(cache=True, nogil=True)
+def fw_account(state, errors, fault_t, temp, sat_t, t_s, dt_s, i2, sat, decay, ambient_c,
+               limit_c, r_th_r_w, over_current_s):  # pragma: no cover - compiled
+    """Thermal model (exact first-order step over dt_s) and sustained saturation."""
+    n = state.shape[0]
+    hot = np.zeros(n, np.bool_)
+    over = np.zeros(n, np.bool_)
+    for i in range(n):
+        t_inf = ambient_c + r_th_r_w * i2[i]
+        temp[i] = t_inf + (temp[i] - t_inf) * decay
+        hot[i] = temp[i] > limit_c
+        # "Sustained": saturated for most of each tick, reset by one unsaturated tick.
+        sat_t[i] = sat_t[i] + dt_s if sat[i] >= 0.5 else 0.0
+        over[i] = sat_t[i] > over_current_s
+    fw_fault(state, errors, fault_t, hot, 2, t_s)  # OVER_TEMPERATURE
+    fw_fault(state, errors, fault_t, over, 1, t_s)  # OVER_CURRENT
+
+
+@numba.njit(cache=True, nogil=True)
+def fw_reaction(state, mode, safe_freeze, freeze, damping, limp):  # pragma: no cover - compiled
+    """State x commanded mode -> (freeze, damping, limp) masks, written out."""
+    for i in range(state.shape[0]):
+        st, m = state[i], mode[i]
+        op = st == 2
+        fault = st == 3
+        freeze[i] = st == 1 or (op and m == 0) or (fault and safe_freeze)
+        damping[i] = fault and not safe_freeze
+        limp[i] = st == 0 or (op and m == 4)
 
 
 class Firmware:
@@ -113,8 +194,8 @@ class Firmware:
         q_min_rad, q_max_rad: (n,) joint position limits (None: no limit).
         t0_s: sim time at construction (watchdog starts here).
 
-    The state lives in the (n,) arrays below. The per-tick work runs on Python lists
-    (``_load`` ... ``_store``; the ``_*_l`` methods); the public methods wrap them.
+    The state lives in the (n,) arrays below, updated in place by the compiled ``fw_*``
+    functions (the drive banks call them directly in their per-tick path).
     """
 
     def __init__(self, n: int, params: FirmwareParams, thermal: ThermalParams,
@@ -123,160 +204,72 @@ class Firmware:
         self.n = n
         self.params = params
         self.thermal = thermal
-        self.q_min = np.full(n, -np.inf) if q_min_rad is None else np.asarray(q_min_rad, float)
-        self.q_max = np.full(n, np.inf) if q_max_rad is None else np.asarray(q_max_rad, float)
+        self.q_min = np.full(n, -np.inf) if q_min_rad is None else as_array(q_min_rad, n)
+        self.q_max = np.full(n, np.inf) if q_max_rad is None else as_array(q_max_rad, n)
         self.state = np.full(n, DriveState.DISABLED, dtype=np.int8)
         self.errors = np.zeros(n, dtype=np.int64)
-        self.temperature_c = np.full(n, thermal.ambient_c)
+        self.temperature_c = np.full(n, float(thermal.ambient_c))
         self.saturated_time_s = np.zeros(n)
-        self.last_command_s = np.full(n, t0_s)
+        self.last_command_s = np.full(n, float(t0_s))
         #: Sim time at which each drive last entered FAULT (nan: never).
         self.fault_time_s = np.full(n, np.nan)
         self._decay_key: tuple | None = None
         self._decay = 1.0
-
-    # -- list views of the state (one load/store per tick) ----------------------------
-    def _load(self) -> _Lists:
-        s = _Lists()
-        s.state = self.state.tolist()
-        s.errors = self.errors.tolist()
-        s.temp = self.temperature_c.tolist()
-        s.sat_t = self.saturated_time_s.tolist()
-        s.last = self.last_command_s.tolist()
-        s.fault_t = self.fault_time_s.tolist()
-        return s
-
-    def _store(self, s: _Lists) -> None:
-        self.state = np.array(s.state, dtype=np.int8)
-        self.errors = np.array(s.errors, dtype=np.int64)
-        self.temperature_c = np.array(s.temp, dtype=float)
-        self.saturated_time_s = np.array(s.sat_t, dtype=float)
-        self.last_command_s = np.array(s.last, dtype=float)
-        self.fault_time_s = np.array(s.fault_t, dtype=float)
+        self.no_bus_error = np.zeros(n, dtype=bool)
+        self.reset_temperature_c = float(thermal.reset_temperature_c)
+        self.safe_freeze = params.safe_reaction is SafeReaction.FREEZE
 
     # -- control words ------------------------------------------------------------
     def control(self, words: np.ndarray) -> np.ndarray:
         """Apply control words (n,) int; returns (n,) bool: True where refused."""
-        s = self._load()
-        refused = self._control_l(s, as_list(words, self.n, np.int64))
-        self._store(s)
-        return np.array(refused, dtype=bool)
-
-    def _control_l(self, s: _Lists, words: list[int]) -> list[bool]:
-        st, refused = s.state, []
-        reset_t = self.thermal.reset_temperature_c
-        for i, w in enumerate(words):
-            bad = w < 0 or w > 4
-            if bad:
-                w = 0
-            cur = st[i]
-            nxt = _NEXT_L[cur][w]
-            # FAULT_RESET is refused while the cause persists: winding still hot.
-            if cur == _FAULT and w == _FAULT_RESET and not s.temp[i] > reset_t:
-                nxt = _DISABLED
-                s.errors[i] = 0
-                s.sat_t[i] = 0.0
-            refused.append(bad or nxt < 0)
-            if nxt >= 0:
-                st[i] = nxt
+        refused = np.zeros(self.n, dtype=bool)
+        fw_control(self.state, self.errors, self.saturated_time_s, self.temperature_c,
+                   as_array(words, self.n, np.int64), _NEXT64, self.reset_temperature_c,
+                   refused)
         return refused
 
     # -- supervision ----------------------------------------------------------------
     def _fault(self, mask: np.ndarray, code: ErrorCode, t_s: float) -> None:
-        s = self._load()
-        self._fault_l(s, as_list(mask, self.n, bool), int(code), t_s)
-        self._store(s)
-
-    @staticmethod
-    def _fault_l(s: _Lists, mask: list[bool], code: int, t_s: float) -> None:
-        st = s.state
-        for i, m in enumerate(mask):
-            if m:
-                if st[i] != _FAULT:
-                    s.fault_t[i] = t_s
-                s.errors[i] |= code
-                st[i] = _FAULT
+        fw_fault(self.state, self.errors, self.fault_time_s, as_array(mask, self.n, bool),
+                 int(code), float(t_s))
 
     def supervise(self, t_s: float, command_valid: np.ndarray, q: np.ndarray, dq: np.ndarray,
                   bus_error: np.ndarray | None = None) -> None:
         """Per-tick checks at sim time t_s: watchdog, position limits, bus errors."""
         n = self.n
-        s = self._load()
-        self._supervise_l(s, t_s, as_list(command_valid, n, bool), as_list(q, n),
-                          as_list(dq, n), None if bus_error is None else as_list(bus_error, n, bool))
-        self._store(s)
+        fw_supervise(self.state, self.errors, self.last_command_s, self.fault_time_s,
+                     float(t_s), as_array(command_valid, n, bool), as_array(q, n),
+                     as_array(dq, n), self.q_min, self.q_max,
+                     float(self.params.command_timeout_s),
+                     self.no_bus_error if bus_error is None else as_array(bus_error, n, bool))
 
-    def _supervise_l(self, s: _Lists, t_s: float, valid: list[bool], q: list[float],
-                     dq: list[float], bus_error: list[bool] | None) -> None:
-        st, last = s.state, s.last
-        tmo = self.params.command_timeout_s
-        qmin, qmax = self.q_min.tolist(), self.q_max.tolist()
-        timeout, limit = [], []
-        for i in range(self.n):
-            if valid[i]:
-                last[i] = t_s
-            active = st[i] != _DISABLED
-            # A watchdog only matters while the drive is energised and expects commands.
-            timeout.append(active and st[i] != _FAULT and t_s - last[i] > tmo)
-            qi, dqi = q[i], dq[i]
-            limit.append(active and ((qi > qmax[i] and dqi > 0) or (qi < qmin[i] and dqi < 0)))
-        if any(timeout):
-            self._fault_l(s, timeout, int(ErrorCode.COMMAND_TIMEOUT), t_s)
-        if any(limit):
-            self._fault_l(s, limit, int(ErrorCode.POSITION_LIMIT), t_s)
-        if bus_error is not None:
-            self._fault_l(s, bus_error, int(ErrorCode.BUS_ERROR), t_s)
-
-    def account(self, t_s: float, dt_s: float, current_sq_mean_a2: np.ndarray,
-                saturated_fraction: np.ndarray) -> None:
-        """After a tick of length dt_s: thermal model (exact first-order step), over-current."""
-        s = self._load()
-        self._account_l(s, t_s, dt_s, as_list(current_sq_mean_a2, self.n),
-                        as_list(saturated_fraction, self.n))
-        self._store(s)
-
-    def _account_l(self, s: _Lists, t_s: float, dt_s: float, i2: list[float],
-                   sat: list[float]) -> None:
+    def thermal_decay(self, dt_s: float) -> float:
+        """exp(-dt / tau) of the winding's first-order thermal model (cached per dt)."""
         th = self.thermal
         key = (dt_s, th)
         if self._decay_key != key:
             tau = th.thermal_resistance_k_per_w * th.thermal_capacitance_j_per_k
             self._decay = float(np.exp(-dt_s / tau))
             self._decay_key = key
-        f = self._decay
-        amb, lim = th.ambient_c, th.temperature_limit_c
-        rr = th.thermal_resistance_k_per_w * th.winding_resistance_ohm
-        oc = self.params.over_current_time_s
-        temp, sat_t = s.temp, s.sat_t
-        hot, over = [], []
-        for i in range(self.n):
-            t_inf = amb + rr * i2[i]
-            temp[i] = ti = t_inf + (temp[i] - t_inf) * f
-            hot.append(ti > lim)
-            # "Sustained": saturated for most of each tick, reset by one unsaturated tick.
-            sat_t[i] = st = sat_t[i] + dt_s if sat[i] >= 0.5 else 0.0
-            over.append(st > oc)
-        if any(hot):
-            self._fault_l(s, hot, int(ErrorCode.OVER_TEMPERATURE), t_s)
-        if any(over):
-            self._fault_l(s, over, int(ErrorCode.OVER_CURRENT), t_s)
+        return self._decay
+
+    def account(self, t_s: float, dt_s: float, current_sq_mean_a2: np.ndarray,
+                saturated_fraction: np.ndarray) -> None:
+        """After a tick of length dt_s: thermal model (exact first-order step), over-current."""
+        th = self.thermal
+        fw_account(self.state, self.errors, self.fault_time_s, self.temperature_c,
+                   self.saturated_time_s, float(t_s), float(dt_s),
+                   as_array(current_sq_mean_a2, self.n), as_array(saturated_fraction, self.n),
+                   self.thermal_decay(dt_s), float(th.ambient_c), float(th.temperature_limit_c),
+                   float(th.thermal_resistance_k_per_w * th.winding_resistance_ohm),
+                   float(self.params.over_current_time_s))
 
     # -- what to apply ----------------------------------------------------------------
     def reaction(self, mode: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Resolve state x commanded mode into (freeze, damping, limp) masks (n,) bool;
         where none is set the commanded mode applies."""
-        freeze, damping, limp = self._reaction_l(self.state.tolist(),
-                                                 as_list(mode, self.n, None))
-        return (np.array(freeze, dtype=bool), np.array(damping, dtype=bool),
-                np.array(limp, dtype=bool))
-
-    def _reaction_l(self, state: list[int], mode: list[int]):
-        fr = self.params.safe_reaction is SafeReaction.FREEZE
-        freeze, damping, limp = [], [], []
-        for st, m in zip(state, mode, strict=True):
-            op = st == _OPERATIONAL
-            fault = st == _FAULT
-            freeze.append(st == _READY or (op and m == _M_FREEZE) or (fault and fr))
-            damping.append(fault and not fr)
-            limp.append(st == _DISABLED or (op and m == _M_DISABLE))
+        n = self.n
+        freeze, damping, limp = (np.zeros(n, dtype=bool) for _ in range(3))
+        fw_reaction(self.state, as_array(mode, n, np.int64), self.safe_freeze, freeze,
+                    damping, limp)
         return freeze, damping, limp

@@ -189,3 +189,55 @@ def wheel_substeps(q, dq, tau_ff, q_des, dq_des, kp, kd, powered, tau_m_state, t
         current[j] = tau_m / kt_n
         i2_out[j] = i2 / i2_den
         sat_out[j] = nsat / m
+
+
+@numba.njit(cache=True, nogil=True)
+def take_commands(mode, cmd, new_mode, new_cmd, new_valid, supported,
+                  valid):  # pragma: no cover - compiled
+    """Validate fresh commands and keep the valid ones.
+
+    In/out: the last valid command of each drive, ``mode`` int64 (n,) and ``cmd``
+    (5, n) rows tau_ff Nm, q rad, dq rad/s, kp Nm/rad, kd Nm s/rad. In: the fresh ones
+    (``new_mode``, ``new_cmd``, ``new_valid`` bool: one arrived); ``supported`` bool (5,)
+    by mode. Out: ``valid`` bool (n,): arrived, a supported mode, finite, gains >= 0.
+    """
+    for i in range(mode.shape[0]):
+        m = new_mode[i]
+        ok = new_valid[i] and 0 <= m < supported.shape[0] and supported[m]
+        for r in range(5):
+            ok = ok and math.isfinite(new_cmd[r, i])
+        ok = ok and new_cmd[3, i] >= 0 and new_cmd[4, i] >= 0
+        valid[i] = ok
+        if ok:
+            mode[i] = m
+            for r in range(5):
+                cmd[r, i] = new_cmd[r, i]
+
+
+@numba.njit(cache=True, nogil=True)
+def setpoint_law(q, mode, cmd, freeze, damping, hold_q, freezing, freeze_kp, freeze_kd,
+                 damping_kd, velocity_gain, law):  # pragma: no cover - compiled
+    """The law each drive applies this tick, ``law`` (5, n) rows tau_ff, q_des, dq_des,
+    kp, kd: the safe reactions (FREEZE at the position on entry, DAMPING) or the
+    command's mode (TORQUE: no gains; VELOCITY: the velocity gain; JOINT_PD: as sent).
+    In/out: ``hold_q`` rad and ``freezing`` bool, the FREEZE entry bookkeeping."""
+    for i in range(q.shape[0]):
+        fr = freeze[i]
+        if fr and not freezing[i]:
+            hold_q[i] = q[i]
+        freezing[i] = fr
+        if fr:
+            law[0, i], law[1, i], law[2, i], law[3, i], law[4, i] = (
+                0.0, hold_q[i], 0.0, freeze_kp, freeze_kd)
+            continue
+        law[1, i] = cmd[1, i]
+        if damping[i]:
+            law[0, i], law[2, i], law[3, i], law[4, i] = 0.0, 0.0, 0.0, damping_kd
+            continue
+        law[0, i], law[2, i] = cmd[0, i], cmd[2, i]
+        if mode[i] == 1:  # TORQUE
+            law[3, i], law[4, i] = 0.0, 0.0
+        elif mode[i] == 3:  # VELOCITY
+            law[3, i], law[4, i] = 0.0, velocity_gain
+        else:
+            law[3, i], law[4, i] = cmd[3, i], cmd[4, i]

@@ -108,4 +108,4 @@ class SeaDriveBank(DriveBank):
                      self._kt_n, h, k, d, kpt, kdt, hj, lim, tm, fc, eps, b, vlim, band,
                      a_brake, dmax, q_out, dq_out, torque, current, i2, sat)
         out = DriveCouplingOutput(q_out, dq_out, np.zeros(n), np.full(n, k), np.full(n, d))
-        return out, torque, current, i2.tolist(), sat.tolist()
+        return out, torque, current, i2, sat

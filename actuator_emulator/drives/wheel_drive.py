@@ -54,4 +54,4 @@ class WheelDriveBank(DriveBank):
                        tau_out, torque, current, i2, sat)
         z = np.zeros(n)
         out = DriveCouplingOutput(z, np.zeros(n), tau_out, np.zeros(n), np.zeros(n))
-        return out, torque, current, i2.tolist(), sat.tolist()
+        return out, torque, current, i2, sat
