@@ -98,12 +98,15 @@ def as_array(x, n: int, dtype=float) -> np.ndarray:
 
 
 # -- the per-tick logic, compiled with numba (see .kernels for why); arrays are (n,) ------
+# Signatures are given: they compile (or load from the cache) on import, never inside a
+# running loop, where a first-call compilation would stall the lockstep chain for seconds.
 # State codes: DISABLED 0, READY 1, OPERATIONAL 2, FAULT 3; control word FAULT_RESET 4;
 # modes FREEZE 0, TORQUE 1, JOINT_PD 2, VELOCITY 3, DISABLE 4; error bits as ErrorCode.
 _NEXT64 = _NEXT.astype(np.int64)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit("void(int8[::1], int64[::1], float64[::1], float64[::1], int64[::1], "
+            "int64[:, ::1], float64, boolean[::1])", cache=True, nogil=True)
 def fw_control(state, errors, sat_t, temp, words, next_state, reset_temp_c,
                refused):  # pragma: no cover - compiled
     """Apply control words (int64) to ``state`` (int8) in place; ``refused`` (bool) out."""
@@ -124,7 +127,8 @@ def fw_control(state, errors, sat_t, temp, words, next_state, reset_temp_c,
             state[i] = nxt
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit("void(int8[::1], int64[::1], float64[::1], boolean[::1], int64, float64)",
+            cache=True, nogil=True)
 def fw_fault(state, errors, fault_t, mask, code, t_s):  # pragma: no cover - compiled
     """Latch error ``code`` and FAULT where ``mask``; the entry time where newly faulted."""
     for i in range(state.shape[0]):
@@ -135,7 +139,9 @@ def fw_fault(state, errors, fault_t, mask, code, t_s):  # pragma: no cover - com
             state[i] = 3
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit("void(int8[::1], int64[::1], float64[::1], float64[::1], float64, boolean[::1], "
+            "float64[::1], float64[::1], float64[::1], float64[::1], float64, boolean[::1])",
+            cache=True, nogil=True)
 def fw_supervise(state, errors, last, fault_t, t_s, valid, q, dq, q_min, q_max, timeout_s,
                  bus_error):  # pragma: no cover - compiled
     """Watchdog, position limits and bus errors at sim time t_s (``bus_error`` bool (n,))."""
@@ -154,7 +160,9 @@ def fw_supervise(state, errors, last, fault_t, t_s, valid, q, dq, q_min, q_max, 
     fw_fault(state, errors, fault_t, bus_error, 16, t_s)  # BUS_ERROR
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit("void(int8[::1], int64[::1], float64[::1], float64[::1], float64[::1], float64, "
+            "float64, float64[::1], float64[::1], float64, float64, float64, float64, float64)",
+            cache=True, nogil=True)
 def fw_account(state, errors, fault_t, temp, sat_t, t_s, dt_s, i2, sat, decay, ambient_c,
                limit_c, r_th_r_w, over_current_s):  # pragma: no cover - compiled
     """Thermal model (exact first-order step over dt_s) and sustained saturation."""
@@ -172,7 +180,8 @@ def fw_account(state, errors, fault_t, temp, sat_t, t_s, dt_s, i2, sat, decay, a
     fw_fault(state, errors, fault_t, over, 1, t_s)  # OVER_CURRENT
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit("void(int8[::1], int64[::1], boolean, boolean[::1], boolean[::1], boolean[::1])",
+            cache=True, nogil=True)
 def fw_reaction(state, mode, safe_freeze, freeze, damping, limp):  # pragma: no cover - compiled
     """State x commanded mode -> (freeze, damping, limp) masks, written out."""
     for i in range(state.shape[0]):

@@ -191,7 +191,8 @@ def wheel_substeps(q, dq, tau_ff, q_des, dq_des, kp, kd, powered, tau_m_state, t
         sat_out[j] = nsat / m
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit("void(int64[::1], float64[:, ::1], int64[::1], float64[:, ::1], boolean[::1], "
+            "boolean[::1], boolean[::1])", cache=True, nogil=True)
 def take_commands(mode, cmd, new_mode, new_cmd, new_valid, supported,
                   valid):  # pragma: no cover - compiled
     """Validate fresh commands and keep the valid ones.
@@ -214,7 +215,9 @@ def take_commands(mode, cmd, new_mode, new_cmd, new_valid, supported,
                 cmd[r, i] = new_cmd[r, i]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit("void(float64[::1], int64[::1], float64[:, ::1], boolean[::1], boolean[::1], "
+            "float64[::1], boolean[::1], float64, float64, float64, float64, float64[:, ::1])",
+            cache=True, nogil=True)
 def setpoint_law(q, mode, cmd, freeze, damping, hold_q, freezing, freeze_kp, freeze_kd,
                  damping_kd, velocity_gain, law):  # pragma: no cover - compiled
     """The law each drive applies this tick, ``law`` (5, n) rows tau_ff, q_des, dq_des,
