@@ -12,6 +12,8 @@ $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[dev]'
+	# compile the numba kernels once (numba caches them next to their sources)
+	$(BIN)/python -c "import actuator_emulator.drives, robot_sim.joint_law"
 	touch $(STAMP)
 
 run: $(STAMP)

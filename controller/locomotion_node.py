@@ -44,7 +44,11 @@ from rwlink.session import NodeIO
 
 log = logging.getLogger(__name__)
 RESEND_AFTER_S = 0.05
+#: Bring-up: how long the drives have to reach OPERATION_ENABLED once one of them has
+#: answered, s; and how long the master waits for any drive to answer at all (the drives
+#: process may still be starting: a fresh checkout compiles its kernels first), s.
 BRINGUP_TIMEOUT_S = 10.0
+BRINGUP_FIRST_ANSWER_TIMEOUT_S = 60.0
 #: realtime: how long the loop waits for STATE frames after its SYNC (wall), s.
 REALTIME_STATE_WAIT_S = 0.0015
 BRINGUP_COUNTER = 255
@@ -100,13 +104,18 @@ class LocomotionLoop:
     def bring_up(self) -> None:
         q_hold = np.asarray(self.desc.q_stand_joints)
         zeros = np.zeros(16)
-        t_end = time.monotonic() + BRINGUP_TIMEOUT_S
+        t_end = time.monotonic() + BRINGUP_FIRST_ANSWER_TIMEOUT_S
+        answered = False
         while not self.master.all_operational():
             if self.io.stop_requested.is_set():
                 return
+            if not answered and self.master_has_state().any():
+                answered = True
+                t_end = time.monotonic() + BRINGUP_TIMEOUT_S
             if time.monotonic() > t_end:
-                raise BringUpError("drives did not come up within "
-                                   f"{BRINGUP_TIMEOUT_S:.0f} s: "
+                wait = BRINGUP_TIMEOUT_S if answered else BRINGUP_FIRST_ANSWER_TIMEOUT_S
+                raise BringUpError(f"drives did not come up within {wait:.0f} s"
+                                   + ("" if answered else " (none answered)") + ": "
                                    + ", ".join(self.master.not_operational()))
             self.io.heartbeat("starting", -1, 0.0, "bringing up drives")
             q_now, _, _ = self.master.joint_state()
