@@ -254,6 +254,8 @@ class Launcher:
         report["tracking"].update(evaluation.get("tracking") or {})
         report["estimator"].update(evaluation.get("estimator") or {})
         pl = evaluation.get("planner") or {}
+        if pl.get("gait") is not None:
+            report["planner"]["gait"] = pl["gait"]
         if pl.get("prediction_samples"):
             report["nodes"].setdefault("planner", {}).update(
                 prediction_error_m=pl["prediction_error_m"],

@@ -3,8 +3,8 @@
 The loop publishes what it believes and wants (``LocomotionState``, every few
 ticks); the plant keeps the truth of the same ticks. Matched by tick at the end:
 estimator accuracy (``estimator.accuracy``), velocity and yaw-rate tracking of the
-WBC's reference (ticks in ``wbc`` mode only), and contact detection precision and
-recall against the wheels' true contacts.
+WBC's reference (ticks in ``wbc`` mode only), contact detection precision and
+recall against the wheels' true contacts, and the gait walked (``gait_stats``).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from planner.mpc.plan import OK_STATUSES
 from rwlink.messages import LocomotionState, MpcPlanMsg
 
 from .description import rot_from_wxyz
+from .gait_stats import GaitTally
 from .plant import Truth
 
 #: Below this driven distance position drift is reported in m only, not in %.
@@ -40,8 +41,9 @@ class LocomotionEvaluation:
         max_ticks: bound on the memory kept (oldest dropped).
     """
 
-    def __init__(self, every: int, max_ticks: int = 400_000) -> None:
+    def __init__(self, every: int, max_ticks: int = 400_000, tick_s: float = 0.0025) -> None:
         self.every = every
+        self.gait = GaitTally(every * tick_s)
         self._truth: collections.OrderedDict[int, tuple] = collections.OrderedDict()
         self._states: dict[int, LocomotionState] = {}
         self._lock = threading.Lock()
@@ -78,6 +80,7 @@ class LocomotionEvaluation:
     def on_truth(self, tick: int, t: Truth) -> None:
         if tick % self.every:
             return
+        self.gait.update(t.wheel_contact)
         self._truth[tick] = (t.base_pos_m.copy(), t.base_quat_wxyz.copy(),
                              t.base_linvel_mps.copy(),
                              _yaw_rate_W(t.base_quat_wxyz, t.base_angvel_radps),
@@ -102,7 +105,8 @@ class LocomotionEvaluation:
                                    "prediction_error_m": float(errs.mean()) if errs.size else None,
                                    "prediction_error_std_m": float(errs.std()) if errs.size else None,
                                    "prediction_samples": int(errs.size),
-                                   "plans_scored": self.plans}}
+                                   "plans_scored": self.plans,
+                                   "gait": self.gait.summary()}}
         if len(ticks) < 2:
             return out
         s = [states[t] for t in ticks]

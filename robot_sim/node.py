@@ -59,7 +59,7 @@ class PlantNode:
         self.plant = Plant(self.cfg, ctx.rng(0), dump_dir=Path(ctx.run_dir))
         self.metrics = TruthMetrics(self.plant.desc.total_mass_kg, self.cfg.tick_s)
         every = int((ctx.mission.get("controller") or {}).get("state_every_ticks", 4))
-        self.evaluation = LocomotionEvaluation(every)
+        self.evaluation = LocomotionEvaluation(every, tick_s=self.cfg.tick_s)
         io.subscribe(key(ctx.run_id, "lpc", "controller", "state"), LocomotionState,
                      self.evaluation.on_state)
         io.subscribe(key(ctx.run_id, "lpc", "planner", "plan"), MpcPlanMsg,
