@@ -42,6 +42,7 @@ from actuator_emulator.protocol.codec import (
     check_layout,
     clamp,
 )
+from actuator_emulator.protocol.cyclic import CyclicCodec
 from robot_sim.sensors import EncoderModel, EncoderParams
 from rwlink.errors import DecodeError
 
@@ -68,6 +69,10 @@ _FLAG_CODES = tuple(int(code) for code in FLAG_SIGNALS)
 STATE_FIELDS = ("counter", "state", "mode", "q", "dq", "tau", "temperature",
                 *FLAG_SIGNALS.values())
 _MODE = {m.name: int(m) for m in Mode}
+#: COMMAND_FD's per-drive signals (COMMAND's but the counter) in the order on_frame reads.
+COMMAND_FD_FIELDS = ("mode", "control", "q_ref", "dq_ref", "tau_ff", "kp", "kd")
+#: Error bit mask -> the err_* flags, in STATE_FIELDS order.
+_FLAG_ROWS = {e: tuple(1 if e & code else 0 for code in _FLAG_CODES) for e in range(32)}
 
 
 def wrap_pi(x: float) -> float:
@@ -135,17 +140,34 @@ class BusEmulator:
         self.group: DriveGroup | None = None
         self._gi = 0
         self._sfd_names: list[tuple[str, ...]] | None = None
+        self._init_cyclic()
+
+    def _init_cyclic(self) -> None:
+        """The per-leg frames as value tuples (the cyclic path: no dict per frame), and per
+        drive the tables between names and the raw enum values, from the DBC."""
+        sfd = self._state_fd_names()
+        self._sfd = CyclicCodec(self.codec, FrameKind.STATE_FD, [n for d in sfd for n in d])
+        cfd = [{p: n for n, p in d} for d in self.codec.leg_signal_names(FrameKind.COMMAND_FD)]
+        self._cfd = CyclicCodec(self.codec, FrameKind.COMMAND_FD, [
+            "counter", "sim_time_us", *(d[f] for d in cfd for f in COMMAND_FD_FIELDS)])
+        raw_of = [{v: k for k, v in self._sfd.value_names(n).items()}
+                  for d in sfd for n in d[1:3]]  # per drive: state, mode
+        self._state_raw = [{k: raw_of[2 * i][v] for k, v in _STATE_NAME.items()}
+                           for i in range(len(sfd))]
+        self._mode_raw = raw_of[1::2]
+        self._cmd_enums = [(self._cfd.value_names(d["mode"]), self._cfd.value_names(d["control"]))
+                           for d in cfd]
 
     # -- CAN in ------------------------------------------------------------------
     def on_frame(self, msg: can.Message) -> FrameKind | None:
         """Take one received frame; malformed or foreign frames are counted and dropped."""
         self.counters.frames_rx += 1
+        if msg.arbitration_id == self._cfd.frame_id:
+            return self._on_command_fd(msg)
         try:
             f = self.codec.decode(msg)
         except DecodeError as e:
-            self.counters.decode_errors += 1
-            if self.counters.decode_errors <= 10:
-                log.warning("bus %s: dropped frame 0x%x: %s", self.bus, msg.arbitration_id, e)
+            self._drop(msg, e)
             return None
         self.counters.by_kind[f.kind.value] = self.counters.by_kind.get(f.kind.value, 0) + 1
         if f.kind is FrameKind.SYNC:
@@ -154,18 +176,37 @@ class BusEmulator:
                 self.syncs = set(sorted(self.syncs)[-32:])
         elif f.kind is FrameKind.COMMAND:
             i = f.node - 1  # node ids 1..4 = HAA, HFE, KFE, WHEEL
-            self._count_late(i, f.fields)
+            self._count_late(i, int(f.fields["counter"]))
             self._take_command(i, f.fields)
-        elif f.kind is FrameKind.COMMAND_FD:
-            self._count_late(0, f.fields)
-            for i, fields in enumerate(self.codec.split_leg(f)):
-                self._take_command(i, fields)
         return f.kind
 
-    def _count_late(self, i: int, fields: Mapping) -> None:
+    def _on_command_fd(self, msg: can.Message) -> FrameKind | None:
+        """A COMMAND_FD: the four drives' commands, as the per-drive COMMAND fields."""
+        try:
+            v = self._cfd.decode(msg)
+        except DecodeError as e:
+            self._drop(msg, e)
+            return None
+        by_kind = self.counters.by_kind
+        by_kind["COMMAND_FD"] = by_kind.get("COMMAND_FD", 0) + 1
+        counter = v[0]
+        self._count_late(0, counter)
+        for i, (modes, controls) in enumerate(self._cmd_enums):
+            o = 2 + 7 * i  # after counter, sim_time_us: COMMAND_FD_FIELDS per drive
+            self._take_command(i, {"mode": modes[v[o]], "control": controls[v[o + 1]],
+                                   "q_ref": v[o + 2], "dq_ref": v[o + 3], "tau_ff": v[o + 4],
+                                   "kp": v[o + 5], "kd": v[o + 6], "counter": counter})
+        return FrameKind.COMMAND_FD
+
+    def _drop(self, msg: can.Message, e: DecodeError) -> None:
+        self.counters.decode_errors += 1
+        if self.counters.decode_errors <= 10:
+            log.warning("bus %s: dropped frame 0x%x: %s", self.bus, msg.arbitration_id, e)
+
+    def _count_late(self, i: int, counter: int) -> None:
         """A command stamped before the one drive i already applied arrived too late."""
         a = self.applied[i]
-        if a is not None and 0 < (a - int(fields["counter"])) % 256 < 128:
+        if a is not None and 0 < (a - counter) % 256 < 128:
             self.counters.dropped += 1
 
     def _take_command(self, i: int, fields: Mapping) -> None:
@@ -377,6 +418,11 @@ class BusEmulator:
         q_m, dq_m, tau = q_m.tolist(), dq_m.tolist(), self.torque_nm.tolist()
         latest = self.latest
         c = counter & 0xFF
+        if self.layout == "per_leg":
+            out = [self._state_fd(c, states, errors, temps, q_m, dq_m, tau, sim_time_s)]
+            self._state_cache = (key, out)
+            self.counters.frames_tx += 1
+            return out
         rows = []
         for i in range(4):
             e = errors[i]
@@ -385,19 +431,28 @@ class BusEmulator:
                          wrap_pi(q_m[i]) if i == 3 else q_m[i], clamp(dq_m[i], -60.0, 60.0),
                          clamp(tau[i], -100.0, 100.0), clamp(temps[i], -40.0, 215.0),
                          *[1 if e & code else 0 for code in _FLAG_CODES]))
-        if self.layout == "per_leg":
-            fields = {}
-            for names, row in zip(self._state_fd_names(), rows, strict=True):
-                fields.update(zip(names, row, strict=True))
-            out = [self.codec.encode_leg_fields(FrameKind.STATE_FD, self.bus, fields,
+        out = [m for name, row in zip(DRIVE_NAMES, rows, strict=True)
+               for m in self.codec.encode_state(self.bus, name, dict(zip(STATE_FIELDS, row, strict=True)),
                                                 timestamp=sim_time_s)]
-        else:
-            out = [m for name, row in zip(DRIVE_NAMES, rows, strict=True)
-                   for m in self.codec.encode_state(self.bus, name, dict(zip(STATE_FIELDS, row, strict=True)),
-                                                    timestamp=sim_time_s)]
         self._state_cache = (key, out)
         self.counters.frames_tx += len(out)
         return out
+
+    def _state_fd(self, c: int, states: list[int], errors: list[int], temps: list[float],
+                  q_m: list[float], dq_m: list[float], tau: list[float],
+                  sim_time_s: float) -> can.Message:
+        """The STATE_FD of the four drives (the values of the STATE rows above, enums raw,
+        in STATE_FIELDS order per drive)."""
+        latest, state_raw, mode_raw = self.latest, self._state_raw, self._mode_raw
+        vals: list[float | int] = []
+        for i in range(4):
+            e, cmd = errors[i], latest[i]
+            # clamp() inline (the values are floats already); the wheel is single-turn.
+            vals += (c, state_raw[i][states[i]], mode_raw[i][cmd["mode"] if cmd else "FREEZE"],
+                     wrap_pi(q_m[i]) if i == 3 else q_m[i], min(max(dq_m[i], -60.0), 60.0),
+                     min(max(tau[i], -100.0), 100.0), min(max(temps[i], -40.0), 215.0),
+                     *(_FLAG_ROWS.get(e) or [1 if e & code else 0 for code in _FLAG_CODES]))
+        return self._sfd.encode(vals, self.bus, sim_time_s)
 
 
 class DriveGroup:

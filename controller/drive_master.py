@@ -10,9 +10,9 @@ counted and dropped.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import can
@@ -28,6 +28,7 @@ from actuator_emulator.protocol.codec import (
     check_layout,
     clamp,
 )
+from actuator_emulator.protocol.cyclic import CyclicCodec
 from rwlink.errors import DecodeError, RollerwalkError
 
 log = logging.getLogger(__name__)
@@ -42,6 +43,12 @@ NEXT_WORD = {"SWITCH_ON_DISABLED": "ENABLE", "READY_TO_SWITCH_ON": "ENABLE",
 
 #: A drive's COMMAND fields (but the counter) in the order command_frames builds them.
 COMMAND_FIELDS = ("mode", "control", "q_ref", "dq_ref", "tau_ff", "kp", "kd")
+#: A drive's STATE fields in the order the cyclic path reads them from a STATE_FD.
+STATE_FIELDS = ("counter", "state", "mode", "q", "dq", "tau", "temperature", *ERROR_FLAGS)
+#: err_* flags (ERROR_FLAGS order) -> the error names DriveHealth lists.
+_ERROR_NAMES = {f: tuple(s[4:] for s, x in zip(ERROR_FLAGS, f, strict=True) if x)
+                for f in itertools.product((0, 1), repeat=len(ERROR_FLAGS))}
+_BUS_INDEX = {b: i for i, b in enumerate(BUS_NAMES)}
 
 
 class BringUpError(RollerwalkError):
@@ -92,6 +99,21 @@ class DriveMaster:
         self._wheel_turns = np.zeros(4)
         self._wheel_raw = np.full(4, np.nan)
         self._cfd_names: list[tuple[str, ...]] | None = None
+        self._init_cyclic()
+
+    def _init_cyclic(self) -> None:
+        """The per-leg frames as value tuples (the cyclic path: no dict per frame), and per
+        drive the tables between enum names and raw values, from the DBC."""
+        cfd = self._command_fd_names()
+        self._cfd = CyclicCodec(self.codec, FrameKind.COMMAND_FD,
+                                ["counter", "sim_time_us", *(n for d in cfd for n in d)])
+        self._cmd_raw = [tuple({v: k for k, v in self._cfd.value_names(n).items()} for n in d[:2])
+                         for d in cfd]  # per drive: (mode, control) name -> raw
+        sfd = [{p: n for n, p in d} for d in self.codec.leg_signal_names(FrameKind.STATE_FD)]
+        sfd = [tuple(d[f] for f in STATE_FIELDS) for d in sfd]
+        self._sfd = CyclicCodec(self.codec, FrameKind.STATE_FD, [n for d in sfd for n in d])
+        self._state_names = [(self._sfd.value_names(d[1]), self._sfd.value_names(d[2]))
+                             for d in sfd]  # per drive: (state, mode) raw -> name
 
     def _command_fd_names(self) -> list[tuple[str, ...]]:
         """Per drive, COMMAND_FD's prefixed signal names in COMMAND_FIELDS order."""
@@ -107,17 +129,14 @@ class DriveMaster:
         c.frames_rx += 1
         c.by_bus_rx[bus] += 1
         try:
+            if msg.arbitration_id == self._sfd.frame_id:  # the cyclic frame: no dicts
+                self._take_state_fd(4 * _BUS_INDEX[bus], self._sfd.decode(msg))
+                return
             f = self.codec.decode(msg)
         except DecodeError as e:
             c.decode_errors += 1
             if c.decode_errors <= 10:
                 log.warning("bus %s: dropped frame 0x%x: %s", bus, msg.arbitration_id, e)
-            return
-        if f.kind is FrameKind.STATE_FD:
-            j0 = 4 * BUS_NAMES.index(bus)
-            for i, fields in enumerate(self.codec.split_leg(f)):
-                self.health[j0 + i].state = str(fields["state"])
-                self._take_state(j0 + i, fields)
             return
         if f.kind not in (FrameKind.STATE, FrameKind.HEARTBEAT, FrameKind.ERROR):
             c.foreign += 1
@@ -126,18 +145,31 @@ class DriveMaster:
         h = self.health[j]
         h.state = str(f.fields["state"])
         if f.kind is FrameKind.STATE:
-            self._take_state(j, f.fields)
+            x = f.fields
+            self._take_state(j, int(x["counter"]), str(x["mode"]), float(x["q"]), float(x["dq"]),
+                             float(x["tau"]), float(x["temperature"]),
+                             tuple(int(x.get(s, 0)) for s in ERROR_FLAGS))
         elif f.kind is FrameKind.ERROR:
             log.warning("drive %s reports %s", joint_name(j), f.fields.get("error_code"))
 
-    def _take_state(self, j: int, fields: Mapping) -> None:
+    def _take_state_fd(self, j0: int, v: tuple) -> None:
+        """A STATE_FD's values (STATE_FIELDS per drive, enums raw) for joints j0 .. j0 + 3."""
+        for i, (states, modes) in enumerate(self._state_names):
+            o = 12 * i
+            self.health[j0 + i].state = states[v[o + 1]]
+            self._take_state(j0 + i, v[o], modes[v[o + 2]], v[o + 3], v[o + 4], v[o + 5],
+                             float(v[o + 6]), v[o + 7:o + 12])
+
+    def _take_state(self, j: int, counter: int, mode: str, q: float, dq: float, tau: float,
+                    temperature_c: float, flags: tuple[int, ...]) -> None:
+        """One drive's STATE: q rad, dq rad/s, tau Nm; ``flags`` the err_* in ERROR_FLAGS order."""
         h = self.health[j]
-        h.mode = str(fields["mode"])
-        h.errors = tuple(s[4:] for s in ERROR_FLAGS if fields.get(s))
-        h.last_counter = int(fields["counter"])
+        h.mode = mode
+        h.errors = _ERROR_NAMES.get(flags) or tuple(
+            s[4:] for s, x in zip(ERROR_FLAGS, flags, strict=True) if x)
+        h.last_counter = counter
         h.state_frames += 1
-        h.temperature_c = float(fields["temperature"])
-        q = float(fields["q"])
+        h.temperature_c = temperature_c
         if j % 4 == 3:  # wheel: single-turn on the wire, unwrap to a continuous angle
             w = j // 4
             if not math.isnan(self._wheel_raw[w]):
@@ -145,7 +177,7 @@ class DriveMaster:
                 self._wheel_turns[w] -= round(step / (2 * math.pi))
             self._wheel_raw[w] = q
             q += 2 * math.pi * self._wheel_turns[w]
-        self._q[j], self._dq[j], self._tau[j] = q, float(fields["dq"]), float(fields["tau"])
+        self._q[j], self._dq[j], self._tau[j] = q, dq, tau
 
     # -- the cyclic exchange -------------------------------------------------------
     def missing(self, counter: int) -> list[int]:
@@ -181,22 +213,26 @@ class DriveMaster:
                                    for x in (q_des, dq_des, tau_ff, kp, kd))
         q4[3] = (q4[3] + math.pi) % (2 * math.pi) - math.pi  # the wheel: single-turn
         health = self.health
+        if self.layout == "per_leg":  # the cyclic path: values in order, enums raw
+            vals: list[float | int] = [counter % 256, int(round(sim_time_s * 1e6)) % 2**32]
+            for i, (mode_raw, control_raw) in enumerate(self._cmd_raw):
+                word = control or NEXT_WORD.get(health[j0 + i].state, "ENABLE")
+                # clamp() inline (the values are floats already)
+                vals += (mode_raw.get(mode, mode), control_raw.get(word, word),
+                         min(max(q4[i], -4 * math.pi), 4 * math.pi), min(max(dq4[i], -60.0), 60.0),
+                         min(max(tau4[i], -100.0), 100.0), min(max(kp4[i], 0.0), 1000.0),
+                         min(max(kd4[i], 0.0), 50.0))
+            self.counters.frames_tx += 1
+            return [self._cfd.encode(vals, bus, sim_time_s)]
         rows = [(mode, control or NEXT_WORD.get(health[j0 + i].state, "ENABLE"),
                  clamp(q4[i], -4 * math.pi, 4 * math.pi), clamp(dq4[i], -60.0, 60.0),
                  clamp(tau4[i], -100.0, 100.0), clamp(kp4[i], 0.0, 1000.0),
                  clamp(kd4[i], 0.0, 50.0)) for i in range(4)]
-        if self.layout == "per_leg":
-            fields = {"counter": counter % 256, "sim_time_us": int(round(sim_time_s * 1e6)) % 2**32}
-            for names, row in zip(self._command_fd_names(), rows, strict=True):
-                fields.update(zip(names, row, strict=True))
-            out = [self.codec.encode_leg_fields(FrameKind.COMMAND_FD, bus, fields,
-                                                timestamp=sim_time_s)]
-        else:
-            c = counter & 0xFF
-            out = [m for name, row in zip(DRIVE_NAMES, rows, strict=True)
-                   for m in self.codec.encode_command(
-                       bus, name, {"counter": c, **dict(zip(COMMAND_FIELDS, row, strict=True))},
-                       timestamp=sim_time_s)]
+        c = counter & 0xFF
+        out = [m for name, row in zip(DRIVE_NAMES, rows, strict=True)
+               for m in self.codec.encode_command(
+                   bus, name, {"counter": c, **dict(zip(COMMAND_FIELDS, row, strict=True))},
+                   timestamp=sim_time_s)]
         self.counters.frames_tx += len(out)
         return out
 
