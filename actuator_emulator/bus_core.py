@@ -445,13 +445,18 @@ class BusEmulator:
         in STATE_FIELDS order per drive)."""
         latest, state_raw, mode_raw = self.latest, self._state_raw, self._mode_raw
         vals: list[float | int] = []
+        add = vals.extend
         for i in range(4):
-            e, cmd = errors[i], latest[i]
-            # clamp() inline (the values are floats already); the wheel is single-turn.
-            vals += (c, state_raw[i][states[i]], mode_raw[i][cmd["mode"] if cmd else "FREEZE"],
-                     wrap_pi(q_m[i]) if i == 3 else q_m[i], min(max(dq_m[i], -60.0), 60.0),
-                     min(max(tau[i], -100.0), 100.0), min(max(temps[i], -40.0), 215.0),
-                     *(_FLAG_ROWS.get(e) or [1 if e & code else 0 for code in _FLAG_CODES]))
+            e, cmd, x, y, t = errors[i], latest[i], dq_m[i], tau[i], temps[i]
+            # clamp() inline, as conditionals (same values, NaN stays NaN; min/max calls
+            # were a third of this frame's cost); the wheel is single-turn.
+            add((c, state_raw[i][states[i]], mode_raw[i][cmd["mode"] if cmd else "FREEZE"],
+                 wrap_pi(q_m[i]) if i == 3 else q_m[i],
+                 -60.0 if x < -60.0 else 60.0 if x > 60.0 else x,
+                 -100.0 if y < -100.0 else 100.0 if y > 100.0 else y,
+                 -40.0 if t < -40.0 else 215.0 if t > 215.0 else t))
+            flags = _FLAG_ROWS.get(e)
+            add(flags if flags is not None else [1 if e & code else 0 for code in _FLAG_CODES])
         return self._sfd.encode(vals, self.bus, sim_time_s)
 
 

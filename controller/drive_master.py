@@ -49,6 +49,7 @@ STATE_FIELDS = ("counter", "state", "mode", "q", "dq", "tau", "temperature", *ER
 _ERROR_NAMES = {f: tuple(s[4:] for s, x in zip(ERROR_FLAGS, f, strict=True) if x)
                 for f in itertools.product((0, 1), repeat=len(ERROR_FLAGS))}
 _BUS_INDEX = {b: i for i, b in enumerate(BUS_NAMES)}
+_Q_MAX = 4 * math.pi  # rad, the command's position range (within the DBC's +-12.566371)
 
 
 class BringUpError(RollerwalkError):
@@ -93,11 +94,12 @@ class DriveMaster:
         self.layout = check_layout(layout)
         self.health = [DriveHealth() for _ in range(N)]
         self.counters = MasterCounters()
-        self._q = np.zeros(N)
-        self._dq = np.zeros(N)
-        self._tau = np.zeros(N)
-        self._wheel_turns = np.zeros(4)
-        self._wheel_raw = np.full(4, np.nan)
+        # Python floats, not arrays: written per drive 16 times a tick, read once.
+        self._q = [0.0] * N
+        self._dq = [0.0] * N
+        self._tau = [0.0] * N
+        self._wheel_turns = [0.0] * 4
+        self._wheel_raw = [math.nan] * 4
         self._cfd_names: list[tuple[str, ...]] | None = None
         self._init_cyclic()
 
@@ -153,31 +155,46 @@ class DriveMaster:
             log.warning("drive %s reports %s", joint_name(j), f.fields.get("error_code"))
 
     def _take_state_fd(self, j0: int, v: tuple) -> None:
-        """A STATE_FD's values (STATE_FIELDS per drive, enums raw) for joints j0 .. j0 + 3."""
+        """A STATE_FD's values (STATE_FIELDS per drive, enums raw) for joints j0 .. j0 + 3:
+        :meth:`_take_state` for the four, inline (its call was a third of the cost)."""
+        health, qs, dqs, taus = self.health, self._q, self._dq, self._tau
         for i, (states, modes) in enumerate(self._state_names):
-            o = 12 * i
-            self.health[j0 + i].state = states[v[o + 1]]
-            self._take_state(j0 + i, v[o], modes[v[o + 2]], v[o + 3], v[o + 4], v[o + 5],
-                             float(v[o + 6]), v[o + 7:o + 12])
+            o, j = 12 * i, j0 + i
+            h = health[j]
+            h.state, h.mode, h.last_counter = states[v[o + 1]], modes[v[o + 2]], v[o]
+            flags = v[o + 7:o + 12]
+            errors = _ERROR_NAMES.get(flags)
+            h.errors = errors if errors is not None else self._error_names(flags)
+            h.state_frames += 1
+            h.temperature_c = float(v[o + 6])
+            q = v[o + 3]
+            qs[j], dqs[j], taus[j] = self._unwrap(j, q) if i == 3 else q, v[o + 4], v[o + 5]
 
     def _take_state(self, j: int, counter: int, mode: str, q: float, dq: float, tau: float,
                     temperature_c: float, flags: tuple[int, ...]) -> None:
         """One drive's STATE: q rad, dq rad/s, tau Nm; ``flags`` the err_* in ERROR_FLAGS order."""
         h = self.health[j]
         h.mode = mode
-        h.errors = _ERROR_NAMES.get(flags) or tuple(
-            s[4:] for s, x in zip(ERROR_FLAGS, flags, strict=True) if x)
+        errors = _ERROR_NAMES.get(flags)
+        h.errors = errors if errors is not None else self._error_names(flags)
         h.last_counter = counter
         h.state_frames += 1
         h.temperature_c = temperature_c
-        if j % 4 == 3:  # wheel: single-turn on the wire, unwrap to a continuous angle
-            w = j // 4
-            if not math.isnan(self._wheel_raw[w]):
-                step = q - self._wheel_raw[w]
-                self._wheel_turns[w] -= round(step / (2 * math.pi))
-            self._wheel_raw[w] = q
-            q += 2 * math.pi * self._wheel_turns[w]
-        self._q[j], self._dq[j], self._tau[j] = q, dq, tau
+        self._q[j] = self._unwrap(j, q) if j % 4 == 3 else q
+        self._dq[j], self._tau[j] = dq, tau
+
+    @staticmethod
+    def _error_names(flags: tuple[int, ...]) -> tuple[str, ...]:
+        return tuple(s[4:] for s, x in zip(ERROR_FLAGS, flags, strict=True) if x)
+
+    def _unwrap(self, j: int, q: float) -> float:
+        """The wheel's angle q (single-turn on the wire, rad) as a continuous one."""
+        w = j // 4
+        if not math.isnan(self._wheel_raw[w]):
+            step = q - self._wheel_raw[w]
+            self._wheel_turns[w] -= round(step / (2 * math.pi))
+        self._wheel_raw[w] = q
+        return q + 2 * math.pi * self._wheel_turns[w]
 
     # -- the cyclic exchange -------------------------------------------------------
     def missing(self, counter: int) -> list[int]:
@@ -186,7 +203,7 @@ class DriveMaster:
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q (16,) rad, dq (16,) rad/s, measured torque (16,) Nm, as last reported."""
-        return self._q.copy(), self._dq.copy(), self._tau.copy()
+        return np.array(self._q), np.array(self._dq), np.array(self._tau)
 
     @property
     def sync_every_tick(self) -> bool:
@@ -207,21 +224,28 @@ class DriveMaster:
         Without ``control`` each drive gets the word that brings it up (NONE once it is
         OPERATION_ENABLED). Setpoints are clipped into what the DBC can carry.
         """
-        b = BUS_NAMES.index(bus)
-        j0 = 4 * b
-        q4, dq4, tau4, kp4, kd4 = (np.asarray(x, float)[j0:j0 + 4].tolist()
-                                   for x in (q_des, dq_des, tau_ff, kp, kd))
+        j0 = 4 * _BUS_INDEX[bus]
+        j1 = j0 + 4
+        q4, dq4, tau4 = (np.asarray(q_des, float)[j0:j1].tolist(),
+                         np.asarray(dq_des, float)[j0:j1].tolist(),
+                         np.asarray(tau_ff, float)[j0:j1].tolist())
+        kp4, kd4 = np.asarray(kp, float)[j0:j1].tolist(), np.asarray(kd, float)[j0:j1].tolist()
         q4[3] = (q4[3] + math.pi) % (2 * math.pi) - math.pi  # the wheel: single-turn
         health = self.health
         if self.layout == "per_leg":  # the cyclic path: values in order, enums raw
             vals: list[float | int] = [counter % 256, int(round(sim_time_s * 1e6)) % 2**32]
+            add = vals.extend
             for i, (mode_raw, control_raw) in enumerate(self._cmd_raw):
                 word = control or NEXT_WORD.get(health[j0 + i].state, "ENABLE")
-                # clamp() inline (the values are floats already)
-                vals += (mode_raw.get(mode, mode), control_raw.get(word, word),
-                         min(max(q4[i], -4 * math.pi), 4 * math.pi), min(max(dq4[i], -60.0), 60.0),
-                         min(max(tau4[i], -100.0), 100.0), min(max(kp4[i], 0.0), 1000.0),
-                         min(max(kd4[i], 0.0), 50.0))
+                q, dq, tau, p, d = q4[i], dq4[i], tau4[i], kp4[i], kd4[i]
+                # clamp() inline, as conditionals (same values, NaN stays NaN for the encoder
+                # to reject; min/max calls were half of this frame's cost).
+                add((mode_raw.get(mode, mode), control_raw.get(word, word),
+                     -_Q_MAX if q < -_Q_MAX else _Q_MAX if q > _Q_MAX else q,
+                     -60.0 if dq < -60.0 else 60.0 if dq > 60.0 else dq,
+                     -100.0 if tau < -100.0 else 100.0 if tau > 100.0 else tau,
+                     0.0 if p < 0.0 else 1000.0 if p > 1000.0 else p,
+                     0.0 if d < 0.0 else 50.0 if d > 50.0 else d))
             self.counters.frames_tx += 1
             return [self._cfd.encode(vals, bus, sim_time_s)]
         rows = [(mode, control or NEXT_WORD.get(health[j0 + i].state, "ENABLE"),

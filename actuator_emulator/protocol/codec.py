@@ -139,7 +139,8 @@ class DecodedFrame:
 
 def clamp(x: float, lo: float, hi: float) -> float:
     """``x`` limited to [lo, hi] as a Python float (NaN stays NaN, for the encoder to reject)."""
-    return min(max(float(x), lo), hi)
+    x = float(x)
+    return lo if x < lo else hi if x > hi else x  # (min/max calls cost 3x as much)
 
 
 def _plain(signal: str) -> str:

@@ -60,12 +60,16 @@ class EncoderModel:
         if q_arr.ndim != 1:
             raise ValueError(f"q must be 1-D (n,), got shape {q_arr.shape}")
         dq_arr = c.vector("dq", dq, q_arr.shape)
-        p, n = self.params, q_arr.shape
-        q_meas = q_arr + p.position_noise_std_rad * self._rng.standard_normal(n)
+        p, n = self.params, q_arr.shape[0]
+        # One draw of 2n: the same numbers as n then n (a generator fills sequentially), one
+        # call less; np.rint is what np.round does at 0 decimals (half to even), without its
+        # Python wrapper. Both ran per bus and tick in the drives' STATE path.
+        z = self._rng.standard_normal(2 * n)
+        q_meas = q_arr + p.position_noise_std_rad * z[:n]
         if p.position_resolution_rad > 0.0:
             res = p.position_resolution_rad
-            q_meas = np.round(q_meas / res) * res
-        dq_meas = dq_arr + p.velocity_noise_std_radps * self._rng.standard_normal(n)
+            q_meas = np.rint(q_meas / res) * res
+        dq_meas = dq_arr + p.velocity_noise_std_radps * z[n:]
         return q_meas, dq_meas
 
     def state(self) -> dict:
