@@ -246,8 +246,9 @@ class DriveMaster:
                      -100.0 if tau < -100.0 else 100.0 if tau > 100.0 else tau,
                      0.0 if p < 0.0 else 1000.0 if p > 1000.0 else p,
                      0.0 if d < 0.0 else 50.0 if d > 50.0 else d))
+            out = [self._cfd.encode(vals, bus, sim_time_s)]
             self.counters.frames_tx += 1
-            return [self._cfd.encode(vals, bus, sim_time_s)]
+            return out
         rows = [(mode, control or NEXT_WORD.get(health[j0 + i].state, "ENABLE"),
                  clamp(q4[i], -4 * math.pi, 4 * math.pi), clamp(dq4[i], -60.0, 60.0),
                  clamp(tau4[i], -100.0, 100.0), clamp(kp4[i], 0.0, 1000.0),
