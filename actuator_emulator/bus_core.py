@@ -133,7 +133,7 @@ class BusEmulator:
         # shifted and the master could take the later values: lockstep runs through
         # CAN differed with the machine's load.
         self.sample_seq = 0
-        self._meas: tuple[np.ndarray, np.ndarray] | None = None
+        self._meas: tuple[list[float], list[float]] | None = None
         self._state_cache: tuple[tuple[int, int], list[can.Message]] | None = None
         # Set by DriveGroup.attach: the drives live in the group's banks (this bus's
         # slice), the group steps them; this core keeps the bus's CAN side.
@@ -412,10 +412,10 @@ class BusEmulator:
             self.counters.frames_tx += len(self._state_cache[1])
             return self._state_cache[1]
         if self._meas is None:
-            self._meas = self.encoders.measure(self.last_q, self.last_dq)
+            self._meas = self.encoders.measure_floats(self.last_q, self.last_dq)
         q_m, dq_m = self._meas
         states, errors, temps = self._fw_lists()
-        q_m, dq_m, tau = q_m.tolist(), dq_m.tolist(), self.torque_nm.tolist()
+        tau = self.torque_nm.tolist()
         latest = self.latest
         c = counter & 0xFF
         if self.layout == "per_leg":

@@ -322,3 +322,26 @@ def test_encoder_measure_is_the_two_draw_formula(params: EncoderParams) -> None:
         want_dq = dq + params.velocity_noise_std_radps * rng.standard_normal(4)
         got_q, got_dq = enc.measure(q, dq)
         assert got_q.tobytes() == want_q.tobytes() and got_dq.tobytes() == want_dq.tobytes()
+
+
+@pytest.mark.parametrize("params", [EncoderParams(), EncoderParams(1e-4, 1e-3, 0.05),
+                                    EncoderParams(0.0, 0.0, 0.0), EncoderParams(1e-6, 0.0, 0.0)])
+def test_encoder_measure_floats_is_measure(params: EncoderParams) -> None:
+    """The floats path the drives use gives measure's numbers and draws, to the bit
+    (rounding ties, huge and non-finite values included)."""
+    a, b = EncoderModel(params, np.random.default_rng(4)), EncoderModel(params, np.random.default_rng(4))
+    src = np.random.default_rng(2)
+    res = params.position_resolution_rad or 1.0
+    special = [np.array([0.5 * res, 1.5 * res, -2.5 * res, -0.0]),
+               np.array([1e308, -1e308, math.inf, -math.inf]), np.array([math.nan, 0.0, 1.0, -1.0])]
+    for k in range(60):
+        q = special[k] if k < len(special) else src.uniform(-20, 20, 4)
+        dq = src.uniform(-50, 50, 4)
+        want, got = a.measure(q, dq), b.measure_floats(q, dq)
+        for w, g in zip(want, got, strict=True):
+            assert isinstance(g, list) and all(type(x) is float for x in g)
+            assert w.tobytes() == np.array(g).tobytes(), (q, w, g)
+    with pytest.raises(ValueError):
+        b.measure_floats(np.zeros(4), np.zeros(3))
+    with pytest.raises(ValueError):
+        b.measure_floats(np.zeros((2, 2)), np.zeros((2, 2)))

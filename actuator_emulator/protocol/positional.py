@@ -152,11 +152,11 @@ def _by_table(s: _Sig) -> bool:
     return s.integral and (s.scale, s.offset) == (1.0, 0.0) and s.mask <= 0xFF
 
 
-def _raw_table(s: _Sig) -> dict[int, int]:
-    """Every valid integer value of ``s`` -> its raw, masked and shifted into place (what
+def _raw_table(s: _Sig, shift: int) -> dict[int, int]:
+    """Every valid integer value of ``s`` -> its raw, masked and shifted by ``shift`` (what
     the general path computes for it: raw = value for scale 1, offset 0)."""
     lo, hi = _raw_span(s)
-    return {r: (r & s.mask) << s.start for r in range(lo, hi + 1)
+    return {r: (r & s.mask) << shift for r in range(lo, hi + 1)
             if (s.minimum is None or r >= s.minimum) and (s.maximum is None or r <= s.maximum)
             and (s.to_name is None or r in s.to_name)}
 
@@ -165,25 +165,51 @@ def _raw_span(s: _Sig) -> tuple[int, int]:
     return (-s.sign_bit, s.sign_bit - 1) if s.sign_bit else (0, s.mask)
 
 
+def _chunks(sigs: tuple[_Sig, ...], length: int, max_bits: int = 60) -> list[tuple[int, int]]:
+    """The payload's bits cut into ranges [a, b) at byte boundaries that no signal crosses,
+    each up to ``max_bits`` wide where the signals allow, with a signal in each.
+
+    Why: shifting and masking a 384-bit int per signal costs twice what the same on the
+    two-digit ints of a 60-bit chunk costs (the decode of a STATE_FD, 4.5 -> 2.5 us).
+    """
+    spans = [(s.start, s.start + s.mask.bit_length()) for s in sigs]
+    cuts = [b for b in range(8, 8 * length + 1, 8) if not any(a < b < e for a, e in spans)]
+    out, a = [], 0
+    while a < 8 * length:
+        within = [b for b in cuts if a < b <= a + max_bits]
+        b = within[-1] if within else next(b for b in cuts if b > a)
+        if any(a <= s < b for s, _ in spans):
+            out.append((a, b))
+        a = b
+    return out
+
+
 def _generate(name: str, length: int, sigs: tuple[_Sig, ...]) -> tuple[Callable, Callable]:
     """Straight-line encode (values -> bytes, None where the checked loop must decide)
-    and decode (bytes -> tuple, None likewise) of ``sigs`` in their order."""
+    and decode (bytes -> tuple, None likewise) of ``sigs`` in their order; both work on
+    the payload's :func:`_chunks`."""
     if any(s.scale <= 0.0 for s in sigs):  # the decode range shortcut assumes monotonic
         raise ValueError(f"{name}: a signal with scale <= 0 (not supported positionally)")
     env: dict[str, object] = {}
-    n = len(sigs)
-    vs = [f"v{i}" for i in range(n)]
-    checks, terms = [], []
+    chunks = _chunks(sigs, length)
+    chunk_of = [next(k for k, (a, b) in enumerate(chunks) if a <= s.start < b) for s in sigs]
+    vs = [f"v{i}" for i in range(len(sigs))]
+    checks: list[str] = []
+    terms: list[list[str]] = [[] for _ in chunks]
     dec = ["def decode(data):", "    w = int.from_bytes(data, 'little')"]
+    for k, (a, b) in enumerate(chunks):
+        dec.append(f"    c{k} = (w >> {a}) & {(1 << (b - a)) - 1}" if a else
+                   f"    c{k} = w & {(1 << b) - 1}")
     dchecks, outs = [], []
     for i, s in enumerate(sigs):
-        v = vs[i]
+        v, k = vs[i], chunk_of[i]
+        shift = s.start - chunks[k][0]  # within the chunk
         if _by_table(s):
             # An integer-valued field (enum, flag, counter) maps to its shifted raw in one
             # dict lookup; any other value (a fraction, NaN, a raw outside the value table
             # or the range) misses and the checked loop decides.
-            env[f"D{i}"] = _raw_table(s)
-            terms.append(f"D{i}[{v}]")
+            env[f"D{i}"] = _raw_table(s, shift)
+            terms[k].append(f"D{i}[{v}]")
         else:
             # NaN fails every comparison; a signal without limits checks finiteness.
             if s.minimum is not None and s.maximum is not None:
@@ -200,37 +226,45 @@ def _generate(name: str, length: int, sigs: tuple[_Sig, ...]) -> tuple[Callable,
             # (v - 0.0) / 1.0 is v up to a -0.0, which rounds to 0 either way: as the layout.
             x = v if s.offset == 0.0 else f"({v} - {s.offset!r})"
             raw = f"round({x})" if s.scale == 1.0 else f"round({x} / {s.scale!r})"
-            terms.append(f"(({raw} & {s.mask}) << {s.start})" if s.start else f"({raw} & {s.mask})")
+            terms[k].append(f"(({raw} & {s.mask}) << {shift})" if shift else f"({raw} & {s.mask})")
         # Decode: sign extension as (x ^ sign) - sign.
-        r = f"(w >> {s.start}) & {s.mask}" if s.start else f"w & {s.mask}"
+        r = f"(c{k} >> {shift}) & {s.mask}" if shift else f"c{k} & {s.mask}"
         if s.sign_bit:
             r = f"((({r}) ^ {s.sign_bit}) - {s.sign_bit})"
-        dec.append(f"    r{i} = {r}")
         lo, hi = _raw_span(s)
         if s.to_name is not None:
-            outs.append(f"r{i}")
-            if not set(range(lo, hi + 1)) <= set(s.to_name):
-                env[f"T{i}"] = frozenset(s.to_name)
-                dchecks.append(f"r{i} in T{i}")
+            if set(range(lo, hi + 1)) <= set(s.to_name):
+                outs.append(f"({r})")
+                continue
+            env[f"T{i}"] = frozenset(s.to_name)
+            dec.append(f"    x{i} = {r}")
+            dchecks.append(f"x{i} in T{i}")
+            outs.append(f"x{i}")
             continue
         phys = _phys(s)
-        dec.append(f"    p{i} = {phys(f'r{i}')}")
-        outs.append(f"p{i}")
         # Skip the range checks no raw value of the field can fail (the extremes map to
         # the extremes: scale > 0, and the same float operations as at run time).
         vlo, vhi = (eval(phys(str(b)), {}) for b in (lo, hi))  # noqa: S307 - own numbers
+        conds = []
         if s.minimum is not None and not vlo >= s.minimum - s.tol:
-            dchecks.append(f"p{i} >= {s.minimum - s.tol!r}")
+            conds.append(f"x{i} >= {s.minimum - s.tol!r}")
         if s.maximum is not None and not vhi <= s.maximum + s.tol:
-            dchecks.append(f"p{i} <= {s.maximum + s.tol!r}")
+            conds.append(f"x{i} <= {s.maximum + s.tol!r}")
+        if conds:
+            dec.append(f"    x{i} = {phys(f'({r})')}")
+            dchecks += conds
+            outs.append(f"x{i}")
+        else:
+            outs.append(f"({phys(f'({r})')})")
+    words = [f"(({' | '.join(t)}) << {a})" if a else f"({' | '.join(t)})"
+             for t, (a, _) in zip(terms, chunks, strict=True)]
     enc = ["def encode(values):", f"    {', '.join(vs)}, = values"]
     if checks:
         enc += [f"    if not ({' and '.join(checks)}):", "        return None"]
-    enc.append(f"    return ({' | '.join(terms)}).to_bytes({length}, 'little')")
+    enc.append(f"    return ({' | '.join(words)}).to_bytes({length}, 'little')")
     if dchecks:
         dec += [f"    if not ({' and '.join(dchecks)}):", "        return None"]
     dec.append(f"    return ({', '.join(outs)},)")
     exec(compile("\n".join(enc) + "\n\n" + "\n".join(dec) + "\n",  # noqa: S102 - own DBC
                  f"<positional {name}>", "exec"), env)
     return env["encode"], env["decode"]  # type: ignore[return-value]
-

@@ -8,6 +8,7 @@ because the encoder digitises a physical angle that is already perturbed.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,6 +72,38 @@ class EncoderModel:
             q_meas = np.rint(q_meas / res) * res
         dq_meas = dq_arr + p.velocity_noise_std_radps * z[n:]
         return q_meas, dq_meas
+
+    def measure_floats(self, q: Sequence[float], dq: Sequence[float]
+                       ) -> tuple[list[float], list[float]]:
+        """:meth:`measure` as Python floats: the same draws and the same numbers, to the bit.
+
+        For the few joints of one CAN bus (4), numpy's per-call overhead was most of the
+        cost of :meth:`measure` (~10 array operations per STATE), and the caller wanted
+        floats anyway. ``q`` rad and ``dq`` rad/s, (n,) each.
+        """
+        q_a, dq_a = np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64)
+        if q_a.ndim != 1 or dq_a.shape != q_a.shape:
+            raise ValueError(f"q and dq must be 1-D of one length, got {q_a.shape}, {dq_a.shape}")
+        q_l, dq_l = q_a.tolist(), dq_a.tolist()
+        n = len(q_l)
+        p = self.params
+        z = self._rng.standard_normal(2 * n).tolist()
+        sq, sdq, res = p.position_noise_std_rad, p.velocity_noise_std_radps, p.position_resolution_rad
+        q_m, dq_m = [], []
+        for i in range(n):
+            x = q_l[i] + sq * z[i]
+            dq_m.append(dq_l[i] + sdq * z[n + i])
+            if res > 0.0:
+                y = x / res
+                if y - y != 0.0:  # inf, NaN: through, as np.rint passes them
+                    x = y * res
+                else:
+                    # round() is np.rint (half to even, an exact integer), but for the
+                    # sign of a zero: np.rint(-0.3) is -0.0.
+                    r = round(y)
+                    x = r * res if r else math.copysign(0.0, y) * res
+            q_m.append(x)
+        return q_m, dq_m
 
     def state(self) -> dict:
         """Generator state snapshot for :meth:`set_state` (the model has no other state)."""
