@@ -191,11 +191,21 @@ class BusEmulator:
         by_kind["COMMAND_FD"] = by_kind.get("COMMAND_FD", 0) + 1
         counter = v[0]
         self._count_late(0, counter)
+        commands, latest = self.commands, self.latest
         for i, (modes, controls) in enumerate(self._cmd_enums):
             o = 2 + 7 * i  # after counter, sim_time_us: COMMAND_FD_FIELDS per drive
-            self._take_command(i, {"mode": modes[v[o]], "control": controls[v[o + 1]],
-                                   "q_ref": v[o + 2], "dq_ref": v[o + 3], "tau_ff": v[o + 4],
-                                   "kp": v[o + 5], "kd": v[o + 6], "counter": counter})
+            word = controls[v[o + 1]]
+            fields = {"mode": modes[v[o]], "control": word, "q_ref": v[o + 2],
+                      "dq_ref": v[o + 3], "tau_ff": v[o + 4], "kp": v[o + 5], "kd": v[o + 6],
+                      "counter": counter}
+            # _take_command, inline (its four calls were a fifth of this frame's cost)
+            book = commands[i]
+            book[counter] = fields
+            if len(book) > 8:
+                del book[next(iter(book))]
+            latest[i] = fields
+            if word != "NONE":
+                self.pending_words[i] = int(ControlWord[word])
         return FrameKind.COMMAND_FD
 
     def _drop(self, msg: can.Message, e: DecodeError) -> None:
@@ -210,6 +220,7 @@ class BusEmulator:
             self.counters.dropped += 1
 
     def _take_command(self, i: int, fields: Mapping) -> None:
+        """Drive i's command (COMMAND fields; :meth:`_on_command_fd` has it inline)."""
         book = self.commands[i]
         book[int(fields["counter"])] = fields
         if len(book) > 8:
