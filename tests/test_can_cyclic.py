@@ -337,7 +337,9 @@ def test_encoder_measure_floats_is_measure(params: EncoderParams) -> None:
     for k in range(60):
         q = special[k] if k < len(special) else src.uniform(-20, 20, 4)
         dq = src.uniform(-50, 50, 4)
-        want, got = a.measure(q, dq), b.measure_floats(q, dq)
+        with np.errstate(over="ignore"):  # 1e308 / res: inf on purpose
+            want = a.measure(q, dq)
+        got = b.measure_floats(q, dq)
         for w, g in zip(want, got, strict=True):
             assert isinstance(g, list) and all(type(x) is float for x in g)
             assert w.tobytes() == np.array(g).tobytes(), (q, w, g)

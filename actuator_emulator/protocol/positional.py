@@ -5,8 +5,9 @@ frames per tick and side. Through :class:`~.layout.MessageLayout` most of their 
 was not the bit arithmetic but building and reading 48-entry dicts, one name lookup
 per signal and enum names as strings. Here the caller gives and gets the values as a
 sequence in an order it names once (``order``), enums as their raw integers, and the
-generated code unpacks them into locals: one range check per value, one shift per
-signal, no dict.
+generated code unpacks them into locals: per value one range check and one rounding
+(or, for enums, flags and counters, one table lookup), per signal one shift, no dict
+of names.
 
 Built from the same signal records as the layout (so from cantools' reading of the
 DBC): the bytes are the layout's, which a test holds to cantools. Whenever the
@@ -98,6 +99,9 @@ class PositionalLayout:
                                     f"{len(self.signals)} ({', '.join(self.order)})")
         word = 0
         for s, v in zip(self.signals, values, strict=True):
+            if isinstance(v, str) and s.to_name is not None:
+                raise LayoutEncodeError(f"{self.name}.{s.name}: {v!r} is a name; the value "
+                                        f"tuples take the raw value: {dict(s.to_name)}")
             if not isinstance(v, numbers.Real):
                 raise LayoutEncodeError(f"{self.name}.{s.name}: {v!r} is not a number")
             if not math.isfinite(v):
@@ -110,7 +114,9 @@ class PositionalLayout:
                 raise LayoutEncodeError(f"{self.name}.{s.name}: raw {v!r} not in the value "
                                         f"table {dict(s.to_name)}")
             word |= (round((v - s.offset) / s.scale) & s.mask) << s.start
-        return word.to_bytes(self.length, "little")  # (unreachable for the values it rejects)
+        # Valid values the straight-line code left here (a counter of 3.5: not in its
+        # table) encode as the layout encodes them.
+        return word.to_bytes(self.length, "little")
 
     def _decode_checked(self, data: bytes | bytearray) -> tuple:
         if len(data) != self.length:
