@@ -42,6 +42,7 @@ from actuator_emulator.protocol.codec import (
     check_layout,
     clamp,
 )
+from actuator_emulator.protocol.cyclic import CyclicCodec
 from robot_sim.sensors import EncoderModel, EncoderParams
 from rwlink.errors import DecodeError
 
@@ -68,6 +69,10 @@ _FLAG_CODES = tuple(int(code) for code in FLAG_SIGNALS)
 STATE_FIELDS = ("counter", "state", "mode", "q", "dq", "tau", "temperature",
                 *FLAG_SIGNALS.values())
 _MODE = {m.name: int(m) for m in Mode}
+#: COMMAND_FD's per-drive signals (COMMAND's but the counter) in the order on_frame reads.
+COMMAND_FD_FIELDS = ("mode", "control", "q_ref", "dq_ref", "tau_ff", "kp", "kd")
+#: Error bit mask -> the err_* flags, in STATE_FIELDS order.
+_FLAG_ROWS = {e: tuple(1 if e & code else 0 for code in _FLAG_CODES) for e in range(32)}
 
 
 def wrap_pi(x: float) -> float:
@@ -128,24 +133,41 @@ class BusEmulator:
         # shifted and the master could take the later values: lockstep runs through
         # CAN differed with the machine's load.
         self.sample_seq = 0
-        self._meas: tuple[np.ndarray, np.ndarray] | None = None
+        self._meas: tuple[list[float], list[float]] | None = None
         self._state_cache: tuple[tuple[int, int], list[can.Message]] | None = None
         # Set by DriveGroup.attach: the drives live in the group's banks (this bus's
         # slice), the group steps them; this core keeps the bus's CAN side.
         self.group: DriveGroup | None = None
         self._gi = 0
         self._sfd_names: list[tuple[str, ...]] | None = None
+        self._init_cyclic()
+
+    def _init_cyclic(self) -> None:
+        """The per-leg frames as value tuples (the cyclic path: no dict per frame), and per
+        drive the tables between names and the raw enum values, from the DBC."""
+        sfd = self._state_fd_names()
+        self._sfd = CyclicCodec(self.codec, FrameKind.STATE_FD, [n for d in sfd for n in d])
+        cfd = [{p: n for n, p in d} for d in self.codec.leg_signal_names(FrameKind.COMMAND_FD)]
+        self._cfd = CyclicCodec(self.codec, FrameKind.COMMAND_FD, [
+            "counter", "sim_time_us", *(d[f] for d in cfd for f in COMMAND_FD_FIELDS)])
+        raw_of = [{v: k for k, v in self._sfd.value_names(n).items()}
+                  for d in sfd for n in d[1:3]]  # per drive: state, mode
+        self._state_raw = [{k: raw_of[2 * i][v] for k, v in _STATE_NAME.items()}
+                           for i in range(len(sfd))]
+        self._mode_raw = raw_of[1::2]
+        self._cmd_enums = [(self._cfd.value_names(d["mode"]), self._cfd.value_names(d["control"]))
+                           for d in cfd]
 
     # -- CAN in ------------------------------------------------------------------
     def on_frame(self, msg: can.Message) -> FrameKind | None:
         """Take one received frame; malformed or foreign frames are counted and dropped."""
         self.counters.frames_rx += 1
+        if msg.arbitration_id == self._cfd.frame_id:
+            return self._on_command_fd(msg)
         try:
             f = self.codec.decode(msg)
         except DecodeError as e:
-            self.counters.decode_errors += 1
-            if self.counters.decode_errors <= 10:
-                log.warning("bus %s: dropped frame 0x%x: %s", self.bus, msg.arbitration_id, e)
+            self._drop(msg, e)
             return None
         self.counters.by_kind[f.kind.value] = self.counters.by_kind.get(f.kind.value, 0) + 1
         if f.kind is FrameKind.SYNC:
@@ -154,21 +176,51 @@ class BusEmulator:
                 self.syncs = set(sorted(self.syncs)[-32:])
         elif f.kind is FrameKind.COMMAND:
             i = f.node - 1  # node ids 1..4 = HAA, HFE, KFE, WHEEL
-            self._count_late(i, f.fields)
+            self._count_late(i, int(f.fields["counter"]))
             self._take_command(i, f.fields)
-        elif f.kind is FrameKind.COMMAND_FD:
-            self._count_late(0, f.fields)
-            for i, fields in enumerate(self.codec.split_leg(f)):
-                self._take_command(i, fields)
         return f.kind
 
-    def _count_late(self, i: int, fields: Mapping) -> None:
+    def _on_command_fd(self, msg: can.Message) -> FrameKind | None:
+        """A COMMAND_FD: the four drives' commands, as the per-drive COMMAND fields."""
+        try:
+            v = self._cfd.decode(msg)
+        except DecodeError as e:
+            self._drop(msg, e)
+            return None
+        by_kind = self.counters.by_kind
+        by_kind["COMMAND_FD"] = by_kind.get("COMMAND_FD", 0) + 1
+        counter = v[0]
+        self._count_late(0, counter)
+        commands, latest = self.commands, self.latest
+        for i, (modes, controls) in enumerate(self._cmd_enums):
+            o = 2 + 7 * i  # after counter, sim_time_us: COMMAND_FD_FIELDS per drive
+            word = controls[v[o + 1]]
+            fields = {"mode": modes[v[o]], "control": word, "q_ref": v[o + 2],
+                      "dq_ref": v[o + 3], "tau_ff": v[o + 4], "kp": v[o + 5], "kd": v[o + 6],
+                      "counter": counter}
+            # _take_command, inline (its four calls were a fifth of this frame's cost)
+            book = commands[i]
+            book[counter] = fields
+            if len(book) > 8:
+                del book[next(iter(book))]
+            latest[i] = fields
+            if word != "NONE":
+                self.pending_words[i] = int(ControlWord[word])
+        return FrameKind.COMMAND_FD
+
+    def _drop(self, msg: can.Message, e: DecodeError) -> None:
+        self.counters.decode_errors += 1
+        if self.counters.decode_errors <= 10:
+            log.warning("bus %s: dropped frame 0x%x: %s", self.bus, msg.arbitration_id, e)
+
+    def _count_late(self, i: int, counter: int) -> None:
         """A command stamped before the one drive i already applied arrived too late."""
         a = self.applied[i]
-        if a is not None and 0 < (a - int(fields["counter"])) % 256 < 128:
+        if a is not None and 0 < (a - counter) % 256 < 128:
             self.counters.dropped += 1
 
     def _take_command(self, i: int, fields: Mapping) -> None:
+        """Drive i's command (COMMAND fields; :meth:`_on_command_fd` has it inline)."""
         book = self.commands[i]
         book[int(fields["counter"])] = fields
         if len(book) > 8:
@@ -371,12 +423,17 @@ class BusEmulator:
             self.counters.frames_tx += len(self._state_cache[1])
             return self._state_cache[1]
         if self._meas is None:
-            self._meas = self.encoders.measure(self.last_q, self.last_dq)
+            self._meas = self.encoders.measure_floats(self.last_q, self.last_dq)
         q_m, dq_m = self._meas
         states, errors, temps = self._fw_lists()
-        q_m, dq_m, tau = q_m.tolist(), dq_m.tolist(), self.torque_nm.tolist()
+        tau = self.torque_nm.tolist()
         latest = self.latest
         c = counter & 0xFF
+        if self.layout == "per_leg":
+            out = [self._state_fd(c, states, errors, temps, q_m, dq_m, tau, sim_time_s)]
+            self._state_cache = (key, out)
+            self.counters.frames_tx += 1
+            return out
         rows = []
         for i in range(4):
             e = errors[i]
@@ -385,19 +442,33 @@ class BusEmulator:
                          wrap_pi(q_m[i]) if i == 3 else q_m[i], clamp(dq_m[i], -60.0, 60.0),
                          clamp(tau[i], -100.0, 100.0), clamp(temps[i], -40.0, 215.0),
                          *[1 if e & code else 0 for code in _FLAG_CODES]))
-        if self.layout == "per_leg":
-            fields = {}
-            for names, row in zip(self._state_fd_names(), rows, strict=True):
-                fields.update(zip(names, row, strict=True))
-            out = [self.codec.encode_leg_fields(FrameKind.STATE_FD, self.bus, fields,
+        out = [m for name, row in zip(DRIVE_NAMES, rows, strict=True)
+               for m in self.codec.encode_state(self.bus, name, dict(zip(STATE_FIELDS, row, strict=True)),
                                                 timestamp=sim_time_s)]
-        else:
-            out = [m for name, row in zip(DRIVE_NAMES, rows, strict=True)
-                   for m in self.codec.encode_state(self.bus, name, dict(zip(STATE_FIELDS, row, strict=True)),
-                                                    timestamp=sim_time_s)]
         self._state_cache = (key, out)
         self.counters.frames_tx += len(out)
         return out
+
+    def _state_fd(self, c: int, states: list[int], errors: list[int], temps: list[float],
+                  q_m: list[float], dq_m: list[float], tau: list[float],
+                  sim_time_s: float) -> can.Message:
+        """The STATE_FD of the four drives (the values of the STATE rows above, enums raw,
+        in STATE_FIELDS order per drive)."""
+        latest, state_raw, mode_raw = self.latest, self._state_raw, self._mode_raw
+        vals: list[float | int] = []
+        add = vals.extend
+        for i in range(4):
+            e, cmd, x, y, t = errors[i], latest[i], dq_m[i], tau[i], temps[i]
+            # clamp() inline, as conditionals (same values, NaN stays NaN; min/max calls
+            # were a third of this frame's cost); the wheel is single-turn.
+            add((c, state_raw[i][states[i]], mode_raw[i][cmd["mode"] if cmd else "FREEZE"],
+                 wrap_pi(q_m[i]) if i == 3 else q_m[i],
+                 -60.0 if x < -60.0 else 60.0 if x > 60.0 else x,
+                 -100.0 if y < -100.0 else 100.0 if y > 100.0 else y,
+                 -40.0 if t < -40.0 else 215.0 if t > 215.0 else t))
+            flags = _FLAG_ROWS.get(e)
+            add(flags if flags is not None else [1 if e & code else 0 for code in _FLAG_CODES])
+        return self._sfd.encode(vals, self.bus, sim_time_s)
 
 
 class DriveGroup:
