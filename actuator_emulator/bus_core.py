@@ -135,6 +135,7 @@ class BusEmulator:
         self.sample_seq = 0
         self._meas: tuple[list[float], list[float]] | None = None
         self._state_cache: tuple[tuple[int, int], list[can.Message]] | None = None
+        self._fw_hold: tuple[int, tuple[list, list, list]] | None = None  # hold_firmware
         # Set by DriveGroup.attach: the drives live in the group's banks (this bus's
         # slice), the group steps them; this core keeps the bus's CAN side.
         self.group: DriveGroup | None = None
@@ -412,6 +413,12 @@ class BusEmulator:
         self.wheel.fw.control(ww)
 
     # -- CAN out -----------------------------------------------------------------
+    def hold_firmware(self) -> None:
+        """Keep the firmware's state, errors and temperatures of this instant for the
+        STATE of the current sample: a node that integrates the tick before it encodes
+        STATE still reports the drives as they were at the tick."""
+        self._fw_hold = (self.sample_seq, self._fw_lists())
+
     def state_frames(self, counter: int, sim_time_s: float) -> list[can.Message]:
         """STATE of the four drives at the current tick, as the encoders measure it (four
         STATE frames or one STATE_FD, by the layout)."""
@@ -425,7 +432,9 @@ class BusEmulator:
         if self._meas is None:
             self._meas = self.encoders.measure_floats(self.last_q, self.last_dq)
         q_m, dq_m = self._meas
-        states, errors, temps = self._fw_lists()
+        hold = self._fw_hold
+        states, errors, temps = (hold[1] if hold is not None and hold[0] == self.sample_seq
+                                 else self._fw_lists())
         tau = self.torque_nm.tolist()
         latest = self.latest
         c = counter & 0xFF

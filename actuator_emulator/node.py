@@ -13,14 +13,14 @@ four of those on two cores cost more than the whole locomotion loop.
 
 Per tick k (lockstep): the plant's joint state of tick k arrives; the drives wait for
 the master's command of tick k-1 (stamped (k-1) mod 256; at k = 0 the bring-up command,
-stamped 255) on every bus, take it and sample their state at the tick instant; the
-STATE(k) frames go out right away (the master's SYNC(k) finds them on the bus, and the
-locomotion loop computes while the drives integrate), bus by bus in BUS_NAMES order:
+stamped 255) on every bus, take it, sample their state at the tick instant, integrate
+over [k, k+1] and send the plant what they apply (one message for the four buses);
+then the STATE(k) frames of the tick instant go out (the plant steps meanwhile, and the
+locomotion loop computes tick k while the plant steps), bus by bus in BUS_NAMES order:
 the master waits on the last bus's socket, one wake-up per tick and no barrier
-message (likewise the drives on the master's COMMAND frames); then the drives
-integrate over [k, k+1] and send the plant what they apply (one message for the four
-buses). In realtime nobody waits: the newest command applies, the watchdog runs. Every frame on a
-bus is logged with sim time to ``can/<bus>.log``.
+message (likewise the drives on the master's COMMAND frames). In realtime nobody
+waits: the newest command applies, the watchdog runs. Every frame on a bus is logged
+with sim time to ``can/<bus>.log``.
 """
 
 from __future__ import annotations
@@ -232,26 +232,19 @@ class DrivesNode:
             return
         self.tick = js.tick
         c = counter if lockstep else None
-        # Sample at the tick (the SYNC instant) and transmit right away, on every bus,
-        # so the master's SYNC(k) finds STATE(k) already there instead of costing a
-        # round trip; a SYNC(k) repeated because STATE(k) got lost is answered again.
-        # A bus's step time is its share of the group's drive step plus its own frames.
+        # Sample at the tick (the SYNC instant), integrate, send the plant what the drives
+        # apply, then encode and send STATE(k) (of the tick instant: firmware held before
+        # the integration), bus by bus: the plant steps while STATE is encoded, and the
+        # loop, which computes tick k from STATE(k) while the plant steps, still has its
+        # COMMAND(k) in before the next tick needs it. A re-sent SYNC(k) is answered from
+        # the same STATE. A bus's step time is its share of the group's drive step plus
+        # its own frames.
         t0 = time.perf_counter()
         self.group.begin_tick(t, qg, dqg, c)
-        share_ms = (time.perf_counter() - t0) * 1e3 / len(self.shells)
         for sh in shells:
-            t0 = time.perf_counter()
-            frames = sh.core.state_frames(self.tick & 0xFF, t)
-            sh.step_ms.append((time.perf_counter() - t0) * 1e3 + share_ms)
-            # per_drive: the master's SYNC(k) of every tick finds STATE(k) sent already;
-            # per_leg has no such SYNC: any SYNC(k) re-requests a lost STATE_FD(k).
-            sh.sync_answered = self.layout == "per_leg"
-            sh.send(frames, t)
-        t0 = time.perf_counter()
+            sh.core.hold_firmware()
         out = self.group.finish_tick()
         share_ms = (time.perf_counter() - t0) * 1e3 / len(self.shells)
-        for sh in shells:
-            sh.step_ms[-1] += share_ms
         # One message for every bus served here: the plant's clock waits for all of them
         # anyway, and a delivery per bus would cost both ends a wake-up each.
         if len(self.shells) == len(BUS_NAMES):
@@ -268,6 +261,14 @@ class DrivesNode:
             self.answered[js.tick] = msg
             if len(self.answered) > 64:
                 del self.answered[min(self.answered)]
+        for sh in shells:
+            t0 = time.perf_counter()
+            frames = sh.core.state_frames(self.tick & 0xFF, t)
+            sh.step_ms.append((time.perf_counter() - t0) * 1e3 + share_ms)
+            # per_drive: the master's SYNC(k) of every tick finds STATE(k) sent already;
+            # per_leg has no such SYNC: any SYNC(k) re-requests a lost STATE_FD(k).
+            sh.sync_answered = self.layout == "per_leg"
+            sh.send(frames, t)
         for sh in shells:
             sh.answer_syncs(self.tick, t)
 

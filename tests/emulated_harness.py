@@ -2,7 +2,8 @@
 master exchanging real encoded frames, with no sockets and no processes.
 
 The order per tick k is the lockstep order of the launched run: the drives take
-COMMAND(k-1) and send STATE(k), sampled at the tick, then integrate over [k, k+1];
+COMMAND(k-1), sample at the tick and integrate over [k, k+1]; STATE(k) reports the tick
+instant (the launched drives send it after integrating, with the same content);
 the locomotion loop computes from the IMU sample of tick k and STATE(k) and sends
 COMMAND(k); the plant steps with what the drives apply.
 """
