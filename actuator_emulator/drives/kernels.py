@@ -46,6 +46,13 @@ def setpoint_band(tau_ff: float, kp: float, kd: float, q_des: float, dq_des: flo
     return a0, -kp * dq, lo, hi
 
 
+@numba.njit("float64(float64, float64, float64)", cache=True, nogil=True)
+def clip(x: float, lo: float, hi: float) -> float:
+    """x limited to [lo, hi] (NaN stays NaN)."""
+    x = lo if x < lo else x
+    return hi if x > hi else x
+
+
 @numba.njit(f"void({', '.join([_A] * 7)}, {_B}, {_A}, {_A}, {_A}, {_F}, {_F}, "
             f"{', '.join([_F] * 15)}, {', '.join([_A] * 6)})", cache=True, nogil=True)
 def sea_substeps(q, dq, tau_ff, q_des, dq_des, kp, kd, powered, theta, dtheta, ts,
@@ -77,10 +84,7 @@ def sea_substeps(q, dq, tau_ff, q_des, dq_des, kp, kd, powered, theta, dtheta, t
         a0, slope, lo, hi = setpoint_band(tau_ff[j], kp[j], kd[j], q_des[j], dq_des[j],
                                           qj, dqj, lim, vlim, band)
         vary = slope != 0.0
-        tau_set = 0.0
-        if not vary:
-            tau_set = lo if a0 < lo else a0
-            tau_set = hi if tau_set > hi else tau_set
+        tau_set = 0.0 if vary else clip(a0, lo, hi)
         pw = powered[j]
         th, w = theta[j], dtheta[j]
         sum_dlt = 0.0
@@ -91,9 +95,7 @@ def sea_substeps(q, dq, tau_ff, q_des, dq_des, kp, kd, powered, theta, dtheta, t
         for i in range(m):
             t = ts[i]
             if vary:
-                x = a0 + slope * t
-                tau_set = lo if x < lo else x
-                tau_set = hi if tau_set > hi else tau_set
+                tau_set = clip(a0 + slope * t, lo, hi)
             rel = w - dqj
             dlt = th - (qj + dqj * t)
             tau_s = k * dlt + d * rel
@@ -155,10 +157,7 @@ def wheel_substeps(q, dq, tau_ff, q_des, dq_des, kp, kd, powered, tau_m_state, t
                                           qj, dqj, lim, vlim, band)
         fric = fc * math.tanh(dqj / eps) + b * dqj
         vary = slope != 0.0
-        tau_set = 0.0
-        if not vary:
-            tau_set = lo if a0 < lo else a0
-            tau_set = hi if tau_set > hi else tau_set
+        tau_set = 0.0 if vary else clip(a0, lo, hi)
         pw = powered[j]
         on = 1.0 if pw else 0.0
         tau_m = tau_m_state[j]
@@ -167,9 +166,7 @@ def wheel_substeps(q, dq, tau_ff, q_des, dq_des, kp, kd, powered, tau_m_state, t
         nsat = 0
         for i in range(m):
             if vary:
-                x = a0 + slope * ts[i]
-                tau_set = lo if x < lo else x
-                tau_set = hi if tau_set > hi else tau_set
+                tau_set = clip(a0 + slope * ts[i], lo, hi)
             tau_m = (tau_m + alpha * (tau_set - tau_m)) * on
             if tau_m >= tmax:
                 tau_m = tmax
