@@ -45,6 +45,15 @@ class _Sig:
     to_name: Mapping[int, str] | None
 
 
+def check_physical(message: str, s: _Sig, v: float) -> None:
+    """Raise :class:`LayoutEncodeError` unless the physical value ``v`` of signal ``s`` is
+    finite and inside its DBC [min|max]."""
+    if not math.isfinite(v):
+        raise LayoutEncodeError(f"{message}.{s.name} is not finite: {v}")
+    if (s.minimum is not None and v < s.minimum) or (s.maximum is not None and v > s.maximum):
+        raise LayoutEncodeError(f"{message}.{s.name} = {v} outside [{s.minimum}, {s.maximum}]")
+
+
 @dataclass(frozen=True)
 class MessageLayout:
     """Encoder/decoder of one DBC message: physical values <-> payload bytes."""
@@ -107,12 +116,7 @@ class MessageLayout:
                                             f"{sorted(s.to_raw or ())}")
                 raw = s.to_raw[v]
             else:
-                if not math.isfinite(v):
-                    raise LayoutEncodeError(f"{self.name}.{s.name} is not finite: {v}")
-                if (s.minimum is not None and v < s.minimum) or (
-                        s.maximum is not None and v > s.maximum):
-                    raise LayoutEncodeError(f"{self.name}.{s.name} = {v} outside "
-                                            f"[{s.minimum}, {s.maximum}]")
+                check_physical(self.name, s, v)
                 raw = round((v - s.offset) / s.scale)  # round half to even, as cantools
             word |= (raw & s.mask) << s.start
         return word.to_bytes(self.length, "little")

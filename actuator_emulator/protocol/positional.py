@@ -17,14 +17,13 @@ raises a clear error (:class:`LayoutEncodeError`, :class:`DecodeError`).
 
 from __future__ import annotations
 
-import math
 import numbers
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from rwlink.errors import DecodeError
 
-from .layout import LayoutEncodeError, MessageLayout, _Sig
+from .layout import LayoutEncodeError, MessageLayout, _Sig, check_physical
 
 
 @dataclass(frozen=True)
@@ -104,12 +103,7 @@ class PositionalLayout:
                                         f"tuples take the raw value: {dict(s.to_name)}")
             if not isinstance(v, numbers.Real):
                 raise LayoutEncodeError(f"{self.name}.{s.name}: {v!r} is not a number")
-            if not math.isfinite(v):
-                raise LayoutEncodeError(f"{self.name}.{s.name} is not finite: {v}")
-            if (s.minimum is not None and v < s.minimum) or (
-                    s.maximum is not None and v > s.maximum):
-                raise LayoutEncodeError(f"{self.name}.{s.name} = {v} outside "
-                                        f"[{s.minimum}, {s.maximum}]")
+            check_physical(self.name, s, v)
             if s.to_name is not None and v not in s.to_name:
                 raise LayoutEncodeError(f"{self.name}.{s.name}: raw {v!r} not in the value "
                                         f"table {dict(s.to_name)}")
