@@ -46,6 +46,16 @@ def setpoint_band(tau_ff: float, kp: float, kd: float, q_des: float, dq_des: flo
     return a0, -kp * dq, lo, hi
 
 
+@numba.njit("Tuple((float64, boolean))(float64, float64)", cache=True, nogil=True)
+def saturate(x: float, limit: float) -> tuple[float, bool]:
+    """x limited to [-limit, limit], and whether it was at the limit."""
+    if x >= limit:
+        return limit, True
+    if x <= -limit:
+        return -limit, True
+    return x, False
+
+
 @numba.njit("float64(float64, float64, float64)", cache=True, nogil=True)
 def clip(x: float, lo: float, hi: float) -> float:
     """x limited to [lo, hi] (NaN stays NaN)."""
@@ -112,14 +122,9 @@ def sea_substeps(q, dq, tau_ff, q_des, dq_des, kp, kd, powered, theta, dtheta, t
                 x = dmax + dlt
                 if x <= 0.0 or -rel > math.sqrt(a_brake * x):
                     tau_m = tm
-            if tau_m >= tm:
-                tau_m = tm
-                if pw:
-                    nsat += 1
-            elif tau_m <= mtm:
-                tau_m = mtm
-                if pw:
-                    nsat += 1
+            tau_m, at_limit = saturate(tau_m, tm)
+            if at_limit and pw:
+                nsat += 1
             if not pw:  # limp
                 tau_m = tau_m * 0.0
             i2 += tau_m * tau_m
@@ -149,7 +154,7 @@ def wheel_substeps(q, dq, tau_ff, q_des, dq_des, kp, kd, powered, tau_m_state, t
     the tick end Nm, ``current`` A, ``i2_out`` A^2, ``sat_out``.
     """
     m = ts.shape[0]
-    mlim, mtmax = -lim, -tmax
+    mlim = -lim
     i2_den = m * kt_n ** 2
     for j in range(q.shape[0]):
         qj, dqj = q[j], dq[j]
@@ -168,14 +173,9 @@ def wheel_substeps(q, dq, tau_ff, q_des, dq_des, kp, kd, powered, tau_m_state, t
             if vary:
                 tau_set = clip(a0 + slope * ts[i], lo, hi)
             tau_m = (tau_m + alpha * (tau_set - tau_m)) * on
-            if tau_m >= tmax:
-                tau_m = tmax
-                if pw:
-                    nsat += 1
-            elif tau_m <= mtmax:
-                tau_m = mtmax
-                if pw:
-                    nsat += 1
+            tau_m, at_limit = saturate(tau_m, tmax)
+            if at_limit and pw:
+                nsat += 1
             i2 += tau_m * tau_m
             x = tau_m - fric
             acc += mlim if x < mlim else lim if x > lim else x

@@ -54,6 +54,16 @@ def check_physical(message: str, s: _Sig, v: float) -> None:
         raise LayoutEncodeError(f"{message}.{s.name} = {v} outside [{s.minimum}, {s.maximum}]")
 
 
+def decode_physical(message: str, s: _Sig, raw: int) -> float | int:
+    """The physical value of signal ``s`` from its raw value; :class:`DecodeError` if it
+    lies outside the DBC [min|max] (beyond the float noise of the scaling)."""
+    v = raw * int(s.scale) + int(s.offset) if s.integral else raw * s.scale + s.offset
+    if (s.minimum is not None and v < s.minimum - s.tol) or (
+            s.maximum is not None and v > s.maximum + s.tol):
+        raise DecodeError(f"{message}.{s.name} = {v} outside [{s.minimum}, {s.maximum}]")
+    return v
+
+
 @dataclass(frozen=True)
 class MessageLayout:
     """Encoder/decoder of one DBC message: physical values <-> payload bytes."""
@@ -149,12 +159,7 @@ class MessageLayout:
                     raise DecodeError(f"{self.name}.{s.name}: {raw!r} not in the value table")
                 out[s.name] = name
                 continue
-            v = raw * int(s.scale) + int(s.offset) if s.integral else raw * s.scale + s.offset
-            if (s.minimum is not None and v < s.minimum - s.tol) or (
-                    s.maximum is not None and v > s.maximum + s.tol):
-                raise DecodeError(f"{self.name}.{s.name} = {v} outside "
-                                  f"[{s.minimum}, {s.maximum}]")
-            out[s.name] = v
+            out[s.name] = decode_physical(self.name, s, raw)
         return out
 
 

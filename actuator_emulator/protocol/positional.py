@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 from rwlink.errors import DecodeError
 
-from .layout import LayoutEncodeError, MessageLayout, _Sig, check_physical
+from .layout import LayoutEncodeError, MessageLayout, _Sig, check_physical, decode_physical
 
 
 @dataclass(frozen=True)
@@ -126,12 +126,7 @@ class PositionalLayout:
                     raise DecodeError(f"{self.name}.{s.name}: {raw!r} not in the value table")
                 out.append(raw)
                 continue
-            v = raw * int(s.scale) + int(s.offset) if s.integral else raw * s.scale + s.offset
-            if (s.minimum is not None and v < s.minimum - s.tol) or (
-                    s.maximum is not None and v > s.maximum + s.tol):
-                raise DecodeError(f"{self.name}.{s.name} = {v} outside "
-                                  f"[{s.minimum}, {s.maximum}]")
-            out.append(v)
+            out.append(decode_physical(self.name, s, raw))
         return tuple(out)
 
 
