@@ -69,6 +69,32 @@ def test_multistage_kkt_backend_gives_the_sparse_ldlt_solution():
     np.testing.assert_allclose(a.u, b.u, atol=1e-5)
 
 
+def test_qp_solver_reuses_its_setup_only_for_the_same_pattern():
+    """Consecutive RTIs while driving have one QP pattern: the solver is set up once and
+    updated after (the cold start's QP has other exact zeros: its own setup), and every plan
+    is the plan of a fresh solver per QP to rounding (states 1e-12, forces 1e-9 N; measured
+    5e-16 and 1.4e-13). A trot's contact switch changes the pattern: set up again."""
+    from planner.mpc.qp_solver import QpSolver
+
+    reuse, fresh = WholeBodyMpc(MpcParams()), WholeBodyMpc(MpcParams())
+    x0, ref, contact = _problem(reuse, "drive", 1.0, moving=True)
+    x = x0.copy()
+    for k in range(4):
+        fresh.qp_solver = QpSolver(fresh.params)  # no reuse
+        a = reuse.solve(x, 0.02 * k, ref, contact, UP)
+        b = fresh.solve(x, 0.02 * k, ref, contact, UP)
+        assert a.status == b.status == "solved"
+        np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-9)
+        x = a.x[1]
+    assert reuse.qp_solver.setups + reuse.qp_solver.updates == 4
+    assert reuse.qp_solver.updates >= 2
+    n_setups = reuse.qp_solver.setups
+    _, ref_t, trot = _problem(reuse, "trot", 1.0, moving=True)
+    assert reuse.solve(x, 0.1, ref_t, trot, UP).ok
+    assert reuse.qp_solver.setups == n_setups + 1
+
+
 def test_swing_profile_returns_to_ground():
     """Midpoint-integrated swing velocity: back to 0 at touch-down (1e-12 m), apex within 5 %."""
     contact = np.ones((20, 4), bool)

@@ -12,46 +12,18 @@ Nothing here raises on bad numbers or inputs, and nothing reads the wall clock.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
 
 import numpy as np
-import piqp
 
 from .constraints import contact_velocity, swing_normal_velocity
 from .cost import TorsoReference, input_reference, weight_diagonals
 from .model import FRC, NU, NX, QJ, TH, KinodynamicModel
 from .params import MpcParams
 from .plan import MpcPlan, fallback_plan, make_plan, resample_trajectory
-from .qp_build import QpProblem, build_qp, linearize, node_normal_B, unpack
+from .qp_build import build_qp, linearize, node_normal_B, unpack
+from .qp_solver import QpSolution, QpSolver, solve_qp
 
 log = logging.getLogger(__name__)
-
-_PIQP_OK = {piqp.PIQP_SOLVED: "solved", piqp.PIQP_MAX_ITER_REACHED: "max_iter"}
-
-
-@dataclass(frozen=True, eq=False)
-class QpSolution:
-    """piqp's answer: status name, step z (or None), iterations."""
-
-    status: str
-    z: np.ndarray | None
-    iterations: int
-
-
-def solve_qp(qp: QpProblem, params: MpcParams) -> QpSolution:
-    """Solve one QP with piqp's sparse solver (fresh setup: the pattern follows the contacts)."""
-    s = piqp.SparseSolver()
-    st = s.settings
-    st.eps_abs = params.solver.qp_eps_abs
-    st.eps_rel = params.solver.qp_eps_rel
-    st.max_iter = params.solver.qp_max_iter
-    st.kkt_solver = getattr(piqp.KKTSolver, params.solver.qp_kkt_solver)
-    st.verbose = False
-    s.setup(qp.P, qp.c, qp.A, qp.b, qp.G, qp.h_l, qp.h_u, qp.x_l, qp.x_u)
-    status = s.solve()
-    name = _PIQP_OK.get(status, str(status).rsplit(".", 1)[-1].lower())
-    z = np.array(s.result.x) if status in _PIQP_OK else None
-    return QpSolution(name, z, int(s.result.info.iter))
 
 
 class WholeBodyMpc:
@@ -66,6 +38,7 @@ class WholeBodyMpc:
         self.Q, self.R = weight_diagonals(params.weights)
         self.N = params.n_intervals
         self._last: MpcPlan | None = None
+        self.qp_solver = QpSolver(params)  # set up once per QP pattern (qp_solver)
 
     @property
     def last_plan(self) -> MpcPlan | None:
@@ -145,7 +118,7 @@ class WholeBodyMpc:
             lin = linearize(m, xs, us, n, p)
             qp = build_qp(lin, x0, x_ref, u_ref, self.Q, self.R, contact, swing, n, m.const.q_lower,
                           m.const.q_upper, p)
-            sol = solve_qp(qp, p)
+            sol = self.qp_solver.solve(qp)
             qp_iter = sol.iterations
             if sol.z is None:
                 return self._reject(f"qp_failed:{sol.status}" if sol.status else "qp_failed", x0, t0_s,
