@@ -108,6 +108,37 @@ class _Constraints:
         return np.vstack(self.D), np.concatenate(self.f)
 
 
+_WIDE, _TALL, _SVD = 0, 1, 2
+
+
+@dataclass(frozen=True, eq=False)
+class _Step:
+    """One null-space step of an equality level over the basis Z (n, nz) with AZ = A Z
+    (m, nz): Z_next spans Z null(AZ); :meth:`increment` is Z z for the minimum-norm
+    least-squares z of AZ z = r. Z and the steps depend on the A's only, so those of
+    the closed-form cascade serve the QP cascade too."""
+
+    Z: np.ndarray
+    AZ: np.ndarray
+    Z_next: np.ndarray
+    kind: int
+    f1: np.ndarray  # wide, tall: the QR factors; SVD: U1
+    f2: np.ndarray  # wide, tall: tau; SVD: singular values
+    f3: object  # wide: (Z Q)[:, :m]; tall: Z; SVD: (Z, V1)
+
+    def increment(self, r: np.ndarray) -> np.ndarray:
+        if self.kind == _WIDE:
+            y, _ = dtrtrs(self.f1, r[:, None], trans=1)
+            return self.f3 @ y[:, 0]
+        if self.kind == _TALL:
+            nz = self.f1.shape[1]
+            Qtr, _, _ = dormqr("L", "T", self.f1, self.f2, r[:, None], 64)
+            z, _ = dtrtrs(self.f1, Qtr[:nz])
+            return self.f3 @ z[:, 0]
+        Z, V1 = self.f3
+        return Z @ (V1 @ ((self.f1.T @ r) / self.f2))
+
+
 class HierarchicalSolver:
     """Solves a list of :class:`Level` (highest priority first) over x in R^n.
 
@@ -121,12 +152,16 @@ class HierarchicalSolver:
     """
 
     def __init__(self, n: int, rank_tol: float = 1e-9, slack_tol: float = 1e-6,
-                 carry_tol: float = 1e-7, fast_path: bool = True) -> None:
+                 carry_tol: float = 1e-7, fast_path: bool = True,
+                 active_ratio: float | None = 1e3, active_min_dual: float = 1e-9) -> None:
         self.n = n
         self.rank_tol = rank_tol
         self.slack_tol = slack_tol
         self.carry_tol = carry_tol
         self.fast_path = fast_path
+        self.active_ratio = active_ratio
+        self.active_min_dual = active_min_dual
+        self._last_dual: tuple[np.ndarray, np.ndarray] | None = None
         self._solvers: dict[tuple, piqp.DenseSolver] = {}
         self._eye = np.eye(n)
 
@@ -139,34 +174,35 @@ class HierarchicalSolver:
     def _reduce(self, x: np.ndarray, Z: np.ndarray, AZ: np.ndarray,
                 r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One null-space step: (x + Z z, Z N) with z the minimum-norm least-squares
-        solution of AZ z = r and N an orthonormal basis of null(AZ).
+        solution of AZ z = r and N an orthonormal basis of null(AZ)."""
+        if AZ.shape[0] == 0:
+            return x, Z
+        step = self._factor(Z, AZ)
+        return x + step.increment(r), step.Z_next
 
-        Householder QR straight from LAPACK (Q applied to Z, never formed; a few us
+    def _factor(self, Z: np.ndarray, AZ: np.ndarray) -> _Step:
+        """The factorization of one null-space step over the basis Z (n, nz), AZ (m, nz),
+        m > 0: Householder QR straight from LAPACK (Q applied to Z, never formed; a few us
         instead of ~25 for np.linalg.qr at this size) when AZ has full row or column
         rank by its triangular factor's diagonal; the SVD otherwise.
         """
         m, nz = AZ.shape
-        if m == 0:
-            return x, Z
         tol = self.rank_tol * 1e3
         if m <= nz:  # wide: AZ^T = Q R, z = Q1 R1^-T r, null = Q2
             qr, tau, _, info = dgeqrf(AZ.T)
             d = np.abs(qr.diagonal())
             if info == 0 and d.min() > tol * max(d.max(), 1.0):
-                y, _ = dtrtrs(qr, r[:, None], trans=1)
                 ZQ, _, _ = dormqr("R", "N", qr, tau, Z, max(64 * Z.shape[0], 1))
-                return x + ZQ[:, :m] @ y[:, 0], ZQ[:, m:]
+                return _Step(Z, AZ, ZQ[:, m:], _WIDE, qr, tau, ZQ[:, :m])
         else:  # tall: AZ = Q R, z = R^-1 Q^T r, null(AZ) = {0}
             qr, tau, _, info = dgeqrf(AZ)
             d = np.abs(qr.diagonal())
             if info == 0 and d.min() > tol * max(d.max(), 1.0):
-                Qtr, _, _ = dormqr("L", "T", qr, tau, r[:, None], 64)
-                z, _ = dtrtrs(qr, Qtr[:nz])
-                return x + Z @ z[:, 0], Z[:, :0]
+                return _Step(Z, AZ, Z[:, :0], _TALL, qr, tau, Z)
         U, s, Vt = np.linalg.svd(AZ, full_matrices=True)
         rank = int(np.sum(s > self.rank_tol * max(s[0], 1.0))) if s.size else 0
-        z = Vt[:rank].T @ ((U[:, :rank].T @ r) / s[:rank])
-        return x + Z @ z, Z @ Vt[rank:].T
+        return _Step(Z, AZ, Z @ Vt[rank:].T, _SVD, U[:, :rank], s[:rank],
+                     (Z, Vt[:rank].T))
 
     def _null(self, AZ: np.ndarray) -> np.ndarray:
         return self._lsq_null(AZ, np.zeros(AZ.shape[0]))[1]
@@ -188,15 +224,23 @@ class HierarchicalSolver:
         else:
             solver.update(P=P, c=c, G=G, h_u=h)
         status = solver.solve()
-        y = np.array(solver.result.x, copy=True)
+        res = solver.result
+        y = np.array(res.x, copy=True)
+        if G is not None:
+            self._last_dual = (np.array(res.z_u, copy=True), np.array(res.s_u, copy=True))
+        else:
+            self._last_dual = None
         return y, status
 
     def _level_qp(self, key: int, x: np.ndarray, Z: np.ndarray, A: np.ndarray,
                   b: np.ndarray, D: np.ndarray, f: np.ndarray, Dh: np.ndarray,
-                  fh: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-        """Level QP over (z, w): |A(x+Zz) - b|^2 + |w|^2, D(x+Zz) - f <= w, Dh(x+Zz) <= fh."""
+                  fh: np.ndarray, AZ: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, int]:
+        """Level QP over (z, w): |A(x+Zz) - b|^2 + |w|^2, D(x+Zz) - f <= w, Dh(x+Zz) <= fh;
+        AZ: A Z when known."""
         nz, k = Z.shape[1], D.shape[0]
-        AZ = A @ Z
+        if AZ is None:
+            AZ = A @ Z
         r = b - A @ x
         P = np.zeros((nz + k, nz + k))
         P[:nz, :nz] = AZ.T @ AZ
@@ -223,30 +267,51 @@ class HierarchicalSolver:
                         and np.isfinite(s.D).all() and np.isfinite(s.f).all()):
                     return self._failure(stacks, "non-finite task matrices")
         try:
+            closed = None
             if self.fast_path:
-                x = self._cascade_closed_form(stacks)
-                if all(s.D.shape[0] == 0 or np.all(s.D @ x - s.f <= self.slack_tol * 1e-2)
-                       for s in stacks):
+                closed = self._cascade_closed_form(stacks)
+                x = closed[1][-1] if closed[1] else np.zeros(n)
+                tol = self.slack_tol * 1e-2
+                if all(s.D.shape[0] == 0 or np.all(s.D @ x - s.f <= tol) for s in stacks):
                     return self._report(stacks, x, 0, "fast")
-            x, n_qp, dropped = self._cascade_qp(stacks)
+            x, n_qp, dropped = self._cascade_qp(stacks, closed)
         except (_QpFailure, np.linalg.LinAlgError) as e:
             return self._failure(stacks, str(e))
         return self._report(stacks, x, n_qp, "qp", dropped)
 
-    def _cascade_closed_form(self, stacks: list[_Stack]) -> np.ndarray:
+    def _cascade_closed_form(self, stacks: list[_Stack]) -> tuple[dict, list[np.ndarray]]:
+        """The cascade without inequalities: the step of every equality level (by level
+        index) and x after each of them, in order."""
         x, Z = np.zeros(self.n), self._eye
-        for s in stacks:
+        steps, xs = {}, []
+        for p, s in enumerate(stacks):
             if s.A.shape[0] == 0 or Z.shape[1] == 0:
                 continue
-            x, Z = self._reduce(x, Z, s.A @ Z, s.b - s.A @ x)
-        return x
+            step = self._factor(Z, s.A @ Z)
+            x = x + step.increment(s.b - s.A @ x)
+            Z = step.Z_next
+            steps[p] = step
+            xs.append(x)
+        return steps, xs
 
-    def _cascade_qp(self, stacks: list[_Stack]) -> tuple[np.ndarray, int, str]:
+    def _cascade_qp(self, stacks: list[_Stack],
+                    closed: tuple[dict, list[np.ndarray]] | None = None
+                    ) -> tuple[np.ndarray, int, str]:
+        """The cascade with its inequalities. ``closed``: the closed-form cascade of the
+        same stacks; its steps are reused while the bases agree (they depend on the A's
+        only), and at a level whose closed-form step meets every inequality the level's
+        QP is held to, that step is the QP's optimum (the unconstrained minimum, with
+        zero slacks), so no QP is solved."""
         n = self.n
-        x, Z = np.zeros(n), np.eye(n)
+        x, Z = np.zeros(n), self._eye
+        steps, xs = closed if closed is not None else ({}, [])
+        exact = closed is not None  # x is the closed-form cascade's after n_eq levels
+        n_eq = 0
         hard = _Constraints()
+        held = False  # some inequality constrains x
         pending: _Stack | None = None  # inequality-only level, imposed hard for now
         n_qp = 0
+        tol = self.slack_tol * 1e-2
 
         def resolve_pending(x: np.ndarray, Z: np.ndarray, key: int) -> np.ndarray:
             # Slack QP of the deferred level: its optimal slacks relax its rows.
@@ -269,18 +334,34 @@ class HierarchicalSolver:
                 if s.D.shape[0] == 0:
                     continue
                 if pending is not None:
+                    exact = False
                     x = resolve_pending(x, Z, 1000 + p)
                 pending = s
+                held = True
                 continue
-            if s.D.shape[0] == 0 and not hard.D and pending is None:
-                x, Z = self._reduce(x, Z, s.A @ Z, s.b - s.A @ x)
+            step = steps.get(p)
+            if step is None or step.Z is not Z:
+                step = self._factor(Z, s.A @ Z)
+            xc = xs[n_eq] if exact else x + step.increment(s.b - s.A @ x)
+            n_eq += 1
+            if self._closed_form_holds(xc, s, hard, pending, tol):
+                if pending is not None:
+                    hard.D.append(pending.D)
+                    hard.f.append(pending.f + self.carry_tol)
+                    pending = None
+                if s.D.shape[0]:
+                    hard.D.append(s.D)
+                    hard.f.append(s.f + self.carry_tol)
+                    held = True
+                x, Z = xc, step.Z_next
                 continue
+            exact = False
             for attempt in range(2):
                 Dh, fh = hard.matrices(n)
                 if pending is not None:
                     Dh = np.vstack([Dh, pending.D])
                     fh = np.concatenate([fh, pending.f + self.carry_tol])
-                z, w, status = self._level_qp(p, x, Z, s.A, s.b, s.D, s.f, Dh, fh)
+                z, w, status = self._level_qp(p, x, Z, s.A, s.b, s.D, s.f, Dh, fh, step.AZ)
                 n_qp += 1
                 if status == piqp.PIQP_SOLVED:
                     break
@@ -290,23 +371,53 @@ class HierarchicalSolver:
                     x = resolve_pending(x, Z, 1000 + p)
                     pending = None
                     continue
-                if pending is None and hard.D:
+                if pending is None and held:
                     # x meets every level above (and their inequalities): keep it.
                     return x, n_qp, f"levels {p}.. dropped: QP status {status}"
                 raise _QpFailure(f"level {p} QP status {status}")
-            if pending is not None:
-                hard.D.append(pending.D)
-                hard.f.append(pending.f + self.carry_tol)
-                pending = None
+            pending = None
             x = x + Z @ z
+            Z = step.Z_next
+            # Every row of the level's QP: the carried ones and its own, relaxed by its
+            # optimal slacks.
+            Dl, fl = Dh, fh
             if s.D.shape[0]:
-                hard.D.append(s.D)
-                hard.f.append(s.f + np.maximum(w, 0.0) + self.carry_tol)
-            Z = Z @ self._null(s.A @ Z)
+                Dl = np.vstack([Dh, s.D])
+                fl = np.concatenate([fh, s.f + np.maximum(w, 0.0) + self.carry_tol])
+                held = True
+            act = self._strictly_active()
+            if act is not None and act.any() and Z.shape[1]:
+                # A row with a positive multiplier is active at every optimum of the
+                # level (complementary slackness holds for every primal-dual optimal
+                # pair): the levels below keep it by the null space, not by a thin
+                # slab of width carry_tol the interior-point method crawls through.
+                Z = Z @ self._null(Dl[act] @ Z)
+                Dl, fl = Dl[~act], fl[~act]
+            hard.D, hard.f = ([Dl], [fl]) if Dl.shape[0] else ([], [])
         if pending is not None and Z.shape[1] > 0:
             if np.any(pending.D @ x - pending.f > 0.0):
                 x = resolve_pending(x, Z, 2000)
         return x, n_qp, ""
+
+    def _strictly_active(self) -> np.ndarray | None:
+        """Rows of the last QP whose multiplier dominates their slack by active_ratio."""
+        if self.active_ratio is None or self._last_dual is None:
+            return None
+        z, s = self._last_dual
+        return (z > self.active_ratio * s) & (z > self.active_min_dual)
+
+    @staticmethod
+    def _closed_form_holds(x: np.ndarray, s: _Stack, hard: _Constraints,
+                           pending: _Stack | None, tol: float) -> bool:
+        """x meets the level's own and the pending inequalities within ``tol`` (the fast
+        path's test) and the carried ones as the level's QP would hold them."""
+        for D, f in zip(hard.D, hard.f, strict=True):
+            if np.any(D @ x - f > 0.0):
+                return False
+        for lv in (s, pending):
+            if lv is not None and lv.D.shape[0] and np.any(lv.D @ x - lv.f > tol):
+                return False
+        return True
 
     def _report(self, stacks: list[_Stack], x: np.ndarray, n_qp: int,
                 path: Literal["fast", "qp"], dropped: str = "") -> HierarchySolution:
