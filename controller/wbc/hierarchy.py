@@ -88,13 +88,38 @@ class _Stack:
     f: np.ndarray
 
 
-def _stack(level: Level, n: int) -> _Stack:
-    eq, ineq = level.equalities, level.inequalities
+@dataclass
+class _Problem:
+    """Every level's rows in one array per kind (A (m, n), b, D (k, n), f) and each
+    level's rows as views of them, so that the checks over all levels are one sum or
+    one product."""
+
+    A: np.ndarray
+    b: np.ndarray
+    D: np.ndarray
+    f: np.ndarray
+    stacks: list[_Stack]
+    eq_rows: list[tuple[int, int]]
+    ineq_rows: list[tuple[int, int]]
+
+
+def _problem(levels: list[Level] | tuple[Level, ...], n: int) -> _Problem:
+    eq = [t for lv in levels for t in lv.equalities]
+    ineq = [t for lv in levels for t in lv.inequalities]
     A = np.vstack([t.A for t in eq]) if eq else np.zeros((0, n))
     b = np.concatenate([t.b for t in eq]) if eq else np.zeros(0)
     D = np.vstack([t.D for t in ineq]) if ineq else np.zeros((0, n))
     f = np.concatenate([t.f for t in ineq]) if ineq else np.zeros(0)
-    return _Stack(A, b, D, f)
+    stacks, eq_rows, ineq_rows = [], [], []
+    i = j = 0
+    for lv in levels:
+        i1 = i + sum(t.A.shape[0] for t in lv.equalities)
+        j1 = j + sum(t.D.shape[0] for t in lv.inequalities)
+        stacks.append(_Stack(A[i:i1], b[i:i1], D[j:j1], f[j:j1]))
+        eq_rows.append((i, i1))
+        ineq_rows.append((j, j1))
+        i, j = i1, j1
+    return _Problem(A, b, D, f, stacks, eq_rows, ineq_rows)
 
 
 @dataclass
@@ -258,26 +283,26 @@ class HierarchicalSolver:
     def solve(self, levels: list[Level] | tuple[Level, ...]) -> HierarchySolution:
         """Solve the cascade; never raises for numerical reasons (see ``status``)."""
         n = self.n
-        stacks = [_stack(lv, n) for lv in levels]
+        prob = _problem(levels, n)
+        stacks = prob.stacks
         # One sum per array is finite for finite entries (short of overflow, when the
         # elementwise check decides).
-        if not math.isfinite(sum(float(a.sum()) for s in stacks for a in (s.A, s.b, s.D, s.f))):
-            for s in stacks:
-                if not (np.isfinite(s.A).all() and np.isfinite(s.b).all()
-                        and np.isfinite(s.D).all() and np.isfinite(s.f).all()):
-                    return self._failure(stacks, "non-finite task matrices")
+        if not math.isfinite(float(prob.A.sum()) + float(prob.b.sum()) + float(prob.D.sum())
+                             + float(prob.f.sum())):
+            if not (np.isfinite(prob.A).all() and np.isfinite(prob.b).all()
+                    and np.isfinite(prob.D).all() and np.isfinite(prob.f).all()):
+                return self._failure(stacks, "non-finite task matrices")
         try:
             closed = None
             if self.fast_path:
                 closed = self._cascade_closed_form(stacks)
                 x = closed[1][-1] if closed[1] else np.zeros(n)
-                tol = self.slack_tol * 1e-2
-                if all(s.D.shape[0] == 0 or np.all(s.D @ x - s.f <= tol) for s in stacks):
-                    return self._report(stacks, x, 0, "fast")
+                if np.all(prob.D @ x - prob.f <= self.slack_tol * 1e-2):
+                    return self._report(prob, x, 0, "fast")
             x, n_qp, dropped = self._cascade_qp(stacks, closed)
         except (_QpFailure, np.linalg.LinAlgError) as e:
             return self._failure(stacks, str(e))
-        return self._report(stacks, x, n_qp, "qp", dropped)
+        return self._report(prob, x, n_qp, "qp", dropped)
 
     def _cascade_closed_form(self, stacks: list[_Stack]) -> tuple[dict, list[np.ndarray]]:
         """The cascade without inequalities: the step of every equality level (by level
@@ -419,14 +444,13 @@ class HierarchicalSolver:
                 return False
         return True
 
-    def _report(self, stacks: list[_Stack], x: np.ndarray, n_qp: int,
+    def _report(self, prob: _Problem, x: np.ndarray, n_qp: int,
                 path: Literal["fast", "qp"], dropped: str = "") -> HierarchySolution:
-        res = []
-        for s in stacks:
-            e = s.A @ x - s.b
-            res.append(math.sqrt(float(e @ e)))
-        res = tuple(res)
-        slack = tuple(float(np.max(s.D @ x - s.f, initial=0.0)) for s in stacks)
+        e = prob.A @ x - prob.b
+        e *= e
+        res = tuple(math.sqrt(float(e[i:i1].sum())) for i, i1 in prob.eq_rows)
+        g = prob.D @ x - prob.f
+        slack = tuple(float(g[j:j1].max(initial=0.0)) for j, j1 in prob.ineq_rows)
         if not np.isfinite(x).all():
             return HierarchySolution(x, "failed", res, slack, n_qp, path, "non-finite x")
         status: Status = "infeasible" if max(slack, default=0.0) > self.slack_tol else "solved"
