@@ -40,6 +40,8 @@ import pinocchio as pin
 
 from robot_sim.description import LEGS, RobotDescription, wheel_site_name
 
+from . import kernels as K
+
 NV = 22
 NJ = 16
 N_LEGS = 4
@@ -208,37 +210,16 @@ class DynamicsModel:
             R[i] = pose.rotation
             J6[i] = pin.getFrameJacobian(model, data, fid, _LWA)
             acc[i] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
-        vel = J6 @ v
-        a = R @ self.axes_local[:, :, None]
-        a = a[:, :, 0] / np.sqrt((a * a).sum(axis=1))
-        v_c, omega = vel[:, :3], vel[:, 3:]
-        a_c, alpha = acc[:, :3], acc[:, 3:]
-        W = _skew(omega)  # omega x
-        adot = (W @ a[:, :, None])[:, :, 0]
-        addot_drift = cross_rows(alpha, a) + (W @ adot[:, :, None])[:, :, 0]
-        d, dd, ddd, L = contact_geometry(a, n, adot, addot_drift)
-        rho = -r * d
-        p = c + rho
-        pdot = v_c - r * dd
-        Jv, Jw = J6[:, :3], J6[:, 3:]
-        # J_C = Jv - [rho]x Jw and J_Cp = Jv + r L [a]x Jw in one batched product.
-        K = np.empty((2, k, 3, 3))
-        K[0] = _skew(-rho)
-        K[1] = r * (L @ _skew(a))
-        JCC = K @ Jw
-        JCC += Jv
-        w_rho = (W @ rho[:, :, None])[:, :, 0]
-        dJv_C = a_c + cross_rows(alpha, rho) + (W @ w_rho[:, :, None])[:, :, 0]
-        dJv_Cp = a_c - r * ddd
-        S_n = _skew(n)  # a x n = a @ [n]x, n x b = -(b @ [n]x)
-        cx = a @ S_n
-        cx /= np.sqrt((cx * cx).sum(axis=1))[:, None]
-        cy = -(cx @ S_n)
+        vec = np.empty((k, K.N_VEC, 3))
+        jac = np.empty((2, k, 3, model.nv))
+        K.wheel_terms(c, R, J6, acc, np.array(v, dtype=float), self.axes_local,
+                      n, r, vec, jac)
         wheels = WheelTerms(
-            center=c, center_vel=v_c, axis=a, omega=omega, contact=p, contact_vel=pdot,
-            cx=cx, cy=cy, J_center=J6[:, :3].copy(), dJv_center=a_c, J_C=JCC[0],
-            dJv_C=dJv_C, a_roll=-(W @ pdot[:, :, None])[:, :, 0], J_Cp=JCC[1],
-            dJv_Cp=dJv_Cp,
+            center=c, center_vel=vec[:, K.CENTER_VEL], axis=vec[:, K.AXIS],
+            omega=vec[:, K.OMEGA], contact=vec[:, K.CONTACT], contact_vel=vec[:, K.CONTACT_VEL],
+            cx=vec[:, K.CX], cy=vec[:, K.CY], J_center=J6[:, :3].copy(),
+            dJv_center=acc[:, :3], J_C=jac[0], dJv_C=vec[:, K.DJV_C], a_roll=vec[:, K.A_ROLL],
+            J_Cp=jac[1], dJv_Cp=vec[:, K.DJV_CP],
         )
         base = data.oMi[1]
         R_WB = base.rotation.copy()
