@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[dev]'
 	# compile the numba kernels once (numba caches them next to their sources)
-	$(BIN)/python -c "import actuator_emulator.drives, robot_sim.joint_law"
+	$(BIN)/python -c "import actuator_emulator.drives, robot_sim.joint_law, controller.wbc.kernels"
 	touch $(STAMP)
 
 run: $(STAMP)
