@@ -2,7 +2,11 @@
 
 ``bench()`` drives the in-process plant at 2 m/s with the WBC in the loop (ground-truth
 state) and times ``WholeBodyController.step`` only, once with the exact closed-form
-fast path enabled (the default) and once forcing the QP cascade on every step.
+fast path enabled (the default) and once without it (the cascade level by level; a
+level whose closed-form step meets the limits still takes it, so on flat ground this
+solves no QP either). The QP path proper is timed on the 30 drive_course steps whose
+limits were active (``tests/data/wbc_qp_path_problems.npz``: the 0.20 m step, bumps,
+incline), each stepped 20 times.
 Run: ``python -m benchmarks.wbc_bench``.
 """
 
@@ -10,6 +14,7 @@ from __future__ import annotations
 
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -20,6 +25,7 @@ from controller.wbc import (
     VelocityCommand,
     WbcInput,
     WbcParams,
+    WbcReference,
     WholeBodyController,
     drive_reference,
 )
@@ -28,6 +34,7 @@ from robot_sim.description import load_description, pin_model, q_pin_from_mj, v_
 from robot_sim.plant import JointTargets, Plant
 
 DT = 0.0025
+RECORDED = Path(__file__).resolve().parents[1] / "tests" / "data" / "wbc_qp_path_problems.npz"
 
 
 def _state(tr) -> tuple[np.ndarray, np.ndarray]:
@@ -63,14 +70,39 @@ def _run(params: WbcParams, steps: int, warmup: int) -> dict:
             "not_ok_steps": not_ok}
 
 
-def bench(steps: int = 1000, warmup: int = 200) -> dict:
-    """p50/p99 [ms] of the full WBC step on a 2 m/s driving state.
+def _recorded(reps: int) -> dict:
+    d = np.load(RECORDED)
+    fields = [f for f in WbcReference.__dataclass_fields__ if "ref_" + f in d]
+    inputs = [WbcInput(d["q"][k], d["v"][k], d["contact"][k], d["normal"][k],
+                       WbcReference(**{f: d["ref_" + f][k] for f in fields}))
+              for k in range(len(d["tick"]))]
+    wbc = WholeBodyController(WbcParams())
+    for inp in inputs:  # warm-up: one solver per QP shape is set up on first use
+        wbc.step(inp)
+    times, qp_steps, not_ok = [], 0, 0
+    for _ in range(reps):
+        for inp in inputs:
+            t0 = time.perf_counter()
+            cmd = wbc.step(inp)
+            times.append((time.perf_counter() - t0) * 1e3)
+            qp_steps += cmd.path == "qp"
+            not_ok += not cmd.ok
+    t = np.array(times)
+    return {"p50_ms": float(np.percentile(t, 50)), "p99_ms": float(np.percentile(t, 99)),
+            "max_ms": float(t.max()), "steps": len(times), "qp_path_steps": qp_steps,
+            "not_ok_steps": not_ok}
 
-    Returns {"wbc_step": {...}, "wbc_step_qp_only": {...}}, each with p50_ms, p99_ms,
-    max_ms, steps, qp_path_steps, not_ok_steps.
+
+def bench(steps: int = 1000, warmup: int = 200, recorded_reps: int = 20) -> dict:
+    """p50/p99 [ms] of the full WBC step on a 2 m/s driving state, and on the recorded
+    limit-active drive_course steps.
+
+    Returns {"wbc_step": {...}, "wbc_step_qp_only": {...}, "wbc_step_qp_path_recorded":
+    {...}}, each with p50_ms, p99_ms, max_ms, steps, qp_path_steps, not_ok_steps.
     """
     return {"wbc_step": _run(WbcParams(), steps, warmup),
-            "wbc_step_qp_only": _run(WbcParams(fast_path=False), steps, warmup)}
+            "wbc_step_qp_only": _run(WbcParams(fast_path=False), steps, warmup),
+            "wbc_step_qp_path_recorded": _recorded(recorded_reps)}
 
 
 if __name__ == "__main__":
