@@ -12,15 +12,27 @@ residual) plus the higher inequalities with their optimal slacks,
 ``D_k x <= f_k + w*_k``. After level p, ``Z_p = Z_{p-1} null(A_p Z_{p-1})``: the optimal
 ``A_p x`` is unique (strictly convex in it) whatever inequalities were active.
 
-Two exact shortcuts keep the cascade small (both measured in benchmarks/wbc_bench.py):
+Exact shortcuts keep the cascade small (measured in benchmarks/wbc_bench.py):
 
 * fast path: run the cascade with every inequality dropped (closed-form null-space
   least squares, no QP). If the result meets every inequality with zero slack, it is
   also the constrained optimum of every level (each level then reaches its
   unconstrained lower bound), so it is accepted.
+* when it is not, the QP cascade reuses the fast path's null-space steps (the bases
+  depend on the A's only), and at every level first tries the closed-form step: if it
+  meets every inequality the level's QP would hold it to, it is that QP's optimum (the
+  unconstrained minimum, zero slacks) and no QP is solved. On drive_course this leaves
+  one QP (the level below the limits, or the one below that) on most limit-active ticks.
 * an inequality-only level (the priority-1 limits) is first imposed as hard
   constraints (its optimal slacks are zero whenever it is feasible) inside the next
   QP; only if that QP is primal infeasible is the slack QP of the level solved.
+* a row whose multiplier at a level's QP optimum is positive is active at every optimum
+  of that level (complementary slackness holds for every primal-dual optimal pair), so
+  the levels below keep it exactly by the null space, ``Z <- Z null(D_act Z)``, rather
+  than as an inequality relaxed by ``carry_tol``: that slab, 1e-7 thin around the
+  face of the optimal set, took the interior-point method 28-250 iterations (often
+  without converging) on drive_course's step. "Positive" is decided from piqp's
+  multiplier z and slack s: z > ``active_ratio`` s and z > ``active_min_dual``.
 
 QPs are solved with piqp's dense interior-point solver; one solver object per level
 and problem shape is set up once and updated afterwards.
@@ -174,6 +186,9 @@ class HierarchicalSolver:
         carry_tol: margin added to inequalities carried to lower levels, so that the
             interior-point tolerance of one level never makes the next infeasible.
         fast_path: try the closed-form cascade first (exact when accepted).
+        active_ratio, active_min_dual: a row of a level's QP with multiplier z and slack
+            s is strictly active when z > active_ratio * s and z > active_min_dual;
+            None: never (every row stays an inequality relaxed by carry_tol).
     """
 
     def __init__(self, n: int, rank_tol: float = 1e-9, slack_tol: float = 1e-6,
