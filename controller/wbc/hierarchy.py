@@ -34,8 +34,12 @@ Exact shortcuts keep the cascade small (measured in benchmarks/wbc_bench.py):
   without converging) on drive_course's step. "Positive" is decided from piqp's
   multiplier z and slack s: z > ``active_ratio`` s and z > ``active_min_dual``.
 
-QPs are solved with piqp's dense interior-point solver; one solver object per level
-and problem shape is set up once and updated afterwards.
+QPs are solved with piqp's dense interior-point solver, one solver object per level
+and problem shape, set up afresh for every QP: ``update`` carried state from the
+problems the object had solved before (measured: the same drive_course problem
+converged or ran out of iterations depending on which earlier ticks had used the
+object; 8 of 47 recorded problems solved differently in sequence than alone), and the
+setup costs ~4 us more per QP at this size.
 """
 
 from __future__ import annotations
@@ -259,10 +263,8 @@ class HierarchicalSolver:
         if solver is None:
             solver = piqp.DenseSolver()
             solver.settings.verbose = False
-            solver.setup(P, c, None, None, G, None, h)
             self._solvers[shape] = solver
-        else:
-            solver.update(P=P, c=c, G=G, h_u=h)
+        solver.setup(P, c, None, None, G, None, h)
         status = solver.solve()
         res = solver.result
         y = np.array(res.x, copy=True)
@@ -353,7 +355,22 @@ class HierarchicalSolver:
         n_qp = 0
         tol = self.slack_tol * 1e-2
 
-        def resolve_pending(x: np.ndarray, Z: np.ndarray, key: int) -> np.ndarray:
+        def carry(Dl: np.ndarray, fl: np.ndarray, Z: np.ndarray) -> np.ndarray:
+            # Every row of the QP just solved (the carried ones and the level's own,
+            # relaxed by its optimal slacks) holds below. A row with a positive
+            # multiplier is active at every optimum of the level (complementary
+            # slackness holds for every primal-dual optimal pair): the levels below
+            # keep it by the null space, not by a slab of width carry_tol that the
+            # interior-point method crawls through.
+            act = self._strictly_active()
+            if act is not None and act.any() and Z.shape[1]:
+                Z = Z @ self._null(Dl[act] @ Z)
+                Dl, fl = Dl[~act], fl[~act]
+            hard.D, hard.f = ([Dl], [fl]) if Dl.shape[0] else ([], [])
+            return Z
+
+        def resolve_pending(x: np.ndarray, Z: np.ndarray,
+                            key: int) -> tuple[np.ndarray, np.ndarray]:
             # Slack QP of the deferred level: its optimal slacks relax its rows.
             nonlocal n_qp
             Dh, fh = hard.matrices(n)
@@ -362,10 +379,9 @@ class HierarchicalSolver:
             n_qp += 1
             if status != piqp.PIQP_SOLVED:
                 raise _QpFailure(f"slack QP status {status}")
-            x = x + Z @ z
-            hard.D.append(pending.D)
-            hard.f.append(pending.f + np.maximum(w, 0.0) + self.carry_tol)
-            return x
+            Dl = np.vstack([Dh, pending.D])
+            fl = np.concatenate([fh, pending.f + np.maximum(w, 0.0) + self.carry_tol])
+            return x + Z @ z, carry(Dl, fl, Z)
 
         for p, s in enumerate(stacks):
             if Z.shape[1] == 0:
@@ -375,7 +391,7 @@ class HierarchicalSolver:
                     continue
                 if pending is not None:
                     exact = False
-                    x = resolve_pending(x, Z, 1000 + p)
+                    x, Z = resolve_pending(x, Z, 1000 + p)
                 pending = s
                 held = True
                 continue
@@ -408,8 +424,11 @@ class HierarchicalSolver:
                 if attempt == 0 and pending is not None and status in (
                         piqp.PIQP_PRIMAL_INFEASIBLE, piqp.PIQP_MAX_ITER_REACHED,
                         piqp.PIQP_NUMERICS):
-                    x = resolve_pending(x, Z, 1000 + p)
+                    x, Z = resolve_pending(x, Z, 1000 + p)
                     pending = None
+                    if Z.shape[1] == 0:  # the limits leave no freedom below
+                        return x, n_qp, ""
+                    step = self._factor(Z, s.A @ Z)
                     continue
                 if pending is None and held:
                     # x meets every level above (and their inequalities): keep it.
@@ -418,25 +437,15 @@ class HierarchicalSolver:
             pending = None
             x = x + Z @ z
             Z = step.Z_next
-            # Every row of the level's QP: the carried ones and its own, relaxed by its
-            # optimal slacks.
             Dl, fl = Dh, fh
             if s.D.shape[0]:
                 Dl = np.vstack([Dh, s.D])
                 fl = np.concatenate([fh, s.f + np.maximum(w, 0.0) + self.carry_tol])
                 held = True
-            act = self._strictly_active()
-            if act is not None and act.any() and Z.shape[1]:
-                # A row with a positive multiplier is active at every optimum of the
-                # level (complementary slackness holds for every primal-dual optimal
-                # pair): the levels below keep it by the null space, not by a thin
-                # slab of width carry_tol the interior-point method crawls through.
-                Z = Z @ self._null(Dl[act] @ Z)
-                Dl, fl = Dl[~act], fl[~act]
-            hard.D, hard.f = ([Dl], [fl]) if Dl.shape[0] else ([], [])
+            Z = carry(Dl, fl, Z)
         if pending is not None and Z.shape[1] > 0:
             if np.any(pending.D @ x - pending.f > 0.0):
-                x = resolve_pending(x, Z, 2000)
+                x, _ = resolve_pending(x, Z, 2000)
         return x, n_qp, ""
 
     def _strictly_active(self) -> np.ndarray | None:
