@@ -94,3 +94,17 @@ def test_qp_path_with_and_without_the_closed_form_attempt_agree(problems):
         ra, _ = _residuals(levels, a.x)
         rb, _ = _residuals(levels, b.x)
         np.testing.assert_allclose(ra, rb, rtol=1e-6, atol=1e-6, err_msg=str(tick))
+
+
+def test_a_problem_solves_the_same_whatever_was_solved_before(problems):
+    """One solver through every recorded problem, in order and reversed: the same x,
+    bitwise, as a fresh solver per problem (piqp's ``update`` carried state across
+    problems; 8 of 47 such problems solved differently in sequence than alone)."""
+    wbc, cases = problems
+    alone = [HierarchicalSolver(NX, rank_tol=wbc.params.rank_tol).solve(lv).x
+             for _, lv, _, _ in cases]
+    for order in (cases, cases[::-1]):
+        solver = HierarchicalSolver(NX, rank_tol=wbc.params.rank_tol)
+        xs = {tick: solver.solve(lv).x for tick, lv, _, _ in order}
+        for (tick, _, _, _), x in zip(cases, alone, strict=True):
+            assert np.array_equal(xs[tick], x), tick
