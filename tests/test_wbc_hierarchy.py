@@ -285,3 +285,36 @@ def test_null_space_step_matches_pseudo_inverse(shape, rank_deficient):
     assert Zn.shape == (n, nz - rank)
     np.testing.assert_allclose(Zn.T @ Zn, np.eye(nz - rank), atol=1e-12)
     np.testing.assert_allclose(AZ @ (Z.T @ Zn), 0.0, atol=1e-12)
+
+
+def test_strictly_active_rows_kept_by_the_null_space_change_nothing():
+    """A box |x| <= 1 binding at level b (its references 10x too large): the rows active
+    with a positive multiplier at b's optimum kept exactly by the null space below
+    (default) or carried as inequalities relaxed by carry_tol (active_ratio None). Where
+    the latter converges the two agree; it also runs out of iterations in the slab
+    (degraded), the former never does."""
+    n = 10
+    box = InequalityTask("box", np.vstack([np.eye(n), -np.eye(n)]), np.ones(2 * n))
+    degraded = 0
+    for seed in range(30):
+        rng = np.random.default_rng(seed)
+
+        def eq(m, name, scale=1.0, rng=rng):
+            return EqualityTask(name, rng.normal(size=(m, n)), scale * rng.normal(size=m))
+
+        levels = [Level("a", equalities=(eq(2, "a"),)), Level("lim", inequalities=(box,)),
+                  Level("b", equalities=(eq(3, "b", 10.0),)),
+                  Level("c", equalities=(eq(n, "c"),))]
+        a = HierarchicalSolver(n, fast_path=False).solve(levels)
+        b = HierarchicalSolver(n, fast_path=False, active_ratio=None).solve(levels)
+        assert a.ok and a.path == "qp" and a.eq_residual[2] > 1.0, seed  # b binds
+        assert max(a.max_slack) <= TOL
+        if b.status == "degraded":
+            degraded += 1
+            np.testing.assert_allclose(a.eq_residual[:3], b.eq_residual[:3], atol=1e-6)
+            assert a.eq_residual[3] <= b.eq_residual[3] + TOL
+            continue
+        assert b.ok, seed
+        np.testing.assert_allclose(a.eq_residual, b.eq_residual, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(a.x, b.x, atol=1e-5)
+    assert degraded >= 1
