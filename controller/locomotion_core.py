@@ -60,6 +60,12 @@ class LocomotionParams:
     reference then stretched the legs to the knee guard, torques at their limits;
     plan_stale_s: an MPC plan older than this [s] (from its t0) is not tracked: the loop
     falls back to driving on its own references with all wheels down;
+    stumble_retreat_m: a swinging wheel that the estimator feels in contact (a wheel
+    lifting off against a riser, or meeting its face in the swing) is held this far [m]
+    behind where it is along the heading, instead of being pulled on into the face by
+    the swing reference: measured on step_up, a front wheel lifting off against the
+    riser stayed at its foot (friction on the face) while the swing reference pressed it
+    forward; the height reference is kept, so it rises along the face;
     max_consecutive_failures: unusable WBC steps in a row that latch the fallback;
     limits: rate limits of the command."""
 
@@ -71,6 +77,7 @@ class LocomotionParams:
     lost_after_s: float = 0.0
     terrain_tau_s: float = 0.2
     plan_stale_s: float = 0.1
+    stumble_retreat_m: float = 0.03
     max_consecutive_failures: int = 10
 
     limits: DriveLimits = field(default_factory=DriveLimits)
@@ -160,6 +167,9 @@ class LocomotionCore:
         self.plans_tracked = 0
         self.stale_plan_ticks = 0
         self._no_contact_s = np.zeros(4)
+        self._was_planned = np.ones(4, dtype=bool)
+        self._lift_t = np.full(4, np.nan)  # lift-off sim time of each swing [s]
+        self._lift_p = np.zeros((4, 3))  # wheel centre at lift-off, W [m]
         self.timer = timer
         self.last_ms = (0.0, 0.0)
 
@@ -214,6 +224,11 @@ class LocomotionCore:
         mpc = self._mpc_plan
         if mpc is not None and 0.0 <= t_s - mpc.t0_s <= self.params.plan_stale_s:
             ref, planned = self._tracker.reference(mpc, t_s, normal, qp, vp, est.contact)
+            if getattr(mpc, "swing_apex_m", None) is not None:  # stepping (a step reflex)
+                felt_now = np.asarray(est.contact, dtype=bool)
+                ref = self._with_stumble(ref, ~planned & felt_now, qp, normal)
+            ref = self._with_step_swing(ref, mpc, t_s, planned,
+                                        np.asarray(est.contact, dtype=bool), qp, normal)
         else:
             if mpc is not None:
                 self.stale_plan_ticks += 1  # drive on the loop's own references meanwhile
@@ -257,6 +272,73 @@ class LocomotionCore:
         acc[lost] = 0.0
         return dataclasses.replace(ref, wheel_pos_W=pos, wheel_vel_W=vel, wheel_acc_W=acc)
 
+    def _with_stumble(self, ref: WbcReference, stumbling: np.ndarray, qp: np.ndarray,
+                      normal: np.ndarray) -> WbcReference:
+        """Swinging wheels felt in contact: their reference along the heading (in the
+        terrain plane) is set ``stumble_retreat_m`` behind the wheel's actual place, with
+        no velocity along it; lateral and normal references are kept."""
+        if not stumbling.any():
+            return ref
+        n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+        R = rot_from_wxyz(np.array([qp[6], qp[3], qp[4], qp[5]]))
+        h = R[:, 0] - (R[:, 0] @ n) * n
+        h /= np.linalg.norm(h)
+        actual = self._tracker.wheel_centres(qp)
+        pos, vel, acc = ref.wheel_pos_W.copy(), ref.wheel_vel_W.copy(), ref.wheel_acc_W.copy()
+        for i in np.flatnonzero(stumbling):
+            pos[i] += ((actual[i] - pos[i]) @ h - self.params.stumble_retreat_m) * h
+            vel[i] -= (vel[i] @ h) * h
+            acc[i] -= (acc[i] @ h) * h
+        return dataclasses.replace(ref, wheel_pos_W=pos, wheel_vel_W=vel, wheel_acc_W=acc)
+
+    def _with_step_swing(self, ref: WbcReference, mpc, t_s: float, planned: np.ndarray,  # noqa: ANN001
+                         felt: np.ndarray, qp: np.ndarray, normal: np.ndarray) -> WbcReference:
+        """Stepping swings (the plan asks for more than the MPC's nominal apex: a wheel was
+        held back by a step): rise first, move on only once the wheel is up.
+
+        Along the normal the wheel centre is asked for at least ``apex`` over where it
+        lifted off, reached in the first 40 % of the swing and held to 70 %; along the
+        heading it stays ``stumble_retreat_m`` behind its lift-off place until it has
+        risen to 60 % of the apex, and moves to the plan's reference by 90 %; sideways it
+        stays where it lifted off (measured: the MPC's plan raised the wheel by swinging
+        the leg out, 0.3 m sideways, HAA at 24 deg, and the wheel rose only 0.16 m). A
+        wheel felt in contact late in the swing (it came down on the step) is held where
+        it is."""
+        lifting = ~planned & self._was_planned
+        self._was_planned = planned.copy()
+        apex = getattr(mpc, "swing_apex_m", None)
+        actual = self._tracker.wheel_centres(qp) if (lifting.any() or apex is not None) else None
+        for i in np.flatnonzero(lifting):
+            self._lift_t[i], self._lift_p[i] = t_s, actual[i]
+        if apex is None:
+            return ref
+        n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+        R = rot_from_wxyz(np.array([qp[6], qp[3], qp[4], qp[5]]))
+        h = R[:, 0] - (R[:, 0] @ n) * n
+        h /= np.linalg.norm(h)
+        pos, vel, acc = ref.wheel_pos_W.copy(), ref.wheel_vel_W.copy(), ref.wheel_acc_W.copy()
+        k = np.arange(mpc.contact.shape[0])
+        for i in np.flatnonzero(~planned & np.isfinite(self._lift_t)):
+            later = (mpc.t0_s + k * mpc.dt_s > t_s) & mpc.contact[:, i]
+            t_td = mpc.t0_s + k[later][0] * mpc.dt_s if later.any() else t_s + mpc.dt_s
+            dur = max(t_td - self._lift_t[i], 0.2)
+            s = min(max((t_s - self._lift_t[i]) / dur, 0.0), 1.0)
+            a = float(apex[i])
+            p0 = self._lift_p[i]
+            rise = _smooth(s / 0.4) if s < 0.7 else 1.0 - _smooth((s - 0.7) / 0.3)
+            up = (actual[i] - p0) @ n
+            z = max(pos[i] @ n, p0 @ n + a * rise)
+            if felt[i] and s > 0.5:
+                z = actual[i] @ n
+            advance = min(_smooth((s - 0.3) / 0.6), _smooth((up / max(a, 1e-6) - 0.6) / 0.3))
+            x = p0 @ h - self.params.stumble_retreat_m + advance * (
+                pos[i] @ h - p0 @ h + self.params.stumble_retreat_m)
+            lat = np.cross(n, h)
+            pos[i] += (z - pos[i] @ n) * n + (x - pos[i] @ h) * h + (p0 - pos[i]) @ lat * lat
+            vel[i] -= (vel[i] @ n) * n + (1.0 - advance) * (vel[i] @ h) * h + (vel[i] @ lat) * lat
+            acc[i] -= (acc[i] @ n) * n + (acc[i] @ h) * h + (acc[i] @ lat) * lat
+        return dataclasses.replace(ref, wheel_pos_W=pos, wheel_vel_W=vel, wheel_acc_W=acc)
+
     def _ground_under_base(self, ref: WbcReference, qp: np.ndarray,
                            vp: np.ndarray) -> WbcReference:
         """Ground legs' rolling-direction references at their nominal place under the
@@ -285,6 +367,12 @@ class LocomotionCore:
             vel[i] += s.vel_mps * n
             acc[i] += s.acc_mps2 * n
         return dataclasses.replace(ref, wheel_pos_W=pos, wheel_vel_W=vel, wheel_acc_W=acc)
+
+
+def _smooth(x: float) -> float:
+    """Smoothstep of x clipped to [0, 1]: 0 -> 0, 1 -> 1, zero slope at both ends."""
+    x = min(max(float(x), 0.0), 1.0)
+    return x * x * (3.0 - 2.0 * x)
 
 
 def _follow_terrain(plan: PlanState, terrain_height_m: float, rate: float) -> PlanState:

@@ -41,6 +41,11 @@ class PlanTracker:
         self.last_shift_m = 0.0  # the last re-anchoring shift along the normal [m]
         self.last_shift_vel_mps = 0.0  # and of the velocities [m/s]
 
+    def wheel_centres(self, q: np.ndarray) -> np.ndarray:
+        """Wheel centres (4, 3) in W [m] of a Pinocchio configuration q (23,)."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return np.array([self.data.oMf[f].translation for f in self.frames])
+
     def contact_points(self, q: np.ndarray, normal: np.ndarray) -> np.ndarray:
         """Wheel contact points (4, 3) in W [m] of a Pinocchio configuration q (23,)."""
         m, d = self.model, self.data

@@ -61,13 +61,16 @@ class PlannerConfig:
     LocomotionState; latency_ticks: its plan is used from that many ticks later (the
     modeled compute time; in lockstep the loop waits for it there). gait: the contact
     sequence it plans with: a gait of the library (``trot`` ...) or ``generated``
-    (online, from the kinematic leg utilities, thesis section 5.5.2).
+    (online, from the kinematic leg utilities, thesis section 5.5.2). step_reflex:
+    the blind step reflex of ``planner.step_reflex`` (experimental; it does not make
+    ``step_up`` pass yet: docs/step-up-findings.md).
     """
 
     enabled: bool = False
     period_ticks: int = 8
     latency_ticks: int = 8
     gait: str = "trot"
+    step_reflex: bool = False
 
     def __post_init__(self) -> None:
         if not 1 <= self.period_ticks <= 400:

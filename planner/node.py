@@ -9,18 +9,21 @@ or from the kinematic leg utilities.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
 import numpy as np
 
-from controller.gait import ContactScheduler, gait_by_name
+from controller.gait import ContactScheduler, gait_by_name, swing_height
 from controller.plan_tracking import PlanTracker, anchored_plan_frame
 from controller.wbc import DriveLimits, PlanState, VelocityCommand
 from mission.config import ControllerConfig, PlannerConfig
+from planner.gait_generation import plan_frame_offsets
 from planner.mpc import MpcParams, WholeBodyMpc, reference_from_command
 from planner.mpc.plan import OK_STATUSES
 from planner.plan_message import to_message
+from planner.step_reflex import StepReflex
 from robot_sim.description import load_description, pin_model, rot_from_wxyz
 from robot_sim.description.conventions import rot_from_q_pin
 from rwlink.clock import Schedule
@@ -41,9 +44,25 @@ class PlannerCore:
     def __init__(self, cfg: PlannerConfig, limits: DriveLimits, tick_s: float = 0.0025) -> None:
         self.cfg, self.limits, self.tick_s = cfg, limits, tick_s
         self.desc = load_description()
-        self.mpc = WholeBodyMpc(MpcParams())
+        # The blind step reflex (planner.step_reflex; experimental, off by default): with
+        # it the MPC may iterate on when one real-time iteration leaves a large defect.
+        self.reflex = StepReflex() if cfg.step_reflex else None
+        params = MpcParams()
+        if self.reflex is not None:
+            params = dataclasses.replace(params, solver=dataclasses.replace(
+                params.solver, defect_iterations=self.reflex.params.defect_iterations))
+        self.mpc = WholeBodyMpc(params)
         self.tracker = PlanTracker(self.desc, pin_model(self.desc.wheel))
         self.scheduler: ContactScheduler | None = None
+        self._ground_h = np.full(4, np.nan)  # normal height of each wheel's last ground [m]
+        self._swing_elapsed = None
+        self._swing_error = None
+        # While the base waits for a held-back wheel, its forward velocity is tracked
+        # brake_weight_scale times stiffer (with the nominal weight the plan kept the
+        # measured 1 m/s over its first interval at every solve).
+        self._brake_scale = np.ones(24)
+        if self.reflex is not None:
+            self._brake_scale[9] = self.reflex.params.brake_weight_scale
         self.generator = None
         self.speed = 0.0
         self.yaw_rate = 0.0
@@ -55,15 +74,60 @@ class PlannerCore:
         """Solves whose plan was not accepted (the previous safe plan went out instead)."""
         return sum(n for s, n in self.statuses.items() if s not in OK_STATUSES)
 
-    def _contacts(self, t_s: float, q: np.ndarray, cmd: tuple[float, float]) -> np.ndarray:
+    def _contacts(self, t_s: float, q: np.ndarray, v: np.ndarray, yaw: float, felt: np.ndarray,
+                  normal: np.ndarray, cmd: tuple[float, float]) -> np.ndarray:
         p = self.mpc.params
         if self.cfg.gait != "generated":
             if self.scheduler is None:
                 self.scheduler = ContactScheduler(gait_by_name(self.cfg.gait), t_s)
+            if self.reflex is not None:
+                self._step_reflex(t_s, q, v, yaw, felt, normal)
             return self.scheduler.horizon(t_s, p.horizon_s, p.dt_s)
         if self.generator is None:
             self.generator = GeneratedContacts(self.desc)
         return self.generator.sequence(t_s, q, cmd, self.mpc.N, p.dt_s)
+
+    def _step_reflex(self, t_s: float, q: np.ndarray, v: np.ndarray, yaw: float,
+                     felt: np.ndarray, normal: np.ndarray) -> None:
+        """Legs whose wheel is held back (a riser) lift off at the next safe instant; while
+        stepping, the step gait and the swings in progress (``_swing_state``)."""
+        import pinocchio as pin
+
+        heading = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        offsets = plan_frame_offsets(self.tracker.contact_points(q, normal), q[:3], yaw)
+        m, d = self.tracker.model, self.tracker.data
+        pin.forwardKinematics(m, d, q, v)
+        wheel_v = np.array([pin.getFrameVelocity(m, d, f, pin.LOCAL_WORLD_ALIGNED).linear @ heading
+                            for f in self.tracker.frames])
+        base_v = float(rot_from_q_pin(q) @ v[:3] @ heading)
+        grounded = np.asarray(felt, dtype=bool) & self.scheduler.at(t_s).contact
+        held = self.reflex.held_back(t_s, offsets, wheel_v, base_v, grounded)
+        step_gait = self.reflex.step_gait(self.scheduler.segment_at(t_s).gait, t_s)
+        if step_gait is not None:
+            self.scheduler = self.scheduler.switch(step_gait, t_s)
+        for leg in np.flatnonzero(held):
+            self.scheduler = self.scheduler.lift_early(int(leg), t_s)
+        self._swing_state(t_s, q, grounded, normal)
+
+    def _swing_state(self, t_s: float, q: np.ndarray, grounded: np.ndarray,
+                     normal: np.ndarray) -> None:
+        """Swings in progress at t_s: time since lift-off [s] and how far each wheel lies
+        below its swing profile over the ground it left [m] (>= 0; NaN: not swinging)."""
+        n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+        h = self.tracker.contact_points(q, n) @ n
+        self._ground_h = np.where(grounded, h, self._ground_h)
+        plan = self.scheduler.at(t_s)
+        dur = self.scheduler.segment_at(t_s).gait.swing_duration_s
+        swinging = ~plan.contact
+        apex = self.reflex.apex(t_s, self.mpc.params.swing_apex_m)
+        if not self.reflex.stepping(t_s):  # the nominal swing profile, as before
+            self._swing_elapsed = self._swing_error = None
+            return
+        self._swing_elapsed = np.where(swinging, plan.phase * dur, np.nan)
+        want = np.array([swing_height(float(plan.phase[i]), float(dur[i]), float(apex[i])).pos_m
+                         if swinging[i] else np.nan for i in range(4)])
+        self._swing_error = np.where(swinging & np.isfinite(self._ground_h),
+                                     np.maximum(want - (h - self._ground_h), 0.0), np.nan)
 
     def plan(self, msg: LocomotionState):  # noqa: ANN201 - planner.mpc.MpcPlan
         w, x, y, z = msg.est_quat_wxyz
@@ -85,14 +149,28 @@ class PlannerCore:
                                  np.asarray(msg.terrain_normal))
         cmd = (msg.cmd_forward_mps, msg.cmd_yaw_rate_radps)
         p = self.mpc.params
+        if msg.mode == "wbc":
+            contact = self._contacts(msg.sim_time_s, q, v, yaw, np.asarray(msg.contact, dtype=bool),
+                                     np.asarray(msg.terrain_normal), cmd)
+        else:  # the loop still stands (or fell back): plan with all wheels down; the gait
+            contact = np.ones((self.mpc.N, 4), dtype=bool)  # starts with the WBC
+        reflex = self.reflex if msg.mode == "wbc" else None
+        cap = reflex.speed_cap(msg.sim_time_s) if reflex is not None else None
+        if cap is not None:  # a wheel is held back: the base waits for it to step up
+            ps = dataclasses.replace(ps, speed_mps=min(ps.speed_mps, cap))
+            cmd = (min(cmd[0], cap), cmd[1])
         ref = reference_from_command(ps, VelocityCommand(*cmd), self.mpc.model.const,
                                      self.mpc.N, p.dt_s, msg.sim_time_s, msg.terrain_normal,
                                      self.limits)
-        if msg.mode == "wbc":
-            contact = self._contacts(msg.sim_time_s, q, cmd)
-        else:  # the loop still stands (or fell back): plan with all wheels down; the gait
-            contact = np.ones((self.mpc.N, 4), dtype=bool)  # starts with the WBC
-        plan = self.mpc.solve(x0, msg.sim_time_s, ref, contact, msg.terrain_normal)
+        stepping = reflex is not None and reflex.stepping(msg.sim_time_s)
+        apex = reflex.apex(msg.sim_time_s, p.swing_apex_m) if stepping else None
+        plan = self.mpc.solve(x0, msg.sim_time_s, ref, contact, msg.terrain_normal,
+                              swing_apex_m=apex,
+                              swing_elapsed_s=self._swing_elapsed if stepping else None,
+                              swing_height_error_m=self._swing_error if stepping else None,
+                              state_weight_scale=self._brake_scale if cap is not None else None)
+        if stepping:  # the loop shapes its stepping swings from it
+            plan = dataclasses.replace(plan, swing_apex_m=apex)
         # The reference's speed and yaw rate one planner period later carry over to the
         # next solve, so that the command's rate limits hold across solves.
         k = min(self.cfg.period_ticks * self.tick_s / p.dt_s, float(self.mpc.N))

@@ -19,7 +19,9 @@ def to_message(plan: MpcPlan, due_tick: int, source_tick: int, solve_ms: float) 
     return MpcPlanMsg(due_tick, source_tick, float(plan.t0_s), float(plan.dt_s),
                       int(plan.n_intervals), str(plan.status)[:64], int(plan.iterations),
                       int(plan.qp_iterations), **arrays, max_defect=float(plan.max_defect),
-                      max_contact_vel=float(plan.max_contact_vel), solve_ms=float(solve_ms))
+                      max_contact_vel=float(plan.max_contact_vel), solve_ms=float(solve_ms),
+                      swing_apex_m=([] if plan.swing_apex_m is None
+                                    else [float(a) for a in plan.swing_apex_m]))
 
 
 def from_message(msg: MpcPlanMsg) -> MpcPlan:
@@ -29,5 +31,7 @@ def from_message(msg: MpcPlanMsg) -> MpcPlan:
         n = msg.n + 1 if nodes == "n1" else msg.n
         arrays[f] = np.asarray(getattr(msg, f), dtype=bool if f == "contact" else float
                                ).reshape((n, *_SHAPES[f]))
+    apex = np.asarray(msg.swing_apex_m, dtype=float) if msg.swing_apex_m else None
     return MpcPlan(msg.t0_s, msg.dt_s, msg.status, msg.iterations, msg.qp_iterations,
-                   max_defect=msg.max_defect, max_contact_vel=msg.max_contact_vel, **arrays)
+                   max_defect=msg.max_defect, max_contact_vel=msg.max_contact_vel,
+                   swing_apex_m=apex, **arrays)

@@ -261,7 +261,8 @@ class MpcPlanMsg(_Msg, tag="rw.MpcPlan/1"):
     x (n+1, 24), u (n, 24), contact (n, 4), forces_W (n, 4, 3) [N], base_pos_W (n+1, 3)
     [m], base_quat_xyzw (n+1, 4), base_linvel_W (n+1, 3) [m/s], base_angvel_W (n+1, 3)
     [rad/s], com_pos_W (n+1, 3) [m], joint_pos (n+1, 16) [rad], joint_vel (n, 16)
-    [rad/s], contact_vel_W (n, 4, 3) [m/s] (see planner.mpc.MpcPlan).
+    [rad/s], contact_vel_W (n, 4, 3) [m/s] (see planner.mpc.MpcPlan); swing_apex_m: the
+    swing apex per leg [m] (4 values), or empty for the MPC's nominal apex.
     """
 
     due_tick: Tick
@@ -287,6 +288,7 @@ class MpcPlanMsg(_Msg, tag="rw.MpcPlan/1"):
     max_defect: float
     max_contact_vel: float
     solve_ms: float
+    swing_apex_m: Floats = msgspec.field(default_factory=list)
 
     #: (field, values per node, nodes: "n1" = n + 1 or "n")
     LAYOUT = (("x", 24, "n1"), ("u", 24, "n"), ("contact", 4, "n"), ("forces_W", 12, "n"),
@@ -305,6 +307,10 @@ class MpcPlanMsg(_Msg, tag="rw.MpcPlan/1"):
             if f != "contact":
                 _finite(self, f)
         _finite(self, "t0_s", "dt_s", "max_defect", "max_contact_vel", "solve_ms")
+        if len(self.swing_apex_m) not in (0, 4):
+            raise ValueError(f"field `swing_apex_m` of MpcPlanMsg has {len(self.swing_apex_m)} "
+                             "values, expected 0 or 4")
+        _finite(self, "swing_apex_m")
 
 
 SCHEMAS = (*SCHEMAS, TickAck, ImuSample, JointState, BusDriveOutput, VelocityCommand,

@@ -216,3 +216,53 @@ def test_gait_without_all_legs_grounded_cannot_be_switched() -> None:
         ContactScheduler(GAITS["drive"]).switch(running, 0.3)
     with pytest.raises(ConfigError, match="running_trot"):
         ContactScheduler(running).switch(GAITS["drive"], 0.3)
+
+
+# --- lift_early (the blind step reflex: a held-back wheel steps at the next safe instant) ---
+
+
+def _first_liftoff(sched: ContactScheduler, leg: int, t_s: float) -> float:
+    """Sim time [s] of the first sample at or after t_s with the leg in the air."""
+    c = sched.horizon(t_s, 2.0, DT)[:, leg]
+    k = int(np.argmax(~c))
+    assert not c[k], "no lift-off within 2 s"
+    return t_s + k * DT
+
+
+def test_lift_early_moves_the_leg_and_its_diagonal_to_the_next_safe_instant() -> None:
+    trot = GAITS["trot"]  # LF+RH swing [0, 0.34), RF+LH [0.425, 0.765) of 0.85 s
+    sched = ContactScheduler(trot, 0.0)
+    t = 0.5  # RF+LH mid-swing, LF planned to lift only at 0.85
+    assert sched.at(t).contact[LF]
+    early = sched.lift_early(LF, t)
+    t_safe = sched.next_safe_switch_s(t)
+    assert t_safe == pytest.approx(0.765)
+    assert _first_liftoff(early, LF, t) == pytest.approx(t_safe, abs=2 * DT)
+    assert _first_liftoff(early, RH, t) == pytest.approx(t_safe, abs=2 * DT)
+    # the landed pair stays down through the new swing; the schedule stays a trot
+    c = early.horizon(t_safe + 0.01, 0.3, 0.01)
+    assert c[:, RF].all() and c[:, LH].all() and not c[:, LF].any() and not c[:, RH].any()
+    _check_schedule(early, 0.0, 3.0)
+    # before t nothing changed
+    assert np.array_equal(early.horizon(0.0, t, DT), sched.horizon(0.0, t, DT))
+
+
+def test_lift_early_leaves_a_schedule_that_already_lifts_the_leg_then() -> None:
+    trot = GAITS["trot"]
+    sched = ContactScheduler(trot, 0.0)
+    assert sched.lift_early(RF, 0.425) is sched  # RF lifts off right then anyway
+    # four-leg support: the lift-off comes forward to now (5 ms before the pattern's)
+    assert _first_liftoff(sched.lift_early(RF, 0.42), RF, 0.42) == pytest.approx(0.42, abs=2 * DT)
+    # LF mid-swing: the next safe instant is its own touch-down, and a leg that has just
+    # landed has not had its minimum stance ...
+    assert sched.lift_early(LF, 0.1) is sched
+    drive = ContactScheduler(GAITS["drive"], 0.0)
+    assert drive.lift_early(LF, 0.3) is drive  # ... a gait that never lifts it: nothing
+
+
+def test_lift_early_respects_the_minimum_stance_of_the_lifting_legs() -> None:
+    trot = GAITS["trot"]
+    sched = ContactScheduler(trot, 0.0, min_stance_s=0.2)
+    # at 0.345 LF+RH have just landed (0.34): at the safe instant 0.345 they have stood
+    # 5 ms, less than 0.2 s: no change
+    assert sched.lift_early(LF, 0.345) is sched

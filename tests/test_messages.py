@@ -88,14 +88,27 @@ def mpc_plans(draw: st.DrawFn) -> MpcPlanMsg:
                       draw(st.sampled_from(["solved", "diverged", "max_iter"])),
                       draw(st.integers(0, 50)), draw(st.integers(0, 500)), **arrays,
                       max_defect=draw(finite), max_contact_vel=draw(finite),
-                      solve_ms=draw(finite))
+                      solve_ms=draw(finite),
+                      swing_apex_m=draw(st.sampled_from([[], [0.08] * 4, [0.25, 0.08, 0.08, 0.25]])))
 
 
 def _example_plan(n: int = 2) -> MpcPlanMsg:
     arrays = {f: ([True] if f == "contact" else [0.5]) * w * (n + 1 if nodes == "n1" else n)
               for f, w, nodes in MpcPlanMsg.LAYOUT}
     return MpcPlanMsg(16, 8, 0.02, 0.05, n, "solved", 1, 12, **arrays, max_defect=1e-3,
-                      max_contact_vel=1e-3, solve_ms=15.0)
+                      max_contact_vel=1e-3, solve_ms=15.0, swing_apex_m=[0.25] * 4)
+
+
+def test_plan_swing_apex_optional_and_checked() -> None:
+    """The swing apex is optional on the wire (an older sender omits it) and, when sent,
+    holds one finite value per leg."""
+    plan = _example_plan()
+    raw = _raw(plan)
+    assert CODECS[MpcPlanMsg].decode(msgspec.msgpack.encode(raw[:-1])).swing_apex_m == []
+    for bad in ([0.25] * 3, [0.25, 0.25, math.nan, 0.25]):
+        raw[-1] = bad
+        with pytest.raises(DecodeError, match="MpcPlanMsg"):
+            CODECS[MpcPlanMsg].decode(msgspec.msgpack.encode(raw))
 
 
 STRATEGIES: dict[type, st.SearchStrategy] = {

@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from controller.gait import ContactScheduler, gait_by_name
+from controller.gait import ContactScheduler, gait_by_name, swing_height
 from controller.wbc.references import PlanState, VelocityCommand
 from planner.mpc import (
     MpcParams,
@@ -62,6 +62,28 @@ def test_swing_profile_returns_to_ground():
     assert abs(h[11]) < 1e-12
     assert abs(h.max() - 0.08) < 0.05 * 0.08
     assert np.all(c[contact] == 0.0)
+
+
+def test_swing_in_progress_timed_from_its_lift_off():
+    """A swing cut by the horizon start, 0.1 s after lift-off, 0.35 s long: with
+    ``elapsed_s`` the remaining velocity integrates to minus the profile's height at 0.1 s
+    (it lands where it lifted off); the nominal-duration guess (0.425 s) does not. A height
+    error is made up over the first intervals, on top; per-leg apexes scale per leg."""
+    dt, el = 0.05, 0.1
+    contact = np.ones((20, 4), bool)
+    contact[:5, :2] = False  # touch-down at 0.25 s: 0.35 s swings
+    h0 = swing_height(el / 0.35, 0.35, 0.08).pos_m
+    c = swing_normal_velocity(contact, dt, 0.425, 0.08, elapsed_s=[el, el, np.nan, np.nan])
+    assert np.sum(c[:5, 0]) * dt == pytest.approx(-h0, abs=2e-3)
+    guess = swing_normal_velocity(contact, dt, 0.425, 0.08)
+    assert abs(np.sum(guess[:5, 0]) * dt + h0) > 5e-3
+    c2 = swing_normal_velocity(contact, dt, 0.425, np.array([0.08, 0.16, 0.08, 0.08]),
+                               elapsed_s=[el, el, np.nan, np.nan],
+                               height_error_m=[0.05, 0.0, np.nan, np.nan])
+    assert np.sum(c2[:5, 0]) * dt == pytest.approx(-h0 + 0.05, abs=2e-3)
+    assert np.allclose(c2[4:, 0], c[4:, 0])  # the error only on the first 4 intervals
+    assert np.allclose(c2[:5, 1], 2.0 * c[:5, 1])
+    assert np.all(c2[contact] == 0.0)
 
 
 def test_build_qp_structure(mpc):

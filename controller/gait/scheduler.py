@@ -274,6 +274,41 @@ class ContactScheduler:
         return self._with_segments((*kept, *new_segments))
 
 
+    def lift_early(self, leg: int, t_s: float) -> ContactScheduler:
+        """Bring ``leg``'s next lift-off forward to the next safe instant at or after t_s [s].
+
+        The active gait is re-entered at that instant (:meth:`next_safe_switch_s`: no leg
+        mid-swing) at the cycle phase of ``leg``'s lift-off, so the leg and any leg that
+        lifts with it in the pattern (a trot's diagonal partner) swing from there, and the
+        pattern runs on from that phase. Nothing changes (``self`` is returned) when the
+        leg's planned lift-off is no later than that instant, when the gait never lifts
+        the leg, or when a leg would lift before it has stood ``min_stance_s`` (the legs
+        that lift with ``leg`` must have had their stance).
+
+        Args:
+            leg: leg index (LF, RF, LH, RH order).
+            t_s: sim time [s].
+        """
+        i = self._index(t_s)
+        seg = self._segments[i]
+        g = seg.gait
+        if g.swing_fraction[leg] <= 0.0:
+            return self
+        t_sw = self.next_safe_switch_s(t_s)
+        if self._next_liftoff(self._index(t_sw), leg, t_sw) <= t_sw + PHASE_EPS * g.cycle_s:
+            return self  # it lifts off there anyway
+        s_new = float(g.phase_offset[leg])
+        lifting = g.contact_at(s_new - 2 * PHASE_EPS) & ~g.contact_at(s_new + 2 * PHASE_EPS)
+        kept = self._segments[: i + 1]
+        pending = self._with_segments(kept)
+        since_td = np.array([pending._time_since_touchdown(j, t_sw) for j in range(N_LEGS)])
+        if np.any(since_td[lifting] < self.min_stance_s):
+            return self
+        if t_sw <= kept[-1].start_s:
+            kept = kept[:-1]
+        return self._with_segments((*kept, GaitSegment(t_sw, g, t_sw - s_new * g.cycle_s)))
+
+
 def _entry_phase(new: Gait, since_touchdown_s: np.ndarray, min_stance_s: float) -> tuple[float, float]:
     """Entry cycle phase [strides] of ``new`` and the hold [s] needed before it.
 

@@ -105,16 +105,32 @@ def tangent_basis(normal_W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def swing_normal_velocity(contact: np.ndarray, dt_s: float, nominal_swing_s: float,
-                          apex_m: float) -> np.ndarray:
+                          apex_m: float | np.ndarray, elapsed_s: np.ndarray | None = None,
+                          height_error_m: np.ndarray | None = None,
+                          correction_intervals: int = 4) -> np.ndarray:
     """Normal velocity c_k [m/s] (N, 4) of the swing profile for each interval k (0 in contact).
 
     Each swing run of the (N, 4) bool contact sequence is timed from its own first and last
     interval; a run cut by the start (end) of the horizon is assumed to end (start) there
     with ``nominal_swing_s`` duration. The profile (controller.gait.swing_height) is
     sampled at the interval midpoint, so the midpoint-integrated height returns to zero
-    at touch-down.
+    at touch-down. ``apex_m`` [m] is one apex for all legs or one per leg (4,).
+
+    A swing in progress at the start of the horizon: with ``elapsed_s`` (4,) [s] (the time
+    since each leg lifted off; NaN where unknown) it is timed from its actual lift-off
+    instead of the nominal duration; with ``height_error_m`` (4,) [m] (the profile's
+    height at t0 minus the wheel's actual height above the ground it left; NaN or 0:
+    none) that error is made up over its first ``correction_intervals`` intervals, so a
+    wheel held back by an obstacle (or one that lags its profile) is still asked to reach
+    the apex, not the apex minus what it lags: the profile is a velocity, and each solve
+    starts from the measured state.
     """
     contact = np.asarray(contact, dtype=bool)
+    apex = np.broadcast_to(np.asarray(apex_m, dtype=float), (N_LEGS,))
+    elapsed = (np.full(N_LEGS, np.nan) if elapsed_s is None
+               else np.broadcast_to(np.asarray(elapsed_s, dtype=float), (N_LEGS,)))
+    err = (np.zeros(N_LEGS) if height_error_m is None
+           else np.nan_to_num(np.broadcast_to(np.asarray(height_error_m, dtype=float), (N_LEGS,))))
     N = contact.shape[0]
     out = np.zeros((N, N_LEGS))
     for leg in range(N_LEGS):
@@ -128,7 +144,11 @@ def swing_normal_velocity(contact: np.ndarray, dt_s: float, nominal_swing_s: flo
                 k += 1
             k1 = k
             t_lo, t_td = k0 * dt_s, k1 * dt_s
-            if k0 == 0 and k1 < N:
+            if k0 == 0 and np.isfinite(elapsed[leg]) and elapsed[leg] >= 0.0:
+                t_lo = -float(elapsed[leg])
+                if k1 == N:
+                    t_td = max(t_td, t_lo + nominal_swing_s)
+            elif k0 == 0 and k1 < N:
                 t_lo = min(t_lo, t_td - nominal_swing_s)
             elif k1 == N and k0 > 0:
                 t_td = max(t_td, t_lo + nominal_swing_s)
@@ -136,7 +156,10 @@ def swing_normal_velocity(contact: np.ndarray, dt_s: float, nominal_swing_s: flo
                 t_td = max(t_td, nominal_swing_s)
             dur = t_td - t_lo
             tm = (np.arange(k0, k1) + 0.5) * dt_s
-            out[k0:k1, leg] = swing_height((tm - t_lo) / dur, dur, apex_m).vel_mps
+            out[k0:k1, leg] = swing_height((tm - t_lo) / dur, dur, float(apex[leg])).vel_mps
+            if k0 == 0 and err[leg] != 0.0:
+                m = max(1, min(int(correction_intervals), k1))
+                out[:m, leg] += err[leg] / (m * dt_s)
     return out
 
 

@@ -71,6 +71,13 @@ class SolverSettings:
     max_defect: after the step, a dynamics defect above this (infinity norm) is divergence.
     step_tol: SQP stops early when the step's infinity norm (forces scaled by 1/(m g)) falls
         below this.
+    defect_iterations: further SQP iterations allowed when the dynamics defect after the
+        ``rti_iterations`` still exceeds ``max_defect`` (0, the default: reject the plan at
+        once). One real-time iteration from a warm start far from the measured state (a
+        wheel held back by a step, the leg moved where the last plan did not put it) can
+        leave a defect above 0.5: measured on step_up, the five solves rejected as
+        ``diverged`` after the first wheel was held back were all ``solved`` with three
+        iterations in all.
     """
 
     rti_iterations: int = 1
@@ -80,8 +87,11 @@ class SolverSettings:
     max_state_step: float = 5.0
     max_defect: float = 0.5
     step_tol: float = 1e-6
+    defect_iterations: int = 0
 
     def __post_init__(self) -> None:
+        if self.defect_iterations < 0:
+            raise ConfigError(f"defect_iterations={self.defect_iterations} must be >= 0")
         if self.rti_iterations < 1 or self.qp_max_iter < 1:
             raise ConfigError(f"rti_iterations={self.rti_iterations} and qp_max_iter={self.qp_max_iter} "
                               "must be >= 1")

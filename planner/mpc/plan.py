@@ -62,6 +62,8 @@ class MpcPlan:
     contact_vel_W (N, 4, 3) [m/s]: contact point velocities.
     max_defect, max_contact_vel: largest dynamics defect (inf-norm over the states) and
         largest lateral/normal ground-leg velocity [m/s] along the returned trajectory.
+    swing_apex_m (4,) or None: the swing apex per leg [m] the planner asked for (None: the
+        MPC's nominal one); the loop shapes a stepping swing from it.
     """
 
     t0_s: float
@@ -83,6 +85,7 @@ class MpcPlan:
     contact_vel_W: np.ndarray
     max_defect: float = 0.0
     max_contact_vel: float = 0.0
+    swing_apex_m: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:

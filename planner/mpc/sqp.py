@@ -76,7 +76,11 @@ class WholeBodyMpc:
         self._last = None
 
     def solve(self, x0: np.ndarray, t0_s: float, reference: TorsoReference, contact: np.ndarray,
-              normal_W: np.ndarray = (0.0, 0.0, 1.0), iterations: int | None = None) -> MpcPlan:
+              normal_W: np.ndarray = (0.0, 0.0, 1.0), iterations: int | None = None,
+              swing_apex_m: float | np.ndarray | None = None,
+              swing_elapsed_s: np.ndarray | None = None,
+              swing_height_error_m: np.ndarray | None = None,
+              state_weight_scale: np.ndarray | None = None) -> MpcPlan:
         """One MPC update at sim time t0_s [s] from the measured state x0 (24,).
 
         Args:
@@ -84,6 +88,11 @@ class WholeBodyMpc:
             contact: (N, 4) bool contact sequence at t0_s + k dt (ContactScheduler.horizon).
             normal_W: terrain normal (3,) in W (normalised here).
             iterations: SQP iterations (default ``params.solver.rti_iterations``).
+            swing_apex_m: swing apex [m], one or per leg (4,) (default ``params.swing_apex_m``).
+            swing_elapsed_s, swing_height_error_m: (4,) the swings in progress at t0: time
+                since lift-off [s] and height error [m] (see ``swing_normal_velocity``).
+            state_weight_scale: (24,) factors on the state weights Q for this solve (e.g. a
+                stiffer velocity tracking while the base has to stop); None: 1.
 
         Returns:
             The plan; never raises. Check ``plan.ok`` / ``plan.status``.
@@ -104,8 +113,14 @@ class WholeBodyMpc:
                 and np.isfinite(t0_s)):
             return self._reject("non_finite", x0, t0_s, contact, n)
         try:
+            apex = p.swing_apex_m if swing_apex_m is None else swing_apex_m
+            swing = swing_normal_velocity(contact, p.dt_s, p.nominal_swing_s, apex,
+                                          swing_elapsed_s, swing_height_error_m)
+            Q = self.Q if state_weight_scale is None else self.Q * np.asarray(
+                state_weight_scale, dtype=float).reshape(NX)
             return self._solve(x0, float(t0_s), x_ref, contact, n,
-                               p.solver.rti_iterations if iterations is None else int(iterations))
+                               p.solver.rti_iterations if iterations is None else int(iterations),
+                               swing, Q)
         except (ValueError, FloatingPointError, np.linalg.LinAlgError, RuntimeError) as exc:
             log.warning("MPC solve failed: %s", exc)
             return self._reject("qp_failed", x0, t0_s, contact, n)
@@ -133,34 +148,39 @@ class WholeBodyMpc:
         xs[:, TH][:, 2] += 2 * np.pi * np.round((x0[TH][2] - xs[0, TH][2]) / (2 * np.pi))
         return xs, us
 
-    def _solve(self, x0, t0_s, x_ref, contact, n, iterations) -> MpcPlan:
+    def _solve(self, x0, t0_s, x_ref, contact, n, iterations, swing, Q) -> MpcPlan:
         p, m = self.params, self.model
         xs, us = self._warm_start(x0, t0_s, x_ref, contact)
         u_ref = input_reference(contact, m.const.mass_kg, m.gravity_W)
-        swing = swing_normal_velocity(contact, p.dt_s, p.nominal_swing_s, p.swing_apex_m)
         mg = m.const.mass_kg * 9.81
         status, done, qp_iter = "solved", 0, 0
-        for _ in range(max(iterations, 1)):
-            lin = linearize(m, xs, us, n, p)
-            qp = build_qp(lin, x0, x_ref, u_ref, self.Q, self.R, contact, swing, n, m.const.q_lower,
-                          m.const.q_upper, p)
-            sol = solve_qp(qp, p)
-            qp_iter = sol.iterations
-            if sol.z is None:
-                return self._reject(f"qp_failed:{sol.status}" if sol.status else "qp_failed", x0, t0_s,
-                                    contact, n)
-            if not np.all(np.isfinite(sol.z)):
-                return self._reject("non_finite", x0, t0_s, contact, n)
-            dx, du = unpack(sol.z, self.N)
-            if np.abs(dx).max() > p.solver.max_state_step:
-                return self._reject("diverged", x0, t0_s, contact, n)
-            xs, us = xs + dx, us + du
-            done += 1
-            status = sol.status
-            step = max(np.abs(dx).max(), np.abs(du[:, FRC]).max() / mg, np.abs(du[:, 12:]).max())
-            if step < p.solver.step_tol:
+        budget = max(iterations, 1)
+        extra = p.solver.defect_iterations
+        while True:
+            for _ in range(budget):
+                lin = linearize(m, xs, us, n, p)
+                qp = build_qp(lin, x0, x_ref, u_ref, Q, self.R, contact, swing, n,
+                              m.const.q_lower, m.const.q_upper, p)
+                sol = solve_qp(qp, p)
+                qp_iter = sol.iterations
+                if sol.z is None:
+                    return self._reject(f"qp_failed:{sol.status}" if sol.status else "qp_failed", x0,
+                                        t0_s, contact, n)
+                if not np.all(np.isfinite(sol.z)):
+                    return self._reject("non_finite", x0, t0_s, contact, n)
+                dx, du = unpack(sol.z, self.N)
+                if np.abs(dx).max() > p.solver.max_state_step:
+                    return self._reject("diverged", x0, t0_s, contact, n)
+                xs, us = xs + dx, us + du
+                done += 1
+                status = sol.status
+                step = max(np.abs(dx).max(), np.abs(du[:, FRC]).max() / mg, np.abs(du[:, 12:]).max())
+                if step < p.solver.step_tol:
+                    break
+            defect, vel = self._residuals(xs, us, contact, n)
+            if (np.isfinite(defect) and defect <= p.solver.max_defect) or extra <= 0:
                 break
-        defect, vel = self._residuals(xs, us, contact, n)
+            budget, extra = 1, extra - 1  # one more iteration while the defect is too large
         if not (np.isfinite(defect) and defect <= p.solver.max_defect):
             return self._reject("diverged", x0, t0_s, contact, n)
         plan = make_plan(m, t0_s, p.dt_s, xs, us, contact, n, status, done, qp_iter, defect, vel)
