@@ -65,7 +65,13 @@ class LocomotionParams:
     behind where it is along the heading, instead of being pulled on into the face by
     the swing reference: measured on step_up, a front wheel lifting off against the
     riser stayed at its foot (friction on the face) while the swing reference pressed it
-    forward; the height reference is kept, so it rises along the face;
+    forward; the height reference is kept, so it rises along the face (both only while
+    the plan carries a swing apex, i.e. a step reflex is stepping);
+    step_over_m: a stepping swing moves at least this far [m] along the heading beyond
+    its lift-off place before it comes down (onto the step);
+    stop_while_stepping: while the plan carries a swing apex the base reference is held
+    where the base is along the heading (the MPC did not stop it: its plans kept the
+    measured 1 m/s over their first interval, then went infeasible);
     max_consecutive_failures: unusable WBC steps in a row that latch the fallback;
     limits: rate limits of the command."""
 
@@ -78,6 +84,8 @@ class LocomotionParams:
     terrain_tau_s: float = 0.2
     plan_stale_s: float = 0.1
     stumble_retreat_m: float = 0.03
+    step_over_m: float = 0.18
+    stop_while_stepping: bool = True
     max_consecutive_failures: int = 10
 
     limits: DriveLimits = field(default_factory=DriveLimits)
@@ -170,6 +178,7 @@ class LocomotionCore:
         self._was_planned = np.ones(4, dtype=bool)
         self._lift_t = np.full(4, np.nan)  # lift-off sim time of each swing [s]
         self._lift_p = np.zeros((4, 3))  # wheel centre at lift-off, W [m]
+        self._advanced = np.zeros(4, dtype=bool)  # stepping swing over the edge
         self.timer = timer
         self.last_ms = (0.0, 0.0)
 
@@ -229,6 +238,8 @@ class LocomotionCore:
                 ref = self._with_stumble(ref, ~planned & felt_now, qp, normal)
             ref = self._with_step_swing(ref, mpc, t_s, planned,
                                         np.asarray(est.contact, dtype=bool), qp, normal)
+            if self.params.stop_while_stepping and getattr(mpc, "swing_apex_m", None) is not None:
+                ref = self._stopped_along_heading(ref, qp, normal)
         else:
             if mpc is not None:
                 self.stale_plan_ticks += 1  # drive on the loop's own references meanwhile
@@ -272,6 +283,19 @@ class LocomotionCore:
         acc[lost] = 0.0
         return dataclasses.replace(ref, wheel_pos_W=pos, wheel_vel_W=vel, wheel_acc_W=acc)
 
+    def _stopped_along_heading(self, ref: WbcReference, qp: np.ndarray,
+                               normal: np.ndarray) -> WbcReference:
+        """The base reference held where the base is along the heading (in the terrain
+        plane), with no velocity or acceleration along it; the rest of the plan is kept."""
+        n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+        R = rot_from_wxyz(np.array([qp[6], qp[3], qp[4], qp[5]]))
+        h = R[:, 0] - (R[:, 0] @ n) * n
+        h /= np.linalg.norm(h)
+        pos = ref.base_pos_W + ((qp[:3] - ref.base_pos_W) @ h) * h
+        vel = ref.base_linvel_W - (ref.base_linvel_W @ h) * h
+        acc = ref.base_linacc_W - (ref.base_linacc_W @ h) * h
+        return dataclasses.replace(ref, base_pos_W=pos, base_linvel_W=vel, base_linacc_W=acc)
+
     def _with_stumble(self, ref: WbcReference, stumbling: np.ndarray, qp: np.ndarray,
                       normal: np.ndarray) -> WbcReference:
         """Swinging wheels felt in contact: their reference along the heading (in the
@@ -309,7 +333,7 @@ class LocomotionCore:
         apex = getattr(mpc, "swing_apex_m", None)
         actual = self._tracker.wheel_centres(qp) if (lifting.any() or apex is not None) else None
         for i in np.flatnonzero(lifting):
-            self._lift_t[i], self._lift_p[i] = t_s, actual[i]
+            self._lift_t[i], self._lift_p[i], self._advanced[i] = t_s, actual[i], False
         if apex is None:
             return ref
         n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
@@ -318,6 +342,7 @@ class LocomotionCore:
         h /= np.linalg.norm(h)
         pos, vel, acc = ref.wheel_pos_W.copy(), ref.wheel_vel_W.copy(), ref.wheel_acc_W.copy()
         k = np.arange(mpc.contact.shape[0])
+        lat = np.cross(n, h)
         for i in np.flatnonzero(~planned & np.isfinite(self._lift_t)):
             later = (mpc.t0_s + k * mpc.dt_s > t_s) & mpc.contact[:, i]
             t_td = mpc.t0_s + k[later][0] * mpc.dt_s if later.any() else t_s + mpc.dt_s
@@ -325,15 +350,15 @@ class LocomotionCore:
             s = min(max((t_s - self._lift_t[i]) / dur, 0.0), 1.0)
             a = float(apex[i])
             p0 = self._lift_p[i]
-            rise = _smooth(s / 0.4) if s < 0.7 else 1.0 - _smooth((s - 0.7) / 0.3)
             up = (actual[i] - p0) @ n
-            z = max(pos[i] @ n, p0 @ n + a * rise)
-            if felt[i] and s > 0.5:
-                z = actual[i] @ n
-            advance = min(_smooth((s - 0.3) / 0.6), _smooth((up / max(a, 1e-6) - 0.6) / 0.3))
-            x = p0 @ h - self.params.stumble_retreat_m + advance * (
-                pos[i] @ h - p0 @ h + self.params.stumble_retreat_m)
-            lat = np.cross(n, h)
+            x_hold = p0 @ h - self.params.stumble_retreat_m
+            x_plan = max(pos[i] @ h, p0 @ h + self.params.step_over_m)
+            self._advanced[i] |= bool(actual[i] @ h >= x_plan - 0.03 and up >= 0.7 * a) or s > 0.95
+            if self._advanced[i]:  # over the edge: come down as the plan says
+                continue
+            advance = _smooth((up / max(a, 1e-6) - 0.7) / 0.25)
+            z = max(pos[i] @ n, p0 @ n + a * _smooth(s / 0.35))
+            x = x_hold + advance * (x_plan - x_hold)
             pos[i] += (z - pos[i] @ n) * n + (x - pos[i] @ h) * h + (p0 - pos[i]) @ lat * lat
             vel[i] -= (vel[i] @ n) * n + (1.0 - advance) * (vel[i] @ h) * h + (vel[i] @ lat) * lat
             acc[i] -= (acc[i] @ n) * n + (acc[i] @ h) * h + (acc[i] @ lat) * lat

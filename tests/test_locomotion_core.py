@@ -10,6 +10,7 @@ import pytest
 from controller.command_profile import CommandProfile, Keyframe
 from controller.impedance import ImpedanceGains
 from controller.locomotion_core import LocomotionCore, LocomotionParams, pin_state
+from controller.wbc.references import WbcReference
 from robot_sim.config import PlantConfig
 from robot_sim.description import load_description
 from robot_sim.plant import JointTargets, Plant
@@ -97,3 +98,45 @@ def test_bad_parameters_are_rejected_naming_the_key():
         LocomotionParams(gait="gallop")
     with pytest.raises(ConfigError, match="stand_s"):
         LocomotionParams(stand_s=-1.0)
+
+
+def _ref(base_x: float = 1.0, v: float = 1.0) -> WbcReference:
+    z3, z43 = np.zeros(3), np.zeros((4, 3))
+    wheels = np.array([[base_x + 0.37, 0.3, 0.1], [base_x + 0.37, -0.3, 0.1],
+                       [base_x - 0.41, 0.3, 0.1], [base_x - 0.41, -0.3, 0.1]])
+    return WbcReference(np.array([base_x, 0.0, 0.6]), np.array([0.0, 0.0, 0.0, 1.0]),
+                        np.array([v, 0.1, 0.0]), z3, np.array([2.0, 0.0, 0.0]), z3,
+                        wheels, np.tile([v, 0.0, 0.0], (4, 1)), z43, wheels - [0, 0, 0.1],
+                        np.tile([v, 0.0, 0.0], (4, 1)), z43)
+
+
+def test_stopping_while_stepping_holds_the_base_along_the_heading_only():
+    """The base reference moves to the base's place along the heading, with no velocity or
+    acceleration along it; across the heading and along the normal it is unchanged."""
+    core = LocomotionCore(load_description(), ImpedanceGains())
+    qp = np.zeros(23)
+    qp[:3], qp[6] = (0.8, 0.05, 0.58), 1.0  # base behind its reference, level, yaw 0
+    out = core._stopped_along_heading(_ref(), qp, np.array([0.0, 0.0, 1.0]))
+    assert np.allclose(out.base_pos_W, [0.8, 0.0, 0.6])
+    assert np.allclose(out.base_linvel_W, [0.0, 0.1, 0.0])
+    assert np.allclose(out.base_linacc_W, 0.0)
+    assert np.allclose(out.wheel_pos_W, _ref().wheel_pos_W)
+
+
+def test_plans_without_a_swing_apex_leave_the_references_alone():
+    """The stepping swing shapes only plans that carry an apex (a step reflex stepping)."""
+    core = LocomotionCore(load_description(), ImpedanceGains())
+    core.use_plan(object())  # any plan: builds the tracker
+    qp = np.zeros(23)
+    qp[2], qp[6] = 0.6, 1.0
+    qp[7:] = core.desc.q_stand_joints
+    ref = _ref()
+
+    class Plan:  # no swing_apex_m
+        pass
+
+    planned = np.array([False, True, True, False])
+    out = core._with_step_swing(ref, Plan(), 1.0, planned, np.ones(4, bool), qp,
+                                np.array([0.0, 0.0, 1.0]))
+    assert out is ref
+    assert np.isfinite(core._lift_t[[0, 3]]).all() and np.isnan(core._lift_t[[1, 2]]).all()
