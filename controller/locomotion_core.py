@@ -285,16 +285,27 @@ class LocomotionCore:
 
     def _stopped_along_heading(self, ref: WbcReference, qp: np.ndarray,
                                normal: np.ndarray) -> WbcReference:
-        """The base reference held where the base is along the heading (in the terrain
-        plane), with no velocity or acceleration along it; the rest of the plan is kept."""
+        """The plan held where the base is along the heading (in the terrain plane): base,
+        wheel and contact references translated by the base's lag behind its reference,
+        with no velocity or acceleration along the heading (the ground legs would
+        otherwise roll on with the plan while the base stands: measured, a front wheel
+        rolled 0.14 m ahead on the step); across the heading and along the normal the
+        plan is kept."""
         n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
         R = rot_from_wxyz(np.array([qp[6], qp[3], qp[4], qp[5]]))
         h = R[:, 0] - (R[:, 0] @ n) * n
         h /= np.linalg.norm(h)
-        pos = ref.base_pos_W + ((qp[:3] - ref.base_pos_W) @ h) * h
-        vel = ref.base_linvel_W - (ref.base_linvel_W @ h) * h
-        acc = ref.base_linacc_W - (ref.base_linacc_W @ h) * h
-        return dataclasses.replace(ref, base_pos_W=pos, base_linvel_W=vel, base_linacc_W=acc)
+        shift = ((qp[:3] - ref.base_pos_W) @ h) * h
+
+        def still(v: np.ndarray) -> np.ndarray:
+            return v - (v @ h)[..., None] * h if v.ndim > 1 else v - (v @ h) * h
+
+        return dataclasses.replace(
+            ref, base_pos_W=ref.base_pos_W + shift, base_linvel_W=still(ref.base_linvel_W),
+            base_linacc_W=still(ref.base_linacc_W), wheel_pos_W=ref.wheel_pos_W + shift,
+            wheel_vel_W=still(ref.wheel_vel_W), wheel_acc_W=still(ref.wheel_acc_W),
+            contact_pos_W=ref.contact_pos_W + shift, contact_vel_W=still(ref.contact_vel_W),
+            contact_acc_W=still(ref.contact_acc_W))
 
     def _with_stumble(self, ref: WbcReference, stumbling: np.ndarray, qp: np.ndarray,
                       normal: np.ndarray) -> WbcReference:

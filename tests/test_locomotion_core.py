@@ -111,8 +111,9 @@ def _ref(base_x: float = 1.0, v: float = 1.0) -> WbcReference:
 
 
 def test_stopping_while_stepping_holds_the_base_along_the_heading_only():
-    """The base reference moves to the base's place along the heading, with no velocity or
-    acceleration along it; across the heading and along the normal it is unchanged."""
+    """The plan moves with the base's lag along the heading (base, wheels, contacts), with
+    no velocity or acceleration along it; across the heading and along the normal the
+    base reference is unchanged."""
     core = LocomotionCore(load_description(), ImpedanceGains())
     qp = np.zeros(23)
     qp[:3], qp[6] = (0.8, 0.05, 0.58), 1.0  # base behind its reference, level, yaw 0
@@ -120,7 +121,9 @@ def test_stopping_while_stepping_holds_the_base_along_the_heading_only():
     assert np.allclose(out.base_pos_W, [0.8, 0.0, 0.6])
     assert np.allclose(out.base_linvel_W, [0.0, 0.1, 0.0])
     assert np.allclose(out.base_linacc_W, 0.0)
-    assert np.allclose(out.wheel_pos_W, _ref().wheel_pos_W)
+    assert np.allclose(out.wheel_pos_W, _ref().wheel_pos_W - [0.2, 0.0, 0.0])
+    assert np.allclose(out.contact_pos_W, _ref().contact_pos_W - [0.2, 0.0, 0.0])
+    assert np.allclose(out.contact_vel_W, 0.0) and np.allclose(out.wheel_vel_W, 0.0)
 
 
 def test_plans_without_a_swing_apex_leave_the_references_alone():
