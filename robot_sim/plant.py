@@ -25,6 +25,7 @@ from robot_sim.description import (
     wheel_contacts_mj,
     wheel_geom_name,
 )
+from robot_sim.joint_law import apply_joint_law
 from robot_sim.nan_guard import NanGuard
 from robot_sim.sensors import EncoderModel, ImuModel
 from robot_sim.terrain import add_terrain, height_at
@@ -111,16 +112,17 @@ class Plant:
         self.guard = NanGuard(cfg.nan_history_ticks, dump_dir, cfg.tick_s)
         m = self.model
         jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in JOINT_NAMES]
-        self._qadr = np.array([m.jnt_qposadr[j] for j in jids])
-        self._vadr = np.array([m.jnt_dofadr[j] for j in jids])
+        self._qadr = np.array([m.jnt_qposadr[j] for j in jids], dtype=np.int64)
+        self._vadr = np.array([m.jnt_dofadr[j] for j in jids], dtype=np.int64)
         self._act = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n)
-                              for n in JOINT_NAMES])
+                              for n in JOINT_NAMES], dtype=np.int64)
         if (self._act < 0).any():
             raise ValueError("every joint needs an actuator named after it")
-        self._limit = self.desc.effort_limits.copy()
-        self._vlimit = self.desc.velocity_limits.copy()
+        self._limit = np.array(self.desc.effort_limits, float)
+        self._vlimit = np.array(self.desc.velocity_limits, float)
         self._wheel_geoms = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM,
                                                         wheel_geom_name(leg)) for leg in LEGS])
+        self._wheel_index = {int(g): i for i, g in enumerate(self._wheel_geoms)}
         names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in range(m.ngeom)]
         self._is_terrain = np.array([n.startswith(GEOM_PREFIX) for n in names])
         self._acc_adr = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "imu_acc")]
@@ -169,19 +171,14 @@ class Plant:
         bad_before = [d.warning[w].number for w in _BAD_WARNINGS]
         mean_imu = self.cfg.imu.sampling == "tick_mean"
         acc_sum, gyr_sum = np.zeros(3), np.zeros(3)
+        f = np.array  # fresh float64 copies: the targets may be read-only views
+        law = (f(u.tau_ff, float), f(u.kp, float), f(u.kd, float), f(u.q_des, float),
+               f(u.dq_des, float), self._limit, self._vlimit)
+        tau = np.empty(len(self._qadr))
         for _ in range(self.cfg.substeps):
-            q = d.qpos[self._qadr]
-            dq = d.qvel[self._vadr]
-            tau = u.tau_ff + u.kp * (u.q_des - q) + u.kd * (u.dq_des - dq)
-            tau = np.clip(tau, -self._limit, self._limit)
-            # A drive at its speed limit gives no torque that would speed it up further.
-            tau = np.where((np.abs(dq) >= self._vlimit) & (tau * dq > 0), 0.0, tau)
-            d.ctrl[self._act] = tau
-            if not (np.isfinite(tau).all() and np.isfinite(d.qpos).all()
-                    and np.isfinite(d.qvel).all()):
-                # MuJoCo would silently zero a bad ctrl or reset a bad state (hiding
-                # the NaN); stop here so the guard sees and dumps the bad state.
-                break
+            if not apply_joint_law(d.qpos, d.qvel, self._qadr, self._vadr, self._act, *law,
+                                   tau, d.ctrl):
+                break  # not finite: the guard sees and dumps the bad state
             mujoco.mj_step(m, d)
             if mean_imu:
                 acc_sum += d.sensordata[self._acc_adr:self._acc_adr + 3]
@@ -215,18 +212,19 @@ class Plant:
 
     def truth(self) -> Truth:
         d = self.data
+        # Contacts between a robot geom and the terrain, as arrays: iterating d.contact
+        # through the bindings cost ~20 us per contact, more than a physics step.
+        g = d.contact.geom  # (ncon, 2)
+        t = self._is_terrain[g]
+        robot = np.where(t[:, 0], g[:, 1], g[:, 0])[t[:, 0] != t[:, 1]].tolist()
         wheel = np.zeros(4, dtype=bool)
         body = False
-        for c in d.contact[: d.ncon]:
-            g1, g2 = int(c.geom1), int(c.geom2)
-            if self._is_terrain[g1] == self._is_terrain[g2]:
-                continue
-            robot_geom = g2 if self._is_terrain[g1] else g1
-            hit = np.nonzero(self._wheel_geoms == robot_geom)[0]
-            if hit.size:
-                wheel[hit[0]] = True
-            else:
+        for r in robot:
+            i = self._wheel_index.get(r)
+            if i is None:
                 body = True
+            else:
+                wheel[i] = True
         return Truth(
             base_pos_m=d.qpos[0:3].copy(), base_quat_wxyz=d.qpos[3:7].copy(),
             base_linvel_mps=d.qvel[0:3].copy(), base_angvel_radps=d.qvel[3:6].copy(),

@@ -45,6 +45,25 @@ class _Sig:
     to_name: Mapping[int, str] | None
 
 
+def check_physical(message: str, s: _Sig, v: float) -> None:
+    """Raise :class:`LayoutEncodeError` unless the physical value ``v`` of signal ``s`` is
+    finite and inside its DBC [min|max]."""
+    if not math.isfinite(v):
+        raise LayoutEncodeError(f"{message}.{s.name} is not finite: {v}")
+    if (s.minimum is not None and v < s.minimum) or (s.maximum is not None and v > s.maximum):
+        raise LayoutEncodeError(f"{message}.{s.name} = {v} outside [{s.minimum}, {s.maximum}]")
+
+
+def decode_physical(message: str, s: _Sig, raw: int) -> float | int:
+    """The physical value of signal ``s`` from its raw value; :class:`DecodeError` if it
+    lies outside the DBC [min|max] (beyond the float noise of the scaling)."""
+    v = raw * int(s.scale) + int(s.offset) if s.integral else raw * s.scale + s.offset
+    if (s.minimum is not None and v < s.minimum - s.tol) or (
+            s.maximum is not None and v > s.maximum + s.tol):
+        raise DecodeError(f"{message}.{s.name} = {v} outside [{s.minimum}, {s.maximum}]")
+    return v
+
+
 @dataclass(frozen=True)
 class MessageLayout:
     """Encoder/decoder of one DBC message: physical values <-> payload bytes."""
@@ -107,12 +126,7 @@ class MessageLayout:
                                             f"{sorted(s.to_raw or ())}")
                 raw = s.to_raw[v]
             else:
-                if not math.isfinite(v):
-                    raise LayoutEncodeError(f"{self.name}.{s.name} is not finite: {v}")
-                if (s.minimum is not None and v < s.minimum) or (
-                        s.maximum is not None and v > s.maximum):
-                    raise LayoutEncodeError(f"{self.name}.{s.name} = {v} outside "
-                                            f"[{s.minimum}, {s.maximum}]")
+                check_physical(self.name, s, v)
                 raw = round((v - s.offset) / s.scale)  # round half to even, as cantools
             word |= (raw & s.mask) << s.start
         return word.to_bytes(self.length, "little")
@@ -145,12 +159,7 @@ class MessageLayout:
                     raise DecodeError(f"{self.name}.{s.name}: {raw!r} not in the value table")
                 out[s.name] = name
                 continue
-            v = raw * int(s.scale) + int(s.offset) if s.integral else raw * s.scale + s.offset
-            if (s.minimum is not None and v < s.minimum - s.tol) or (
-                    s.maximum is not None and v > s.maximum + s.tol):
-                raise DecodeError(f"{self.name}.{s.name} = {v} outside "
-                                  f"[{s.minimum}, {s.maximum}]")
-            out[s.name] = v
+            out[s.name] = decode_physical(self.name, s, raw)
         return out
 
 
