@@ -72,7 +72,12 @@ class LocomotionParams:
     its lift-off place before it comes down (onto the step);
     stop_while_stepping: while the plan carries a swing apex the base reference is held
     where the base is along the heading (the MPC did not stop it: its plans kept the
-    measured 1 m/s over their first interval, then went infeasible);
+    measured 1 m/s over their first interval, then went infeasible), braking there at
+    brake_mps2 [m/s^2]; stall_brake: the loop itself also stops the base so, for
+    stall_brake_s [s] after it feels a grounded wheel stall (controller.stall: a wheel at
+    a riser; the planner's step reflex then steps it; off by default);
+    hold_own_reference: while the base is held so, the loop tracks its own base and
+    ground-leg references (``_held``) instead of the plan's (off by default);
     max_consecutive_failures: unusable WBC steps in a row that latch the fallback;
     limits: rate limits of the command."""
 
@@ -87,6 +92,11 @@ class LocomotionParams:
     stumble_retreat_m: float = 0.03
     step_over_m: float = 0.18
     stop_while_stepping: bool = True
+    brake_mps2: float = 3.0
+    stall_brake: bool = False
+    stall_brake_s: float = 0.3
+    hold_own_reference: bool = False
+    step_normal: bool = False
     max_consecutive_failures: int = 10
 
     limits: DriveLimits = field(default_factory=DriveLimits)
@@ -180,6 +190,17 @@ class LocomotionCore:
         self._lift_t = np.full(4, np.nan)  # lift-off sim time of each swing [s]
         self._lift_p = np.zeros((4, 3))  # wheel centre at lift-off, W [m]
         self._advanced = np.zeros(4, dtype=bool)  # stepping swing over the edge
+        self._hold_pos: np.ndarray | None = None  # where the base waits while legs step, W [m]
+        self._hold_v = 0.0  # its speed along the heading while it brakes [m/s]
+        self._hold_cp: np.ndarray | None = None  # (4, 3) held contact points, W [m]
+        self._hold_from = np.zeros(3)
+        self._brake_until_s = -math.inf  # a wheel stalled: the base stops until then [s]
+        self.stalls = 0  # ticks on which a grounded wheel was judged stalled
+        self._stall = None
+        if self.params.stall_brake:
+            from controller.stall import StallDetector
+
+            self._stall = StallDetector()
         self.timer = timer
         self.last_ms = (0.0, 0.0)
 
@@ -208,6 +229,11 @@ class LocomotionCore:
         else:
             est = self.estimator.step(t_s, dt_s, accel, gyro, q, dq, tau)
         t1 = clock()
+        if self.params.step_normal and est.step_normal is not None:
+            # Straddling a step: the terrain normal from before it (the plane through both
+            # levels' contact points is tilted: measured after a front wheel stepped onto
+            # 0.20 m, 20 deg, and the robot pitched after it and rolled off the step).
+            est = dataclasses.replace(est, terrain_normal=est.step_normal)
         try:
             return self._control(t_s, dt_s, q, dq, est, teleop)
         finally:
@@ -233,14 +259,24 @@ class LocomotionCore:
         planned = np.asarray(plan.contact)
         mpc = self._mpc_plan
         if mpc is not None and 0.0 <= t_s - mpc.t0_s <= self.params.plan_stale_s:
+            own = ref
             ref, planned = self._tracker.reference(mpc, t_s, normal, qp, vp, est.contact)
-            if getattr(mpc, "swing_apex_m", None) is not None:  # stepping (a step reflex)
+            stepping = getattr(mpc, "swing_apex_m", None) is not None  # (a step reflex)
+            if self.params.stall_brake and self._stalled(t_s, dt_s, dq, est, qp, planned, normal,
+                                                         _time_to_liftoff(mpc, t_s)):
+                self._brake_until_s = t_s + self.params.stall_brake_s
+            if self.params.stop_while_stepping and (stepping or t_s < self._brake_until_s):
+                if self.params.hold_own_reference:
+                    ref = self._held(own, ref, planned, qp, vp, normal, dt_s)
+                else:
+                    ref = self._stopped_along_heading(ref, qp, vp, normal, dt_s)
+            else:
+                self._hold_pos = self._hold_cp = None
+            if stepping:
                 felt_now = np.asarray(est.contact, dtype=bool)
-                ref = self._with_stumble(ref, ~planned & felt_now, qp, normal)
+                ref = self._with_stumble(ref, ~planned & felt_now & ~self._advanced, qp, normal)
             ref = self._with_step_swing(ref, mpc, t_s, planned,
                                         np.asarray(est.contact, dtype=bool), qp, normal)
-            if self.params.stop_while_stepping and getattr(mpc, "swing_apex_m", None) is not None:
-                ref = self._stopped_along_heading(ref, qp, normal)
         else:
             if mpc is not None:
                 self.stale_plan_ticks += 1  # drive on the loop's own references meanwhile
@@ -284,10 +320,72 @@ class LocomotionCore:
         acc[lost] = 0.0
         return dataclasses.replace(ref, wheel_pos_W=pos, wheel_vel_W=vel, wheel_acc_W=acc)
 
-    def _stopped_along_heading(self, ref: WbcReference, qp: np.ndarray,
-                               normal: np.ndarray) -> WbcReference:
-        """The plan held where the base is along the heading (in the terrain plane): base,
-        wheel and contact references translated by the base's lag behind its reference,
+    def _stalled(self, t_s: float, dt_s: float, dq: np.ndarray, est: EstimatorOutput,
+                 qp: np.ndarray, planned: np.ndarray, normal: np.ndarray,
+                 to_liftoff_s: np.ndarray) -> bool:
+        """Whether a wheel planned and felt on the ground has stalled (controller.stall)."""
+        from controller.stall import wheel_rolling_speed
+
+        n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+        R = rot_from_wxyz(np.array([qp[6], qp[3], qp[4], qp[5]]))
+        h = R[:, 0] - (R[:, 0] @ n) * n
+        h /= np.linalg.norm(h)
+        rolling = wheel_rolling_speed(dq, est.base_angvel_radps, self.desc.wheel.radius_m)
+        grounded = np.asarray(planned, dtype=bool) & np.asarray(est.contact, dtype=bool)
+        stalled = self._stall.update(dt_s, rolling, float(est.base_linvel_mps @ h), grounded,
+                                     est.contact_force_n, h, n, to_liftoff_s)
+        self.stalls += int(stalled.any())
+        return bool(stalled.any())
+
+    def _held(self, own: WbcReference, plan: WbcReference, planned: np.ndarray, qp: np.ndarray,
+              vp: np.ndarray, normal: np.ndarray, dt_s: float) -> WbcReference:
+        """While the base stops for a step (hold_own_reference): the loop's own base
+        reference (height and attitude over the estimated terrain, not the plan's: measured
+        on step_up with the front wheels stopped at the riser, the plan's base rose at up to
+        6.9 m/s^2 and the robot left the ground), brought to a stop along the heading as in
+        ``_stopped_along_heading``; the ground legs' contact points held where they are,
+        moving with the base as it brakes; swing references from the plan; no planned
+        contact forces."""
+        n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+        R = rot_from_wxyz(np.array([qp[6], qp[3], qp[4], qp[5]]))
+        h = R[:, 0] - (R[:, 0] @ n) * n
+        h /= np.linalg.norm(h)
+        if self._hold_pos is None:
+            self._hold_pos, self._hold_v = qp[:3].copy(), max(float((R @ np.asarray(vp[:3])) @ h), 0.0)
+        a = self.params.brake_mps2 if self._hold_v > 0.0 else 0.0
+        self._hold_v = max(self._hold_v - self.params.brake_mps2 * dt_s, 0.0)
+        self._hold_pos = self._hold_pos + self._hold_v * dt_s * h
+
+        def along(v: np.ndarray, x: float) -> np.ndarray:
+            return (v - (v @ h)[..., None] * h if v.ndim > 1 else v - (v @ h) * h) + x * h
+
+        base = own.base_pos_W + ((self._hold_pos - own.base_pos_W) @ h) * h
+        cp = self._tracker.contact_points(qp, n)
+        # Each ground leg's contact point is held where it was when the hold began (or
+        # where the leg came down), moving with the base as it brakes: measured, a
+        # reference that followed the legs let the hind wheels roll 0.35 m under the body.
+        if self._hold_cp is None:
+            self._hold_cp, self._hold_from = cp.copy(), self._hold_pos.copy()
+        air = ~np.asarray(planned, dtype=bool)
+        self._hold_cp[air] = cp[air] - (self._hold_pos - self._hold_from)
+        cp = self._hold_cp + (self._hold_pos - self._hold_from)
+        zero = np.zeros((4, 3))
+        return dataclasses.replace(
+            own, base_pos_W=base, base_linvel_W=along(own.base_linvel_W, self._hold_v),
+            base_linacc_W=along(own.base_linacc_W, -a),
+            wheel_pos_W=plan.wheel_pos_W, wheel_vel_W=plan.wheel_vel_W, wheel_acc_W=plan.wheel_acc_W,
+            contact_pos_W=cp, contact_vel_W=along(zero, self._hold_v),
+            contact_acc_W=along(zero, -a), contact_force_W=None)
+
+    def _stopped_along_heading(self, ref: WbcReference, qp: np.ndarray, vp: np.ndarray,
+                               normal: np.ndarray, dt_s: float) -> WbcReference:
+        """The plan brought to a stop along the heading (in the terrain plane): from where
+        the base is when the legs begin to step, at its speed then, braking at
+        ``brake_mps2`` to a standstill that is then held (measured: a reference that
+        followed the base let the legs pressed against the riser push it back, to
+        -0.77 m/s; one latched where the base was when it still drove at 1 m/s made the
+        WBC brake infeasibly): base, wheel and contact references translated by the plan's
+        lead over that stop,
         with no velocity or acceleration along the heading (the ground legs would
         otherwise roll on with the plan while the base stands: measured, a front wheel
         rolled 0.14 m ahead on the step); across the heading and along the normal the
@@ -296,17 +394,24 @@ class LocomotionCore:
         R = rot_from_wxyz(np.array([qp[6], qp[3], qp[4], qp[5]]))
         h = R[:, 0] - (R[:, 0] @ n) * n
         h /= np.linalg.norm(h)
-        shift = ((qp[:3] - ref.base_pos_W) @ h) * h
+        if self._hold_pos is None:
+            R_v = R @ np.asarray(vp[:3])
+            self._hold_pos, self._hold_v = qp[:3].copy(), max(float(R_v @ h), 0.0)
+        a = self.params.brake_mps2 if self._hold_v > 0.0 else 0.0
+        self._hold_v = max(self._hold_v - self.params.brake_mps2 * dt_s, 0.0)
+        self._hold_pos = self._hold_pos + self._hold_v * dt_s * h
+        shift = ((self._hold_pos - ref.base_pos_W) @ h) * h
 
-        def still(v: np.ndarray) -> np.ndarray:
-            return v - (v @ h)[..., None] * h if v.ndim > 1 else v - (v @ h) * h
+        def still(v: np.ndarray, along: float) -> np.ndarray:
+            return (v - (v @ h)[..., None] * h if v.ndim > 1 else v - (v @ h) * h) + along * h
 
+        v, dv = self._hold_v, -a
         return dataclasses.replace(
-            ref, base_pos_W=ref.base_pos_W + shift, base_linvel_W=still(ref.base_linvel_W),
-            base_linacc_W=still(ref.base_linacc_W), wheel_pos_W=ref.wheel_pos_W + shift,
-            wheel_vel_W=still(ref.wheel_vel_W), wheel_acc_W=still(ref.wheel_acc_W),
-            contact_pos_W=ref.contact_pos_W + shift, contact_vel_W=still(ref.contact_vel_W),
-            contact_acc_W=still(ref.contact_acc_W))
+            ref, base_pos_W=ref.base_pos_W + shift, base_linvel_W=still(ref.base_linvel_W, v),
+            base_linacc_W=still(ref.base_linacc_W, dv), wheel_pos_W=ref.wheel_pos_W + shift,
+            wheel_vel_W=still(ref.wheel_vel_W, v), wheel_acc_W=still(ref.wheel_acc_W, dv),
+            contact_pos_W=ref.contact_pos_W + shift, contact_vel_W=still(ref.contact_vel_W, v),
+            contact_acc_W=still(ref.contact_acc_W, dv))
 
     def _with_stumble(self, ref: WbcReference, stumbling: np.ndarray, qp: np.ndarray,
                       normal: np.ndarray) -> WbcReference:
@@ -366,6 +471,11 @@ class LocomotionCore:
             x_hold = p0 @ h - self.params.stumble_retreat_m
             x_plan = max(pos[i] @ h, p0 @ h + self.params.step_over_m)
             self._advanced[i] |= bool(actual[i] @ h >= x_plan - 0.03 and up >= 0.7 * a) or s > 0.95
+            if self._advanced[i] and felt[i]:  # down (early, on the step): stay there
+                pos[i] = actual[i] - 0.01 * n
+                vel[i] = 0.0
+                acc[i] = 0.0
+                continue
             if self._advanced[i]:  # over the edge: come down as the plan says
                 continue
             advance = _smooth((up / max(a, 1e-6) - 0.7) / 0.25)
@@ -404,6 +514,19 @@ class LocomotionCore:
             vel[i] += s.vel_mps * n
             acc[i] += s.acc_mps2 * n
         return dataclasses.replace(ref, wheel_pos_W=pos, wheel_vel_W=vel, wheel_acc_W=acc)
+
+
+def _time_to_liftoff(mpc, t_s: float) -> np.ndarray:  # noqa: ANN001 - planner.mpc.MpcPlan
+    """(4,) time [s] from t_s to each leg's next planned lift-off in an MPC plan (inf: none
+    in its horizon; 0 for a leg planned in the air)."""
+    c = np.asarray(mpc.contact, dtype=bool)
+    times = mpc.t0_s + mpc.dt_s * np.arange(c.shape[0])
+    out = np.full(4, np.inf)
+    for i in range(4):
+        up = np.flatnonzero(~c[:, i] & (times > t_s - mpc.dt_s))
+        if up.size:
+            out[i] = max(float(times[up[0]] - t_s), 0.0)
+    return out
 
 
 def _smooth(x: float) -> float:

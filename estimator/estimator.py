@@ -84,6 +84,9 @@ class EstimatorOutput:
     control_frame_rot: (3, 3) control frame C in W (columns x, y, z; thesis 3.3.2).
     control_frame_origin_m: (3,) footprint centre projected onto the plane.
     rejected_imu_samples, rejected_joint_samples: counters since initialization.
+    step_normal: (3,) W unit or None: while the wheels straddle a step the plane's
+        normal tilts (~15 deg over a 0.20 m step); the normal from before the step, that
+        the filter's contact model holds then (:class:`.terrain_plane.StepCrossing`).
     """
 
     time_s: float
@@ -104,6 +107,7 @@ class EstimatorOutput:
     control_frame_origin_m: np.ndarray
     rejected_imu_samples: int
     rejected_joint_samples: int
+    step_normal: np.ndarray | None = None
 
 
 def level_from_accel(accel: np.ndarray | None, yaw_rad: float = 0.0) -> np.ndarray:
@@ -391,7 +395,8 @@ class StateEstimator:
             terrain_height_m=(plane.offset - nx * px - ny * py) / nz,
             control_frame_rot=control_frame(plane.normal, x.R),
             control_frame_origin_m=np.array([mx - h * nx, my - h * ny, mz - h * nz]),
-            rejected_imu_samples=self.rejected_imu, rejected_joint_samples=self.rejected_joints)
+            rejected_imu_samples=self.rejected_imu, rejected_joint_samples=self.rejected_joints,
+            step_normal=None if self._steps.normal is None else self._steps.normal.copy())
 
 
 def _tangential_speeds(vel: np.ndarray, normal: np.ndarray) -> list[float]:

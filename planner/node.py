@@ -75,38 +75,38 @@ class PlannerCore:
         return sum(n for s, n in self.statuses.items() if s not in OK_STATUSES)
 
     def _contacts(self, t_s: float, q: np.ndarray, v: np.ndarray, yaw: float, felt: np.ndarray,
-                  normal: np.ndarray, cmd: tuple[float, float]) -> np.ndarray:
+                  normal: np.ndarray, cmd: tuple[float, float],
+                  force: np.ndarray | None = None) -> np.ndarray:
         p = self.mpc.params
         if self.cfg.gait != "generated":
             if self.scheduler is None:
                 self.scheduler = ContactScheduler(gait_by_name(self.cfg.gait), t_s)
             if self.reflex is not None:
-                self._step_reflex(t_s, q, v, yaw, felt, normal)
+                self._step_reflex(t_s, q, v, yaw, felt, normal, force)
             return self.scheduler.horizon(t_s, p.horizon_s, p.dt_s)
         if self.generator is None:
             self.generator = GeneratedContacts(self.desc)
         return self.generator.sequence(t_s, q, cmd, self.mpc.N, p.dt_s)
 
     def _step_reflex(self, t_s: float, q: np.ndarray, v: np.ndarray, yaw: float,
-                     felt: np.ndarray, normal: np.ndarray) -> None:
-        """Legs whose wheel is held back (a riser) lift off at the next safe instant; while
-        stepping, the step gait and the swings in progress (``_swing_state``)."""
-        import pinocchio as pin
+                     felt: np.ndarray, normal: np.ndarray, force: np.ndarray) -> None:
+        """Legs whose wheel is held back (a riser) step one at a time (StepReflex.schedule);
+        while stepping, the swings in progress (``_swing_state``)."""
+
+        from controller.stall import wheel_rolling_speed
 
         heading = np.array([math.cos(yaw), math.sin(yaw), 0.0])
-        offsets = plan_frame_offsets(self.tracker.contact_points(q, normal), q[:3], yaw)
-        m, d = self.tracker.model, self.tracker.data
-        pin.forwardKinematics(m, d, q, v)
-        wheel_v = np.array([pin.getFrameVelocity(m, d, f, pin.LOCAL_WORLD_ALIGNED).linear @ heading
-                            for f in self.tracker.frames])
+        rolling = wheel_rolling_speed(v[6:], v[3:6], self.desc.wheel.radius_m)
         base_v = float(rot_from_q_pin(q) @ v[:3] @ heading)
-        grounded = np.asarray(felt, dtype=bool) & self.scheduler.at(t_s).contact
-        held = self.reflex.held_back(t_s, offsets, wheel_v, base_v, grounded)
-        step_gait = self.reflex.step_gait(self.scheduler.segment_at(t_s).gait, t_s)
-        if step_gait is not None:
-            self.scheduler = self.scheduler.switch(step_gait, t_s)
-        for leg in np.flatnonzero(held):
-            self.scheduler = self.scheduler.lift_early(int(leg), t_s)
+        now = self.scheduler.at(t_s)
+        grounded = np.asarray(felt, dtype=bool) & now.contact
+        n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+        h = heading - (heading @ n) * n
+        held = self.reflex.held_back(t_s, rolling, base_v, grounded, force, h / np.linalg.norm(h),
+                                     n, np.where(now.contact, now.time_to_event_s, 0.0))
+        height = self.tracker.contact_points(q, n) @ n
+        self.scheduler = self.reflex.schedule(self.scheduler, t_s, held,
+                                              np.asarray(felt, dtype=bool), height, base_v)
         self._swing_state(t_s, q, grounded, normal)
 
     def _swing_state(self, t_s: float, q: np.ndarray, grounded: np.ndarray,
@@ -151,7 +151,8 @@ class PlannerCore:
         p = self.mpc.params
         if msg.mode == "wbc":
             contact = self._contacts(msg.sim_time_s, q, v, yaw, np.asarray(msg.contact, dtype=bool),
-                                     np.asarray(msg.terrain_normal), cmd)
+                                     np.asarray(msg.terrain_normal), cmd,
+                                     np.asarray(msg.contact_force_n, dtype=float).reshape(4, 3))
         else:  # the loop still stands (or fell back): plan with all wheels down; the gait
             contact = np.ones((self.mpc.N, 4), dtype=bool)  # starts with the WBC
         reflex = self.reflex if msg.mode == "wbc" else None

@@ -13,149 +13,192 @@ driving forward,
 * its centre moves forward at less than ``stall_ratio`` of the base's forward speed
   (0 disables this test: the wheel-centre velocities from the estimate are noisy).
 
-The planner then brings that leg's lift-off forward (the library gait re-entered at
-its lift-off phase, :meth:`controller.gait.ContactScheduler.lift_early`), and for
-``high_for_s`` after the last held-back wheel every leg swings with ``high_apex_m``
-instead of the nominal apex: the hind wheels meet the same riser about one body
-length later. Pure and deterministic: time comes in with the inputs.
+The held-back legs then step one at a time (:class:`StepReflex` keeps the queue): at
+the next instant with no leg mid-swing the gait gives way to a single swing of that
+leg, ``step_swing_s`` long with the apex ``high_apex_m`` (the riser plus margin), the
+other three wheels down (:meth:`controller.gait.ContactScheduler.single_step`); the
+swing ends early when the wheel is felt down again after half of it, higher than it
+left (it came down on the step: touch-down on early contact). A leg that stepped up
+by ``rise_m`` or more while its lateral partner (LF-RF, LH-RH) is still that much
+lower queues the partner too (the partner's wheel stands at the riser's foot, and
+with the base waiting it is not seen falling behind); a step that did not rise is
+tried again, up to ``retries`` times. While legs step, the base waits (the speed cap,
+and the loop holds it); once none is queued the gait it left resumes. The hind wheels
+meet the same riser about one body length later and step the same way. Pure and
+deterministic: time comes in with the inputs.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from controller.gait.library import Gait
+from controller.stall import StallDetector, StallParams
 from rwlink.errors import ConfigError
 
 
 @dataclass(frozen=True)
 class StepReflexParams:
-    """lag_m: per leg (LF, RF, LH, RH), how far a grounded wheel's contact point may fall
-    behind the base during one stance before it counts as held back [m] (trotting on
-    flat ground up to 1 m/s, the estimated contact points fell back by up to 0.085 m
-    (front) and 0.134 m (hind) relative to the base during a stance: measured on
-    step_up, seed 0, before the step);
-    stall_ratio: a grounded wheel centre moving forward slower than this fraction of
-    the base's forward speed is held back; 0 disables it;
-    min_speed_mps: below this base forward speed nothing is judged [m/s];
-    high_apex_m: the swing apex after a held-back wheel [m] (the riser plus margin);
-    high_for_s: how long after the last held-back wheel every swing is high [s];
-    slow_mps, slow_for_s: the base's reference speed is capped at slow_mps [m/s] until
-    slow_for_s [s] after the last held-back wheel (the base waits while the held leg
-    steps up instead of stretching it until the shank meets the edge); slow_mps < 0
-    disables the cap;
-    step_gait, step_cycle_s: while stepping, the contact schedule switches to this
-    library gait with this stride [s] (0: keep the gait): a trot's 0.34 s swing is too
-    short for a wheel to rise 0.25 m and move over the edge, and a slow trot stands on a
-    diagonal pair for too long (measured); the walk keeps three wheels down;
+    """stall: when a grounded wheel counts as held back (controller.stall; judged at the
+    planner's rate, so it must stall over two of its states; the wheel-contact lag
+    behind the base tried first gave false alarms on the hind legs while accelerating);
+    high_apex_m: the apex of a stepping swing over the ground it left [m] (the riser
+    plus margin);
+    step_swing_s: duration of a stepping swing [s] (a trot's 0.34 s swing is too short
+    for a wheel to rise 0.25 m and then move over the edge: measured);
+    rise_m: a step that left its wheel this much [m] higher than it lifted off went up
+    (else it is tried again); a lateral partner this much lower than a leg that went up
+    is stepped too;
+    retries: how often a step that did not rise is tried again;
+    start_below_mps: a step starts only once the base has slowed below this [m/s]
+    (measured: braking from 1 m/s on three legs, the fourth stepping and one of the
+    three pinned at the riser, the WBC did not slow the base below 0.55 m/s);
+    slow_mps: the base's reference speed cap while legs step [m/s] (< 0: no cap);
     brake_weight_scale: factor on the MPC's forward-velocity weight while the speed is
     capped; defect_iterations: the MPC's ``SolverSettings.defect_iterations`` with the
     reflex on."""
 
-    lag_m: tuple[float, float, float, float] = (0.10, 0.10, 0.16, 0.16)
-    stall_ratio: float = 0.0
-    min_speed_mps: float = 0.3
+    stall: StallParams = field(default_factory=lambda: StallParams(persist_s=0.03))
     high_apex_m: float = 0.25
-    high_for_s: float = 2.0
+    step_swing_s: float = 0.8
+    rise_m: float = 0.12
+    retries: int = 0
+    start_below_mps: float = 0.15
     slow_mps: float = 0.0
-    slow_for_s: float = 0.5
-    step_cycle_s: float = 2.5
-    step_gait: str = "walk"
     brake_weight_scale: float = 30.0
     defect_iterations: int = 2
 
     def __post_init__(self) -> None:
-        lags = tuple(float(v) for v in self.lag_m)
-        if len(lags) != 4 or not all(math.isfinite(v) and v > 0.0 for v in lags):
-            raise ConfigError(f"StepReflexParams.lag_m={self.lag_m!r}: needs 4 finite values > 0")
-        if not (math.isfinite(self.step_cycle_s) and self.step_cycle_s >= 0.0):
-            raise ConfigError(f"StepReflexParams.step_cycle_s={self.step_cycle_s!r}: must be >= 0")
-        if not self.brake_weight_scale > 0.0 or self.defect_iterations < 0:
-            raise ConfigError("StepReflexParams: brake_weight_scale must be > 0 and "
-                              "defect_iterations >= 0")
-        from controller.gait import gait_by_name
-
-        gait_by_name(self.step_gait)  # raises naming the valid choices
-        for name in ("min_speed_mps", "high_apex_m", "high_for_s", "slow_for_s"):
+        if not self.brake_weight_scale > 0.0 or self.defect_iterations < 0 or self.retries < 0:
+            raise ConfigError("StepReflexParams: brake_weight_scale must be > 0, "
+                              "defect_iterations and retries >= 0")
+        for name in ("high_apex_m", "step_swing_s", "rise_m"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise ConfigError(f"StepReflexParams.{name}={v!r}: must be finite and > 0")
-        if not 0.0 <= self.stall_ratio < 1.0:
-            raise ConfigError(f"StepReflexParams.stall_ratio={self.stall_ratio!r}: must lie in [0, 1)")
+
+
+#: All four legs down (no lift-off) while the base waits to step.
+_HOLD = Gait("step_hold", 1.0, (0.0, 0.0, 0.0, 0.0), (1.0, 1.0, 1.0, 1.0))
+
+#: Each leg's lateral partner: LF-RF, LH-RH.
+PARTNER = (1, 0, 3, 2)
 
 
 class StepReflex:
-    """Which grounded wheels are held back, and the swing apex per leg (state: the last
-    time a wheel was held back)."""
+    """Which grounded wheels are held back, the queue of legs to step, the step in
+    progress and the swing apex per leg."""
 
     def __init__(self, params: StepReflexParams | None = None) -> None:
         self.params = params or StepReflexParams()
         self.last_block_s = -math.inf
         self.blocks = 0  # held-back judgements (one per leg and call)
-        self._front = np.full(4, np.nan)  # foremost offset along the heading this stance [m]
+        self.steps: list[tuple[int, float, float]] = []  # (leg, lift-off s, rise m) done
+        self._stall = StallDetector(self.params.stall)
+        self._t_last = -math.inf
+        self.queue: list[int] = []
+        self.leg: int | None = None  # stepping now
+        self._t_lift = math.nan
+        self._h0 = math.nan  # its wheel's height when it lifted off [m]
+        self._tries = np.zeros(4, dtype=int)
         self._base_gait = None
 
-    def held_back(self, t_s: float, offsets_P: np.ndarray,
-                  wheel_speed_mps: np.ndarray, base_speed_mps: float,
-                  grounded: np.ndarray) -> np.ndarray:
-        """(4,) bool: grounded legs whose wheel is held back at sim time t_s [s].
+    def held_back(self, t_s: float, rolling_mps: np.ndarray, base_speed_mps: float,
+                  grounded: np.ndarray, force_W: np.ndarray, heading_W: np.ndarray,
+                  normal_W: np.ndarray, to_liftoff_s: np.ndarray | None = None) -> np.ndarray:
+        """(4,) bool: grounded legs whose wheel is held back at sim time t_s [s]: stalled
+        (controller.stall) while the base drives on.
 
         Args:
-            offsets_P: (4, 2+) wheel contact points minus the base position in the plan
-                frame (x along the heading) [m].
-            wheel_speed_mps: (4,) wheel-centre velocities along the heading [m/s].
+            rolling_mps: (4,) wheel rolling speeds (controller.stall.wheel_rolling_speed)
+                [m/s].
             base_speed_mps: the base's velocity along the heading [m/s].
             grounded: (4,) bool, legs planned and felt on the ground.
+            force_W, heading_W, normal_W: the estimated contact forces (4, 3) [N], the
+                heading and the terrain normal (see StallDetector.update).
+            to_liftoff_s: (4,) time to each leg's next planned lift-off [s].
         """
-        p = self.params
-        grounded = np.asarray(grounded, dtype=bool)
-        x = np.asarray(offsets_P, dtype=float)[:, 0]
-        self._front = np.where(grounded, np.fmax(self._front, x), np.nan)
-        if not base_speed_mps > p.min_speed_mps:
-            return np.zeros(4, dtype=bool)
-        lag = self._front - x
-        stalled = (np.asarray(wheel_speed_mps) < p.stall_ratio * base_speed_mps) & (p.stall_ratio > 0.0)
-        out = grounded & ((lag > np.asarray(p.lag_m)) | stalled)
+        dt = 0.0 if not math.isfinite(self._t_last) else max(t_s - self._t_last, 0.0)
+        self._t_last = float(t_s)
+        out = self._stall.update(dt, rolling_mps, base_speed_mps, grounded, force_W, heading_W,
+                                 normal_W, to_liftoff_s)
         if out.any():
             self.last_block_s = float(t_s)
             self.blocks += int(out.sum())
         return out
 
+    def schedule(self, sched, t_s: float, held: np.ndarray, felt: np.ndarray,  # noqa: ANN001, ANN201
+                 height_m: np.ndarray, base_speed_mps: float = 0.0):
+        """The contact schedule (controller.gait.ContactScheduler) at t_s [s], with the
+        held-back legs (4,) bool queued and stepped one at a time.
+
+        felt: (4,) bool, wheels the estimator feels down; height_m: (4,) each wheel's
+        lowest rim point along the terrain normal [m] (any common origin);
+        base_speed_mps: the base's speed along the heading [m/s] (a step starts only
+        once it is below ``start_below_mps``).
+        """
+        p = self.params
+        h = np.asarray(height_m, dtype=float)
+        for leg in np.flatnonzero(held).tolist():
+            if leg != self.leg and leg not in self.queue:
+                self.queue.append(leg)
+        if self.leg is not None:
+            i = self.leg
+            since = t_s - self._t_lift
+            rise = float(h[i] - self._h0)
+            down = bool(felt[i])
+            landed_early = since > 0.5 * p.step_swing_s and down and rise > p.rise_m
+            ended = since >= p.step_swing_s + 0.05 and (down or since >= p.step_swing_s + 0.3)
+            if landed_early or ended:
+                if since < p.step_swing_s:
+                    sched = sched.all_down(t_s)
+                self.steps.append((i, self._t_lift, rise))
+                self.leg = None
+                j = PARTNER[i]
+                if down and rise > p.rise_m:
+                    if h[j] < h[i] - p.rise_m and j not in self.queue:
+                        self.queue.append(j)
+                elif self._tries[i] < p.retries:
+                    self._tries[i] += 1
+                    self.queue.insert(0, i)
+        if self.leg is None and self.queue and self._base_gait is None:
+            g = sched.segment_at(t_s).gait
+            if not g.is_drive and not g.name.startswith("step_"):
+                # All four down at the next instant with no leg mid-swing while the base
+                # slows down (measured: trotting on, the base braked on two legs, one of
+                # them at the riser, and fell).
+                self._base_gait = g
+                sched = sched.switch(_HOLD, t_s)
+        if self.leg is None and self.queue and abs(base_speed_mps) < p.start_below_mps:
+            self.leg = self.queue.pop(0)
+            sched = sched.single_step(self.leg, t_s, p.step_swing_s)
+            self._t_lift = sched.segments[-1].start_s
+            self._h0 = float(h[self.leg])
+        elif self.leg is None and not self.queue and self._base_gait is not None:
+            sched = sched.switch(self._base_gait, t_s)
+            self._base_gait = None
+        return sched
+
     def speed_cap(self, t_s: float) -> float | None:
         """The cap on the base's reference speed [m/s] at sim time t_s [s] (None: none)."""
         p = self.params
-        if p.slow_mps < 0.0 or t_s - self.last_block_s > p.slow_for_s:
+        if p.slow_mps < 0.0 or not self.stepping(t_s):
             return None
         return p.slow_mps
 
-    def step_gait(self, gait, t_s: float):  # noqa: ANN001, ANN201 - controller.gait.Gait
-        """The gait to switch to at t_s [s] (None: keep ``gait``): while stepping, the
-        gait's stride stretched to ``step_cycle_s`` (longer swings: a wheel has to rise
-        over the riser, then move on over it, before it comes down); the original gait
-        again after."""
-        import dataclasses
-
-        p = self.params
-        if gait.is_drive or p.step_cycle_s <= 0.0:
-            return None
-        if self._base_gait is None:
-            self._base_gait = gait
-        from controller.gait import gait_by_name
-
-        walk = gait_by_name(p.step_gait)
-        want = (dataclasses.replace(walk, cycle_s=p.step_cycle_s)
-                if self.stepping(t_s) else self._base_gait)
-        return None if want == gait else want
-
-    def stepping(self, t_s: float) -> bool:
-        """Whether sim time t_s [s] lies within ``high_for_s`` of the last held-back wheel."""
-        return t_s - self.last_block_s <= self.params.high_for_s
+    def stepping(self, t_s: float) -> bool:  # noqa: ARG002 - the state is the queue
+        """Whether legs step (one in the air or queued) at sim time t_s [s]."""
+        return self.leg is not None or bool(self.queue)
 
     def apex(self, t_s: float, nominal_apex_m: float) -> np.ndarray:
-        """(4,) swing apex per leg [m] at sim time t_s [s]."""
-        return np.full(4, self.params.high_apex_m if self.stepping(t_s) else nominal_apex_m)
+        """(4,) swing apex per leg [m] at sim time t_s [s]: high for the stepping leg."""
+        out = np.full(4, float(nominal_apex_m))
+        if self.leg is not None:
+            out[self.leg] = self.params.high_apex_m
+        return out
 
 
-__all__ = ["StepReflex", "StepReflexParams"]
+__all__ = ["PARTNER", "StepReflex", "StepReflexParams"]

@@ -32,6 +32,8 @@ from .library import N_LEGS, PHASE_EPS, Gait, wrap_phase
 # All legs in contact while a switch waits for the landed legs' minimum stance.
 TRANSITION = Gait("transition", 1.0, (0.0, 0.0, 0.0, 0.0), (1.0, 1.0, 1.0, 1.0))
 DEFAULT_MIN_STANCE_S = 0.1
+#: How long all four legs stay down after a single step (until the next switch) [s].
+SINGLE_STEP_HOLD_S = 100.0
 
 
 @dataclass(frozen=True)
@@ -307,6 +309,38 @@ class ContactScheduler:
         if t_sw <= kept[-1].start_s:
             kept = kept[:-1]
         return self._with_segments((*kept, GaitSegment(t_sw, g, t_sw - s_new * g.cycle_s)))
+
+
+    def single_step(self, leg: int, t_s: float, swing_s: float) -> ContactScheduler:
+        """One swing of ``leg`` alone, of ``swing_s`` [s], from the next safe instant at or
+        after t_s [s] (:meth:`next_safe_switch_s`: no leg mid-swing); every other leg stays
+        down, and after the swing all four stay down until the next switch (a blind step
+        onto an obstacle: the other three wheels hold the robot while one steps).
+
+        A switch not yet reached at t_s is superseded. ``self`` is unchanged.
+        """
+        if not 0 <= leg < N_LEGS:
+            raise ConfigError(f"leg={leg}: must lie in [0, {N_LEGS})")
+        if not (math.isfinite(swing_s) and swing_s > 0.0):
+            raise ConfigError(f"swing_s={swing_s!r}: must be finite and > 0")
+        t_sw = self.next_safe_switch_s(t_s)
+        duty = [1.0] * N_LEGS
+        cycle = swing_s + SINGLE_STEP_HOLD_S
+        duty[leg] = SINGLE_STEP_HOLD_S / cycle
+        gait = Gait(f"step_{('LF', 'RF', 'LH', 'RH')[leg]}", cycle, (0.0, 0.0, 0.0, 0.0),
+                    tuple(duty))
+        kept = self._segments[: self._index(t_s) + 1]
+        if t_sw <= kept[-1].start_s:
+            kept = kept[:-1]
+        return self._with_segments((*kept, GaitSegment(t_sw, gait, t_sw)))
+
+    def all_down(self, t_s: float) -> ContactScheduler:
+        """Every leg on the ground from t_s [s] on, cutting a swing in progress short (a
+        stepping wheel that has come down early, on an obstacle); ``self`` is unchanged."""
+        kept = self._segments[: self._index(t_s) + 1]
+        if t_s <= kept[-1].start_s:
+            kept = kept[:-1]
+        return self._with_segments((*kept, GaitSegment(float(t_s), TRANSITION, float(t_s))))
 
 
 def _entry_phase(new: Gait, since_touchdown_s: np.ndarray, min_stance_s: float) -> tuple[float, float]:

@@ -1,0 +1,150 @@
+"""In-process replica of a launched MPC mission (ideal actuators), for fast diagnosis.
+
+Plant + LocomotionCore + PlannerCore in the launched run's lockstep order: the
+planner plans from the loop's state of tick k (k % period == 0) and its plan, through
+the wire message, is used from tick k + latency; the joint command of tick k acts on
+the plant over tick k + 1. The plant's generator is derived from the seed as the
+plant node derives its own. Ground truth is only read for the diagnosis log.
+
+    .venv/bin/python -m benchmarks.step_up_replica --seeds 0 1 2 3 [--set planner.x=y]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import yaml
+
+from controller.loop_shell import core_from_mission, state_message
+from mission.config import builtin_missions
+from planner.node import PlannerCore
+from planner.plan_message import from_message, to_message
+from robot_sim.config import PlantConfig
+from robot_sim.plant import JointTargets, Plant
+from rwlink.config import from_dict
+
+
+def _set(d: dict, dotted: str, value) -> None:  # noqa: ANN001
+    *path, last = dotted.split(".")
+    for p in path:
+        d = d.setdefault(p, {})
+    d[last] = value
+
+
+def mission_dict(name: str, seed: int, sets: list[str] = ()) -> dict:
+    data = yaml.safe_load(builtin_missions()[name].read_text())
+    data["seed"] = seed
+    for s in sets:
+        k, v = s.split("=", 1)
+        _set(data, k, yaml.safe_load(v))
+    return data
+
+
+def spin(dq: np.ndarray, omega_B: np.ndarray) -> np.ndarray:
+    """(4,) wheel spin rate about the lateral axis, W-ish [rad/s] (diagnosis)."""
+    d = np.asarray(dq).reshape(4, 4)
+    return d[:, 1] + d[:, 2] + d[:, 3] + omega_B[1]
+
+
+def plant_rng(seed: int) -> np.random.Generator:
+    salt = int.from_bytes(b"plant".ljust(8, b"\0"), "little")
+    return np.random.default_rng([seed, salt, 0])
+
+
+def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None) -> dict:
+    from controller.wbc import DriveLimits  # noqa: F401  (import order as in the nodes)
+    from mission.config import ControllerConfig, PlannerConfig
+
+    pcfg = from_dict(PlantConfig, mission.get("plant"), "$.plant")
+    plant = Plant(pcfg, plant_rng(int(mission.get("seed", 0))))
+    core, ccfg = core_from_mission(mission)
+    plcfg = from_dict(PlannerConfig, mission.get("planner"), "$.planner")
+    ctl = from_dict(ControllerConfig, mission.get("controller"), "$.controller")
+    planner = PlannerCore(plcfg, ctl.locomotion.limits, pcfg.tick_s)
+    dt = pcfg.tick_s
+    ticks = int(round(float(until_s or mission.get("duration_s", 10.0)) / dt))
+    pending: dict[int, object] = {}
+    targets = JointTargets.zero()
+    fall_t = None
+    falls = 0
+    was_fallen = False
+    solve_ms = []
+    x_at = []
+    t_wall = time.perf_counter()
+    import mujoco
+    wheel_ids = [mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_BODY, f"{leg}_WHEEL_L")
+                 for leg in ("LF", "RF", "LH", "RH")]
+    log_k = int(round(log_every_s / dt)) if log_every_s > 0 else 0
+    last_stalls = 0
+    for k in range(ticks):
+        t = k * dt
+        s = plant.sense()
+        if plcfg.enabled and k in pending:
+            core.use_plan(from_message(pending.pop(k)))
+        o = core.step(t, dt, s.imu_accel_mps2, s.imu_gyro_radps, s.joint_pos_rad,
+                      s.joint_vel_radps, s.joint_tau_nm)
+        if plcfg.enabled and k % plcfg.period_ticks == 0:
+            msg = state_message(o, k, t, core.unusable_steps, 0.0, s.joint_pos_rad,
+                                s.joint_vel_radps)
+            c0 = time.perf_counter()
+            plan = planner.plan(msg)
+            solve_ms.append((time.perf_counter() - c0) * 1e3)
+            pending[k + plcfg.latency_ticks] = to_message(plan, k + plcfg.latency_ticks, k,
+                                                          solve_ms[-1])
+        if getattr(core, "stalls", 0) != last_stalls:
+            if last_stalls == 0 or log_k:
+                print(f"stall felt by the loop at t={t:.4f}", flush=True)
+            last_stalls = core.stalls
+        plant.step(targets)
+        targets = JointTargets(o.q_des, o.dq_des, o.tau_ff, o.kp, o.kd)
+        tr = plant.truth()
+        x_at.append((t, float(tr.base_pos_m[0])))
+        fallen = plant.fallen(tr)
+        if fallen and not was_fallen:
+            falls += 1
+            if fall_t is None:
+                fall_t = t
+        was_fallen = fallen
+        if log_k and k % log_k == 0:
+            wz = np.array([plant.data.xpos[i] for i in wheel_ids])[:, [0, 2]]
+            w_, x_, y_, z_ = tr.base_quat_wxyz
+            pitch = np.degrees(np.arcsin(np.clip(2 * (w_ * y_ - z_ * x_), -1, 1)))
+            print(f"t={t:5.2f} x={tr.base_pos_m[0]:5.2f} z={tr.base_pos_m[2]:4.2f} p={pitch:5.1f} "
+                  f"n={np.round(o.estimate.terrain_normal[:2], 2).tolist()} vx={tr.base_linvel_mps[0]:5.2f} evx={o.estimate.base_linvel_mps[0]:5.2f} est={np.asarray(o.estimate.contact, int)} "
+                  f"plan={np.asarray(o.contact_plan, int)} truth={np.asarray(tr.wheel_contact, int)} "
+                  f"{'' if wz is None else np.round(wz, 2).tolist()} {o.wbc_status} "
+                  f"spin={np.round(spin(s.joint_vel_radps, tr.base_angvel_radps), 1).tolist()}"
+                  + ("" if planner.scheduler is None else
+                     f" sched={planner.scheduler.at(t).contact.astype(int)}")
+                  + ("" if planner.reflex is None else
+                     f" leg={planner.reflex.leg} q={planner.reflex.queue}"),
+                  flush=True)
+        if fall_t is not None and t > fall_t + 0.3:
+            break
+    xs = np.array(x_at)
+    over = (xs[:, 1] > 1.5) & (xs[:, 1] < 3.5)
+    speed = float(np.ptp(xs[over, 1]) / np.ptp(xs[over, 0])) if over.sum() > 2 else float("nan")
+    return dict(fall_t=fall_t, falls=falls, x_end=float(xs[-1, 1]), t_end=float(xs[-1, 0]),
+                speed_over_step=speed, statuses=dict(planner.statuses),
+                solve_p50=float(np.percentile(solve_ms, 50)) if solve_ms else float("nan"),
+                wall_s=time.perf_counter() - t_wall)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--mission", default="step_up")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0])
+    ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--log", type=float, default=0.0)
+    ap.add_argument("--until", type=float, default=None)
+    a = ap.parse_args()
+    for seed in a.seeds:
+        r = run(mission_dict(a.mission, seed, a.set), a.log, a.until)
+        print(f"seed {seed}: " + " ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}"
+                                          for k, v in r.items()), flush=True)
+
+
+if __name__ == "__main__":
+    main()
