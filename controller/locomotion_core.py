@@ -77,7 +77,8 @@ class LocomotionParams:
     stall_brake_s [s] after it feels a grounded wheel stall (controller.stall: a wheel at
     a riser; the planner's step reflex then steps it; off by default);
     hold_own_reference: while the base is held so, the loop tracks its own base and
-    ground-leg references (``_held``) instead of the plan's (off by default);
+    ground-leg references (``_held``) instead of the plan's (off by default), and once
+    stopped moves the base over the three legs that stay down at shift_speed_mps [m/s];
     max_consecutive_failures: unusable WBC steps in a row that latch the fallback;
     limits: rate limits of the command."""
 
@@ -96,6 +97,7 @@ class LocomotionParams:
     stall_brake: bool = False
     stall_brake_s: float = 0.3
     hold_own_reference: bool = False
+    shift_speed_mps: float = 0.3
     step_normal: bool = False
     max_consecutive_failures: int = 10
 
@@ -267,7 +269,7 @@ class LocomotionCore:
                 self._brake_until_s = t_s + self.params.stall_brake_s
             if self.params.stop_while_stepping and (stepping or t_s < self._brake_until_s):
                 if self.params.hold_own_reference:
-                    ref = self._held(own, ref, planned, qp, vp, normal, dt_s)
+                    ref = self._held(own, ref, planned, qp, vp, normal, dt_s, mpc, t_s)
                 else:
                     ref = self._stopped_along_heading(ref, qp, vp, normal, dt_s)
             else:
@@ -338,7 +340,7 @@ class LocomotionCore:
         return bool(stalled.any())
 
     def _held(self, own: WbcReference, plan: WbcReference, planned: np.ndarray, qp: np.ndarray,
-              vp: np.ndarray, normal: np.ndarray, dt_s: float) -> WbcReference:
+              vp: np.ndarray, normal: np.ndarray, dt_s: float, mpc, t_s: float) -> WbcReference:  # noqa: ANN001
         """While the base stops for a step (hold_own_reference): the loop's own base
         reference (height and attitude over the estimated terrain, not the plan's: measured
         on step_up with the front wheels stopped at the riser, the plan's base rose at up to
@@ -355,11 +357,30 @@ class LocomotionCore:
         a = self.params.brake_mps2 if self._hold_v > 0.0 else 0.0
         self._hold_v = max(self._hold_v - self.params.brake_mps2 * dt_s, 0.0)
         self._hold_pos = self._hold_pos + self._hold_v * dt_s * h
+        shift_v = np.zeros(3)
+        if self._hold_v == 0.0 and self._hold_cp is not None:
+            # Stopped: the base moves over the support of the three legs that stay down
+            # while the fourth steps (measured: held centred, the CoM lay outside the
+            # triangle of the other three when a front wheel lifted, and the robot
+            # tipped towards it).
+            target = _support_centre(mpc, t_s, self._hold_cp + (self._hold_pos - self._hold_from))
+            if target is not None:
+                d = target - self._hold_pos[:2]
+                dist = float(np.linalg.norm(d))
+                if dist > 1e-4:
+                    step = min(dist, self.params.shift_speed_mps * dt_s)
+                    shift_v[:2] = d / dist * (step / dt_s)
+                    self._hold_pos = self._hold_pos + shift_v * dt_s
+                    self._hold_from = self._hold_from + shift_v * dt_s  # feet stay
 
         def along(v: np.ndarray, x: float) -> np.ndarray:
             return (v - (v @ h)[..., None] * h if v.ndim > 1 else v - (v @ h) * h) + x * h
 
-        base = own.base_pos_W + ((self._hold_pos - own.base_pos_W) @ h) * h
+        # The base waits where it stopped, at the height it had: the loop's own plan runs on
+        # with the command (measured: along a heading 10 deg off the base's it pulled the
+        # reference 0.2 m sideways), and its height follows the plane, which rises as a
+        # front wheel steps up.
+        base = self._hold_pos
         cp = self._tracker.contact_points(qp, n)
         # Each ground leg's contact point is held where it was when the hold began (or
         # where the leg came down), moving with the base as it brakes: measured, a
@@ -371,8 +392,7 @@ class LocomotionCore:
         cp = self._hold_cp + (self._hold_pos - self._hold_from)
         zero = np.zeros((4, 3))
         return dataclasses.replace(
-            own, base_pos_W=base, base_linvel_W=along(own.base_linvel_W, self._hold_v),
-            base_linacc_W=along(own.base_linacc_W, -a),
+            own, base_pos_W=base, base_linvel_W=self._hold_v * h + shift_v, base_linacc_W=-a * h,
             wheel_pos_W=plan.wheel_pos_W, wheel_vel_W=plan.wheel_vel_W, wheel_acc_W=plan.wheel_acc_W,
             contact_pos_W=cp, contact_vel_W=along(zero, self._hold_v),
             contact_acc_W=along(zero, -a), contact_force_W=None)
@@ -514,6 +534,21 @@ class LocomotionCore:
             vel[i] += s.vel_mps * n
             acc[i] += s.acc_mps2 * n
         return dataclasses.replace(ref, wheel_pos_W=pos, wheel_vel_W=vel, wheel_acc_W=acc)
+
+
+def _support_centre(mpc, t_s: float, contact_W: np.ndarray) -> np.ndarray | None:  # noqa: ANN001
+    """(2,) incentre [m] of the triangle of the three legs that stay down while the one
+    leg an MPC plan lifts next (from t_s on, in its horizon) steps; None unless exactly
+    one leg lifts in the horizon. contact_W: (4, 3) contact points, W."""
+    c = np.asarray(mpc.contact, dtype=bool)
+    times = mpc.t0_s + mpc.dt_s * np.arange(c.shape[0])
+    ahead = times >= t_s - mpc.dt_s
+    lifting = [i for i in range(4) if (~c[ahead, i]).any()]
+    if len(lifting) != 1:
+        return None
+    a, b, d = (np.asarray(contact_W)[j, :2] for j in range(4) if j != lifting[0])
+    la, lb, ld = np.linalg.norm(b - d), np.linalg.norm(a - d), np.linalg.norm(a - b)
+    return (la * a + lb * b + ld * d) / (la + lb + ld)
 
 
 def _time_to_liftoff(mpc, t_s: float) -> np.ndarray:  # noqa: ANN001 - planner.mpc.MpcPlan

@@ -56,6 +56,8 @@ class StepReflexParams:
     start_below_mps: a step starts only once the base has slowed below this [m/s]
     (measured: braking from 1 m/s on three legs, the fourth stepping and one of the
     three pinned at the riser, the WBC did not slow the base below 0.55 m/s);
+    shift_s: a step lifts off this long [s] after it is scheduled, all four wheels down
+    meanwhile (the loop moves the base over the three that stay down);
     slow_mps: the base's reference speed cap while legs step [m/s] (< 0: no cap);
     brake_weight_scale: factor on the MPC's forward-velocity weight while the speed is
     capped; defect_iterations: the MPC's ``SolverSettings.defect_iterations`` with the
@@ -67,6 +69,7 @@ class StepReflexParams:
     rise_m: float = 0.12
     retries: int = 0
     start_below_mps: float = 0.15
+    shift_s: float = 0.5
     slow_mps: float = 0.0
     brake_weight_scale: float = 30.0
     defect_iterations: int = 2
@@ -174,7 +177,7 @@ class StepReflex:
                 sched = sched.switch(_HOLD, t_s)
         if self.leg is None and self.queue and abs(base_speed_mps) < p.start_below_mps:
             self.leg = self.queue.pop(0)
-            sched = sched.single_step(self.leg, t_s, p.step_swing_s)
+            sched = sched.single_step(self.leg, t_s + p.shift_s, p.step_swing_s)
             self._t_lift = sched.segments[-1].start_s
             self._h0 = float(h[self.leg])
         elif self.leg is None and not self.queue and self._base_gait is not None:
