@@ -78,7 +78,8 @@ class LocomotionParams:
     a riser; the planner's step reflex then steps it; off by default);
     hold_own_reference: while the base is held so, the loop tracks its own base and
     ground-leg references (``_held``) instead of the plan's (off by default), and once
-    stopped moves the base over the three legs that stay down at shift_speed_mps [m/s];
+    stopped moves the base over the three legs that stay down at shift_speed_mps [m/s],
+    support_margin_m [m] inside their triangle;
     max_consecutive_failures: unusable WBC steps in a row that latch the fallback;
     limits: rate limits of the command."""
 
@@ -98,6 +99,7 @@ class LocomotionParams:
     stall_brake_s: float = 0.3
     hold_own_reference: bool = False
     shift_speed_mps: float = 0.3
+    support_margin_m: float = 0.06
     step_normal: bool = False
     max_consecutive_failures: int = 10
 
@@ -194,6 +196,9 @@ class LocomotionCore:
         self._advanced = np.zeros(4, dtype=bool)  # stepping swing over the edge
         self._hold_pos: np.ndarray | None = None  # where the base waits while legs step, W [m]
         self._hold_v = 0.0  # its speed along the heading while it brakes [m/s]
+        self._shift_to: np.ndarray | None = None  # (2,) where the base waits for a step, W
+        self._shift_leg: int | None = None
+        self._step_n: np.ndarray | None = None  # terrain normal held across a step, W
         self._hold_cp: np.ndarray | None = None  # (4, 3) held contact points, W [m]
         self._hold_from = np.zeros(3)
         self._brake_until_s = -math.inf  # a wheel stalled: the base stops until then [s]
@@ -231,11 +236,20 @@ class LocomotionCore:
         else:
             est = self.estimator.step(t_s, dt_s, accel, gyro, q, dq, tau)
         t1 = clock()
-        if self.params.step_normal and est.step_normal is not None:
+        if self.params.step_normal:
             # Straddling a step: the terrain normal from before it (the plane through both
             # levels' contact points is tilted: measured after a front wheel stepped onto
-            # 0.20 m, 20 deg, and the robot pitched after it and rolled off the step).
-            est = dataclasses.replace(est, terrain_normal=est.step_normal)
+            # 0.20 m, 20 deg, and the robot pitched after it and rolled off the step). Held
+            # until the plane is back within 3 deg of it (the estimator lets go after
+            # step_timeout_s: stepping up leg by leg took longer, and at 8.4 s the plane's
+            # 11 deg pitched the robot over).
+            if est.step_normal is not None:
+                self._step_n = est.step_normal
+            if self._step_n is not None:
+                if est.step_normal is None and float(est.terrain_normal @ self._step_n) > _COS_3DEG:
+                    self._step_n = None
+                else:
+                    est = dataclasses.replace(est, terrain_normal=self._step_n)
         try:
             return self._control(t_s, dt_s, q, dq, est, teleop)
         finally:
@@ -273,7 +287,7 @@ class LocomotionCore:
                 else:
                     ref = self._stopped_along_heading(ref, qp, vp, normal, dt_s)
             else:
-                self._hold_pos = self._hold_cp = None
+                self._hold_pos = self._hold_cp = self._shift_to = self._shift_leg = None
             if stepping:
                 felt_now = np.asarray(est.contact, dtype=bool)
                 ref = self._with_stumble(ref, ~planned & felt_now & ~self._advanced, qp, normal)
@@ -363,7 +377,13 @@ class LocomotionCore:
             # while the fourth steps (measured: held centred, the CoM lay outside the
             # triangle of the other three when a front wheel lifted, and the robot
             # tipped towards it).
-            target = _support_centre(mpc, t_s, self._hold_cp + (self._hold_pos - self._hold_from))
+            leg = _next_step_leg(mpc, t_s)
+            if leg != self._shift_leg:  # chosen once per step, from where the base stands
+                self._shift_leg = leg
+                self._shift_to = None if leg is None else _support_centre(
+                    leg, self._hold_cp + (self._hold_pos - self._hold_from), self._hold_pos[:2],
+                    self.params.support_margin_m)
+            target = self._shift_to
             if target is not None:
                 d = target - self._hold_pos[:2]
                 dist = float(np.linalg.norm(d))
@@ -536,19 +556,46 @@ class LocomotionCore:
         return dataclasses.replace(ref, wheel_pos_W=pos, wheel_vel_W=vel, wheel_acc_W=acc)
 
 
-def _support_centre(mpc, t_s: float, contact_W: np.ndarray) -> np.ndarray | None:  # noqa: ANN001
-    """(2,) incentre [m] of the triangle of the three legs that stay down while the one
-    leg an MPC plan lifts next (from t_s on, in its horizon) steps; None unless exactly
-    one leg lifts in the horizon. contact_W: (4, 3) contact points, W."""
+_COS_3DEG = math.cos(math.radians(3.0))
+
+
+def _next_step_leg(mpc, t_s: float) -> int | None:  # noqa: ANN001 - planner.mpc.MpcPlan
+    """The one leg an MPC plan lifts from t_s on, in its horizon (None: none or several)."""
     c = np.asarray(mpc.contact, dtype=bool)
     times = mpc.t0_s + mpc.dt_s * np.arange(c.shape[0])
     ahead = times >= t_s - mpc.dt_s
     lifting = [i for i in range(4) if (~c[ahead, i]).any()]
-    if len(lifting) != 1:
-        return None
-    a, b, d = (np.asarray(contact_W)[j, :2] for j in range(4) if j != lifting[0])
+    return lifting[0] if len(lifting) == 1 else None
+
+
+def _support_centre(leg: int, contact_W: np.ndarray, base_xy: np.ndarray,
+                    margin_m: float) -> np.ndarray:
+    """(2,) where the base should stand [m] while ``leg`` steps: the point nearest to the
+    base, on the way to the incentre of the triangle of the three legs that stay down,
+    that lies ``margin_m`` inside it (or 0.8 of the inradius, if the triangle is
+    smaller). contact_W: (4, 3) contact points, W; base_xy (2,) [m]."""
+    tri = [np.asarray(contact_W)[j, :2] for j in range(4) if j != leg]
+    a, b, d = tri
     la, lb, ld = np.linalg.norm(b - d), np.linalg.norm(a - d), np.linalg.norm(a - b)
-    return (la * a + lb * b + ld * d) / (la + lb + ld)
+    inc = (la * a + lb * b + ld * d) / (la + lb + ld)
+
+    def inside(p: np.ndarray) -> float:  # distance to the nearest edge, < 0 outside
+        out = np.inf
+        for u, w in ((a, b), (b, d), (d, a)):
+            e = w - u
+            nrm = np.array([-e[1], e[0]]) / np.linalg.norm(e)
+            if nrm @ (inc - u) < 0.0:
+                nrm = -nrm
+            out = min(out, float(nrm @ (p - u)))
+        return out
+
+    want = min(margin_m, 0.8 * inside(inc))
+    base_xy = np.asarray(base_xy, dtype=float)
+    for lam in np.linspace(0.0, 1.0, 41):
+        p = base_xy + lam * (inc - base_xy)
+        if inside(p) >= want:
+            return p
+    return inc
 
 
 def _time_to_liftoff(mpc, t_s: float) -> np.ndarray:  # noqa: ANN001 - planner.mpc.MpcPlan

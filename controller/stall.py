@@ -57,7 +57,7 @@ class StallParams:
     min_speed_mps: float = 0.6
     settle_s: float = 0.06
     persist_s: float = 0.02
-    stance_left_s: float = 0.1
+    stance_left_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.ratio < 1.0:

@@ -42,9 +42,10 @@ from rwlink.errors import ConfigError
 
 @dataclass(frozen=True)
 class StepReflexParams:
-    """stall: when a grounded wheel counts as held back (controller.stall; judged at the
-    planner's rate, so it must stall over two of its states; the wheel-contact lag
-    behind the base tried first gave false alarms on the hind legs while accelerating);
+    """stall: when a grounded wheel counts as held back (controller.stall, as the loop
+    judges it; at the planner's rate one state stalled over its period; the wheel-contact
+    lag behind the base tried first gave false alarms on the hind legs while
+    accelerating);
     high_apex_m: the apex of a stepping swing over the ground it left [m] (the riser
     plus margin);
     step_swing_s: duration of a stepping swing [s] (a trot's 0.34 s swing is too short
@@ -63,7 +64,7 @@ class StepReflexParams:
     capped; defect_iterations: the MPC's ``SolverSettings.defect_iterations`` with the
     reflex on."""
 
-    stall: StallParams = field(default_factory=lambda: StallParams(persist_s=0.03))
+    stall: StallParams = field(default_factory=StallParams)
     high_apex_m: float = 0.25
     step_swing_s: float = 0.8
     rise_m: float = 0.12
