@@ -104,6 +104,13 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None) -
         fallen = plant.fallen(tr)
         if fallen and not was_fallen:
             falls += 1
+            if log_k:
+                g = plant.data.contact.geom
+                names = {mujoco.mj_id2name(plant.model, mujoco.mjtObj.mjOBJ_GEOM, int(i))
+                         for i in g.ravel()}
+                pos = [np.round(plant.data.contact.pos[j], 2).tolist() for j in range(len(g))]
+                print(f"fall at t={t:.3f}: contacts {sorted(str(n) for n in names)} at {pos}",
+                      flush=True)
             if fall_t is None:
                 fall_t = t
         was_fallen = fallen

@@ -69,7 +69,8 @@ class LocomotionParams:
     forward; the height reference is kept, so it rises along the face (both only while
     the plan carries a swing apex, i.e. a step reflex is stepping);
     step_over_m: a stepping swing moves at least this far [m] along the heading beyond
-    its lift-off place before it comes down (onto the step);
+    its lift-off place before it comes down (onto the step; the wheel lifts off
+    stall_retreat_m behind the riser);
     stop_while_stepping: while the plan carries a swing apex the base reference is held
     where the base is along the heading (the MPC did not stop it: its plans kept the
     measured 1 m/s over their first interval, then went infeasible), braking there at
@@ -79,7 +80,8 @@ class LocomotionParams:
     hold_own_reference: while the base is held so, the loop tracks its own base and
     ground-leg references (``_held``) instead of the plan's (off by default), and once
     stopped moves the base over the three legs that stay down at shift_speed_mps [m/s],
-    support_margin_m [m] inside their triangle;
+    support_margin_m [m] inside their triangle, after the whole robot has rolled
+    stall_retreat_m [m] back off the riser;
     max_consecutive_failures: unusable WBC steps in a row that latch the fallback;
     limits: rate limits of the command."""
 
@@ -92,7 +94,7 @@ class LocomotionParams:
     terrain_tau_s: float = 0.2
     plan_stale_s: float = 0.1
     stumble_retreat_m: float = 0.03
-    step_over_m: float = 0.18
+    step_over_m: float = 0.28
     stop_while_stepping: bool = True
     brake_mps2: float = 3.0
     stall_brake: bool = False
@@ -100,6 +102,7 @@ class LocomotionParams:
     hold_own_reference: bool = False
     shift_speed_mps: float = 0.3
     support_margin_m: float = 0.06
+    stall_retreat_m: float = 0.08
     step_normal: bool = False
     max_consecutive_failures: int = 10
 
@@ -198,6 +201,8 @@ class LocomotionCore:
         self._hold_v = 0.0  # its speed along the heading while it brakes [m/s]
         self._shift_to: np.ndarray | None = None  # (2,) where the base waits for a step, W
         self._shift_leg: int | None = None
+        self._stalled_legs = np.zeros(4, dtype=bool)  # felt stalled since the hold began
+        self._backed_m = 0.0  # how far the held robot has rolled back off the riser [m]
         self._step_n: np.ndarray | None = None  # terrain normal held across a step, W
         self._hold_cp: np.ndarray | None = None  # (4, 3) held contact points, W [m]
         self._hold_from = np.zeros(3)
@@ -243,8 +248,8 @@ class LocomotionCore:
             # until the plane is back within 3 deg of it (the estimator lets go after
             # step_timeout_s: stepping up leg by leg took longer, and at 8.4 s the plane's
             # 11 deg pitched the robot over).
-            if est.step_normal is not None:
-                self._step_n = est.step_normal
+            if est.step_normal is not None and self._step_n is None:  # the first one: a
+                self._step_n = est.step_normal  # later step's is taken on the tilted plane
             if self._step_n is not None:
                 if est.step_normal is None and float(est.terrain_normal @ self._step_n) > _COS_3DEG:
                     self._step_n = None
@@ -288,6 +293,8 @@ class LocomotionCore:
                     ref = self._stopped_along_heading(ref, qp, vp, normal, dt_s)
             else:
                 self._hold_pos = self._hold_cp = self._shift_to = self._shift_leg = None
+                self._stalled_legs[:] = False
+                self._backed_m = 0.0
             if stepping:
                 felt_now = np.asarray(est.contact, dtype=bool)
                 ref = self._with_stumble(ref, ~planned & felt_now & ~self._advanced, qp, normal)
@@ -351,6 +358,7 @@ class LocomotionCore:
         stalled = self._stall.update(dt_s, rolling, float(est.base_linvel_mps @ h), grounded,
                                      est.contact_force_n, h, n, to_liftoff_s)
         self.stalls += int(stalled.any())
+        self._stalled_legs |= stalled
         return bool(stalled.any())
 
     def _held(self, own: WbcReference, plan: WbcReference, planned: np.ndarray, qp: np.ndarray,
@@ -372,7 +380,16 @@ class LocomotionCore:
         self._hold_v = max(self._hold_v - self.params.brake_mps2 * dt_s, 0.0)
         self._hold_pos = self._hold_pos + self._hold_v * dt_s * h
         shift_v = np.zeros(3)
-        if self._hold_v == 0.0 and self._hold_cp is not None:
+        if self._hold_v == 0.0 and self._backed_m < self.params.stall_retreat_m:
+            # Stopped: first the whole robot rolls back off the riser (measured: a hind wheel
+            # pressed against it, the body pitched up by the front pair on the step, the
+            # hind shank leant over the edge and met it, a fall).
+            step = min(self.params.stall_retreat_m - self._backed_m,
+                       self.params.shift_speed_mps * dt_s)
+            self._backed_m += step
+            shift_v = -h * (step / dt_s)
+            self._hold_pos = self._hold_pos + shift_v * dt_s
+        elif self._hold_v == 0.0 and self._hold_cp is not None:
             # Stopped: the base moves over the support of the three legs that stay down
             # while the fourth steps (measured: held centred, the CoM lay outside the
             # triangle of the other three when a front wheel lifted, and the robot
@@ -380,9 +397,15 @@ class LocomotionCore:
             leg = _next_step_leg(mpc, t_s)
             if leg != self._shift_leg:  # chosen once per step, from where the base stands
                 self._shift_leg = leg
+                held_cp = self._hold_cp + (self._hold_pos - self._hold_from)
+                if leg is not None:
+                    # From where the base stands with the stepping leg at its nominal place
+                    # along the heading (measured: a hind wheel at the riser with the base
+                    # 0.12 m ahead of that, the shank leant over the edge and met it).
+                    lead = (held_cp[leg] - self._hold_pos) @ h - self.geometry.contact_offsets_P[leg, 0]
+                    start = (self._hold_pos + lead * h)[:2]
                 self._shift_to = None if leg is None else _support_centre(
-                    leg, self._hold_cp + (self._hold_pos - self._hold_from), self._hold_pos[:2],
-                    self.params.support_margin_m)
+                    leg, held_cp, start, self.params.support_margin_m)
             target = self._shift_to
             if target is not None:
                 d = target - self._hold_pos[:2]
@@ -570,10 +593,10 @@ def _next_step_leg(mpc, t_s: float) -> int | None:  # noqa: ANN001 - planner.mpc
 
 def _support_centre(leg: int, contact_W: np.ndarray, base_xy: np.ndarray,
                     margin_m: float) -> np.ndarray:
-    """(2,) where the base should stand [m] while ``leg`` steps: the point nearest to the
-    base, on the way to the incentre of the triangle of the three legs that stay down,
-    that lies ``margin_m`` inside it (or 0.8 of the inradius, if the triangle is
-    smaller). contact_W: (4, 3) contact points, W; base_xy (2,) [m]."""
+    """(2,) where the base should stand [m] while ``leg`` steps: the point nearest to
+    ``base_xy`` (2,) [m] that lies ``margin_m`` inside the triangle of the three legs
+    that stay down (or 0.8 of the inradius, if the triangle is smaller). contact_W:
+    (4, 3) contact points, W."""
     tri = [np.asarray(contact_W)[j, :2] for j in range(4) if j != leg]
     a, b, d = tri
     la, lb, ld = np.linalg.norm(b - d), np.linalg.norm(a - d), np.linalg.norm(a - b)
@@ -591,11 +614,27 @@ def _support_centre(leg: int, contact_W: np.ndarray, base_xy: np.ndarray,
 
     want = min(margin_m, 0.8 * inside(inc))
     base_xy = np.asarray(base_xy, dtype=float)
-    for lam in np.linspace(0.0, 1.0, 41):
-        p = base_xy + lam * (inc - base_xy)
-        if inside(p) >= want:
-            return p
-    return inc
+    if inside(base_xy) >= want:
+        return base_xy
+    # The nearest point of the triangle shrunk by ``want``: on one of its edges or at one
+    # of its corners (each the start projected onto an edge's inward-shifted line).
+    best, best_d = inc, float(np.linalg.norm(inc - base_xy))
+    for u, w in ((a, b), (b, d), (d, a)):
+        e = w - u
+        nrm = np.array([-e[1], e[0]]) / np.linalg.norm(e)
+        if nrm @ (inc - u) < 0.0:
+            nrm = -nrm
+        u2 = u + want * nrm
+        t = float((base_xy - u2) @ e / (e @ e))
+        for q in (u2 + min(max(t, 0.0), 1.0) * e, u2 + t * e):
+            if inside(q) >= want - 1e-9 and np.linalg.norm(q - base_xy) < best_d:
+                best, best_d = q, float(np.linalg.norm(q - base_xy))
+    for lam in np.linspace(0.0, 1.0, 41):  # the corners of the shrunk triangle, roughly
+        q = inc + lam * (np.array([a, b, d]) - inc)
+        for qq in q:
+            if inside(qq) >= want - 1e-9 and np.linalg.norm(qq - base_xy) < best_d:
+                best, best_d = qq, float(np.linalg.norm(qq - base_xy))
+    return best
 
 
 def _time_to_liftoff(mpc, t_s: float) -> np.ndarray:  # noqa: ANN001 - planner.mpc.MpcPlan
