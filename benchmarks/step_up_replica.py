@@ -53,7 +53,8 @@ def plant_rng(seed: int) -> np.random.Generator:
     return np.random.default_rng([seed, salt, 0])
 
 
-def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None) -> dict:
+def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
+        can: bool = False) -> dict:
     from controller.wbc import DriveLimits  # noqa: F401  (import order as in the nodes)
     from mission.config import ControllerConfig, PlannerConfig
 
@@ -78,16 +79,34 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None) -
                  for leg in ("LF", "RF", "LH", "RH")]
     log_k = int(round(log_every_s / dt)) if log_every_s > 0 else 0
     last_stalls = 0
+    drives = None
+    if can:  # the CAN path in process: drive emulators and master (tests/emulated_harness)
+        import sys
+        from pathlib import Path
+
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+        from emulated_harness import InProcessDrives
+
+        drives = InProcessDrives(plant, np.random.default_rng([int(mission.get("seed", 0)), 7]))
+        drives.bring_up()
+    outs = None
     for k in range(ticks):
         t = k * dt
         s = plant.sense()
+        jq, jdq, jtau = s.joint_pos_rad, s.joint_vel_radps, s.joint_tau_nm
+        if drives is not None:  # as InProcessDrives.run: STATE(k), then the loop
+            tr0 = plant.truth()
+            for i, dcore in enumerate(drives.cores.values()):
+                j = slice(4 * i, 4 * i + 4)
+                dcore.begin_tick(t, tr0.joint_pos_rad[j], tr0.joint_vel_radps[j], (k - 1) & 0xFF)
+            drives._to_master(k & 0xFF, t)
+            outs = [dcore.finish_tick() for dcore in drives.cores.values()]
+            jq, jdq, jtau = drives.master.joint_state()
         if plcfg.enabled and k in pending:
             core.use_plan(from_message(pending.pop(k)))
-        o = core.step(t, dt, s.imu_accel_mps2, s.imu_gyro_radps, s.joint_pos_rad,
-                      s.joint_vel_radps, s.joint_tau_nm)
+        o = core.step(t, dt, s.imu_accel_mps2, s.imu_gyro_radps, jq, jdq, jtau)
         if plcfg.enabled and k % plcfg.period_ticks == 0:
-            msg = state_message(o, k, t, core.unusable_steps, 0.0, s.joint_pos_rad,
-                                s.joint_vel_radps)
+            msg = state_message(o, k, t, core.unusable_steps, 0.0, jq, jdq)
             c0 = time.perf_counter()
             plan = planner.plan(msg)
             solve_ms.append((time.perf_counter() - c0) * 1e3)
@@ -97,8 +116,13 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None) -
             if last_stalls == 0 or log_k:
                 print(f"stall felt by the loop at t={t:.4f}", flush=True)
             last_stalls = core.stalls
-        plant.step(targets)
-        targets = JointTargets(o.q_des, o.dq_des, o.tau_ff, o.kp, o.kd)
+        if drives is not None:
+            drives._to_drives(k & 0xFF, "JOINT_PD", o.q_des, o.dq_des, o.tau_ff, o.kp, o.kd, t)
+            plant.step(JointTargets(*(np.concatenate([getattr(x, f) for x in outs])
+                                      for f in ("q_des", "dq_des", "tau_ff", "kp", "kd"))))
+        else:
+            plant.step(targets)
+            targets = JointTargets(o.q_des, o.dq_des, o.tau_ff, o.kp, o.kd)
         tr = plant.truth()
         x_at.append((t, float(tr.base_pos_m[0])))
         fallen = plant.fallen(tr)
@@ -122,7 +146,7 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None) -
                   f"n={np.round(o.estimate.terrain_normal[:2], 2).tolist()} vx={tr.base_linvel_mps[0]:5.2f} evx={o.estimate.base_linvel_mps[0]:5.2f} est={np.asarray(o.estimate.contact, int)} "
                   f"plan={np.asarray(o.contact_plan, int)} truth={np.asarray(tr.wheel_contact, int)} "
                   f"{'' if wz is None else np.round(wz, 2).tolist()} {o.wbc_status} "
-                  f"spin={np.round(spin(s.joint_vel_radps, tr.base_angvel_radps), 1).tolist()}"
+                  f"spin={np.round(spin(jdq, tr.base_angvel_radps), 1).tolist()}"
                   + ("" if planner.scheduler is None else
                      f" sched={planner.scheduler.at(t).contact.astype(int)}")
                   + ("" if planner.reflex is None else
@@ -146,9 +170,10 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--log", type=float, default=0.0)
     ap.add_argument("--until", type=float, default=None)
+    ap.add_argument("--can", action="store_true", help="emulated drives on in-process CAN")
     a = ap.parse_args()
     for seed in a.seeds:
-        r = run(mission_dict(a.mission, seed, a.set), a.log, a.until)
+        r = run(mission_dict(a.mission, seed, a.set), a.log, a.until, a.can)
         print(f"seed {seed}: " + " ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}"
                                           for k, v in r.items()), flush=True)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -266,3 +267,35 @@ def test_lift_early_respects_the_minimum_stance_of_the_lifting_legs() -> None:
     # at 0.345 LF+RH have just landed (0.34): at the safe instant 0.345 they have stood
     # 5 ms, less than 0.2 s: no change
     assert sched.lift_early(LF, 0.345) is sched
+
+
+# --- single_step / all_down (the blind step reflex: one leg steps while three stand) ---
+
+
+def test_single_step_swings_one_leg_from_the_next_safe_instant_then_holds_all_down() -> None:
+    sched = ContactScheduler(GAITS["trot"], 0.0)
+    t = 0.1  # LF and RH mid-swing: the step waits for them to land
+    t_safe = sched.next_safe_switch_s(t)
+    step = sched.single_step(RF, t, 0.8)
+    assert step.segments[-1].start_s == pytest.approx(t_safe)
+    assert not step.at(t_safe - 0.01).contact[LF]  # the trot's swing is not cut
+    for s in (0.01, 0.4, 0.79):
+        c = step.at(t_safe + s).contact
+        assert c.tolist() == [True, False, True, True]
+    assert step.at(t_safe + 0.81).contact.all() and step.at(t_safe + 50.0).contact.all()
+    assert step.segment_at(t_safe).gait.swing_duration_s[RF] == pytest.approx(0.8)
+
+
+def test_all_down_cuts_a_swing_short() -> None:
+    sched = ContactScheduler(GAITS["drive"], 0.0).single_step(LF, 1.0, 0.8)
+    assert not sched.at(1.3).contact[LF]
+    down = sched.all_down(1.3)
+    assert down.at(1.3).contact.all() and down.at(1.5).contact.all()
+    assert not sched.at(1.5).contact[LF]  # self is unchanged
+
+
+@pytest.mark.parametrize("bad", [dict(leg=4, swing_s=0.5), dict(leg=0, swing_s=0.0),
+                                 dict(leg=0, swing_s=math.nan)])
+def test_single_step_arguments_are_checked(bad: dict) -> None:
+    with pytest.raises(ConfigError):
+        ContactScheduler(GAITS["drive"], 0.0).single_step(bad["leg"], 0.0, bad["swing_s"])

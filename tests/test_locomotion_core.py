@@ -111,19 +111,56 @@ def _ref(base_x: float = 1.0, v: float = 1.0) -> WbcReference:
 
 
 def test_stopping_while_stepping_holds_the_base_along_the_heading_only():
-    """The plan moves with the base's lag along the heading (base, wheels, contacts), with
-    no velocity or acceleration along it; across the heading and along the normal the
-    base reference is unchanged."""
+    """Standing still when the legs begin to step, the plan moves with the base's lag along
+    the heading (base, wheels, contacts), with no velocity or acceleration along it;
+    across the heading and along the normal the base reference is unchanged."""
     core = LocomotionCore(load_description(), ImpedanceGains())
     qp = np.zeros(23)
     qp[:3], qp[6] = (0.8, 0.05, 0.58), 1.0  # base behind its reference, level, yaw 0
-    out = core._stopped_along_heading(_ref(), qp, np.array([0.0, 0.0, 1.0]))
+    out = core._stopped_along_heading(_ref(), qp, np.zeros(22), np.array([0.0, 0.0, 1.0]), 0.0025)
     assert np.allclose(out.base_pos_W, [0.8, 0.0, 0.6])
     assert np.allclose(out.base_linvel_W, [0.0, 0.1, 0.0])
     assert np.allclose(out.base_linacc_W, 0.0)
     assert np.allclose(out.wheel_pos_W, _ref().wheel_pos_W - [0.2, 0.0, 0.0])
     assert np.allclose(out.contact_pos_W, _ref().contact_pos_W - [0.2, 0.0, 0.0])
     assert np.allclose(out.contact_vel_W, 0.0) and np.allclose(out.wheel_vel_W, 0.0)
+
+
+def test_stopping_from_speed_brakes_at_the_set_deceleration():
+    """Driving at 1 m/s when the legs begin to step, the held reference brakes at
+    brake_mps2 from where the base is to a standstill 1 / (2 a) further on."""
+    core = LocomotionCore(load_description(), ImpedanceGains())
+    a, dt = core.params.brake_mps2, 0.0025
+    qp, vp = np.zeros(23), np.zeros(22)
+    qp[:3], qp[6], vp[0] = (0.8, 0.0, 0.6), 1.0, 1.0
+    n = np.array([0.0, 0.0, 1.0])
+    out = core._stopped_along_heading(_ref(), qp, vp, n, dt)
+    assert out.base_linvel_W[0] == pytest.approx(1.0 - a * dt)
+    assert out.base_linacc_W[0] == pytest.approx(-a)
+    for _ in range(int(1.0 / (a * dt)) + 10):
+        out = core._stopped_along_heading(_ref(), qp, vp, n, dt)
+    assert out.base_linvel_W[0] == 0.0 and out.base_linacc_W[0] == 0.0
+    assert out.base_pos_W[0] == pytest.approx(0.8 + 1.0 / (2 * a), abs=0.005)
+
+
+def test_the_base_waits_inside_the_triangle_of_the_three_legs_that_stay_down():
+    """While LF steps, the base stands support_margin_m inside the triangle RF-LH-RH, as
+    close as that allows to where it was asked to be; a place already inside is kept."""
+    from controller.locomotion_core import _support_centre
+
+    cp = np.array([[0.4, 0.3, 0.0], [0.4, -0.3, 0.0], [-0.4, 0.3, 0.0], [-0.4, -0.3, 0.0]])
+    p = _support_centre(0, cp, np.array([0.0, 0.0]), 0.06)
+    a, b, d = cp[1, :2], cp[2, :2], cp[3, :2]
+
+    def dist(q, u, w):  # distance of q from the line u-w
+        e = w - u
+        return abs(e[0] * (q[1] - u[1]) - e[1] * (q[0] - u[0])) / np.linalg.norm(e)
+
+    assert min(dist(p, a, b), dist(p, b, d), dist(p, d, a)) == pytest.approx(0.06, abs=1e-6)
+    assert p[0] < 0.0 and p[1] < 0.0  # moved away from LF, towards the others
+    assert np.linalg.norm(p) < 0.1  # ... not to the incentre (-0.13, -0.1)
+    inside = np.array([-0.2, -0.1])
+    assert np.allclose(_support_centre(0, cp, inside, 0.06), inside)
 
 
 def test_plans_without_a_swing_apex_leave_the_references_alone():
