@@ -74,7 +74,7 @@ class LocomotionParams:
     stop_while_stepping: while the plan carries a swing apex the base reference is held
     where the base is along the heading (the MPC did not stop it: its plans kept the
     measured 1 m/s over their first interval, then went infeasible), braking there at
-    brake_mps2 [m/s^2]; stall_brake: the loop itself also stops the base so, for
+    brake_mps2 [m/s^2] (brake_hind_mps2 when a hind wheel stalled, see ``_held``); stall_brake: the loop itself also stops the base so, for
     stall_brake_s [s] after it feels a grounded wheel stall (controller.stall: a wheel at
     a riser; the planner's step reflex then steps it; off by default);
     hold_own_reference: while the base is held so, the loop tracks its own base and
@@ -96,7 +96,8 @@ class LocomotionParams:
     stumble_retreat_m: float = 0.03
     step_over_m: float = 0.28
     stop_while_stepping: bool = True
-    brake_mps2: float = 3.0
+    brake_mps2: float = 2.0
+    brake_hind_mps2: float = 4.0
     stall_brake: bool = False
     stall_brake_s: float = 0.3
     hold_own_reference: bool = False
@@ -104,6 +105,7 @@ class LocomotionParams:
     support_margin_m: float = 0.06
     stall_retreat_m: float = 0.08
     step_normal: bool = False
+    step_hold_s: float = 20.0
     max_consecutive_failures: int = 10
 
     limits: DriveLimits = field(default_factory=DriveLimits)
@@ -179,7 +181,14 @@ class LocomotionCore:
         self.start = start or StartPose2D()
         self.use_wbc = use_wbc
         self.hold = ImpedanceController(desc, gains)
-        self.estimator = StateEstimator(desc=desc)
+        est_params = None
+        if self.params.step_normal:  # the filter holds its normal across a whole step-up
+            from estimator.params import EstimatorParams
+
+            est_params = EstimatorParams.from_imu()
+            est_params = dataclasses.replace(est_params, terrain=dataclasses.replace(
+                est_params.terrain, step_timeout_s=self.params.step_hold_s))
+        self.estimator = StateEstimator(est_params, desc=desc)
         self.wbc = WholeBodyController(wbc, desc) if use_wbc else None
         self.geometry = StanceGeometry.from_description(desc, pin_model(desc.wheel))
         self.plan: PlanState | None = None
@@ -199,6 +208,7 @@ class LocomotionCore:
         self._advanced = np.zeros(4, dtype=bool)  # stepping swing over the edge
         self._hold_pos: np.ndarray | None = None  # where the base waits while legs step, W [m]
         self._hold_v = 0.0  # its speed along the heading while it brakes [m/s]
+        self._brake_a = 0.0  # its deceleration [m/s^2]
         self._shift_to: np.ndarray | None = None  # (2,) where the base waits for a step, W
         self._shift_leg: int | None = None
         self._stalled_legs = np.zeros(4, dtype=bool)  # felt stalled since the hold began
@@ -376,8 +386,14 @@ class LocomotionCore:
         h /= np.linalg.norm(h)
         if self._hold_pos is None:
             self._hold_pos, self._hold_v = qp[:3].copy(), max(float((R @ np.asarray(vp[:3])) @ h), 0.0)
-        a = self.params.brake_mps2 if self._hold_v > 0.0 else 0.0
-        self._hold_v = max(self._hold_v - self.params.brake_mps2 * dt_s, 0.0)
+            # A hind wheel stopped by the riser (the front pair up already): the front
+            # wheels carry the braking, harder (measured through CAN at 2 m/s^2, the base
+            # ran 0.27 m on and a hind shank met the edge); a front one: gentler (at 3 m/s^2
+            # through CAN the hind wheels were unloaded, slipped and the robot fell).
+            self._brake_a = (self.params.brake_hind_mps2 if self._stalled_legs[2:].any()
+                             else self.params.brake_mps2)
+        a = self._brake_a if self._hold_v > 0.0 else 0.0
+        self._hold_v = max(self._hold_v - self._brake_a * dt_s, 0.0)
         self._hold_pos = self._hold_pos + self._hold_v * dt_s * h
         shift_v = np.zeros(3)
         if self._hold_v == 0.0 and self._backed_m < self.params.stall_retreat_m:
