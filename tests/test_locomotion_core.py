@@ -10,6 +10,7 @@ import pytest
 from controller.command_profile import CommandProfile, Keyframe
 from controller.impedance import ImpedanceGains
 from controller.locomotion_core import LocomotionCore, LocomotionParams, pin_state
+from controller.wbc.references import WbcReference
 from robot_sim.config import PlantConfig
 from robot_sim.description import load_description
 from robot_sim.plant import JointTargets, Plant
@@ -97,3 +98,85 @@ def test_bad_parameters_are_rejected_naming_the_key():
         LocomotionParams(gait="gallop")
     with pytest.raises(ConfigError, match="stand_s"):
         LocomotionParams(stand_s=-1.0)
+
+
+def _ref(base_x: float = 1.0, v: float = 1.0) -> WbcReference:
+    z3, z43 = np.zeros(3), np.zeros((4, 3))
+    wheels = np.array([[base_x + 0.37, 0.3, 0.1], [base_x + 0.37, -0.3, 0.1],
+                       [base_x - 0.41, 0.3, 0.1], [base_x - 0.41, -0.3, 0.1]])
+    return WbcReference(np.array([base_x, 0.0, 0.6]), np.array([0.0, 0.0, 0.0, 1.0]),
+                        np.array([v, 0.1, 0.0]), z3, np.array([2.0, 0.0, 0.0]), z3,
+                        wheels, np.tile([v, 0.0, 0.0], (4, 1)), z43, wheels - [0, 0, 0.1],
+                        np.tile([v, 0.0, 0.0], (4, 1)), z43)
+
+
+def test_stopping_while_stepping_holds_the_base_along_the_heading_only():
+    """Standing still when the legs begin to step, the plan moves with the base's lag along
+    the heading (base, wheels, contacts), with no velocity or acceleration along it;
+    across the heading and along the normal the base reference is unchanged."""
+    core = LocomotionCore(load_description(), ImpedanceGains())
+    qp = np.zeros(23)
+    qp[:3], qp[6] = (0.8, 0.05, 0.58), 1.0  # base behind its reference, level, yaw 0
+    out = core._stopped_along_heading(_ref(), qp, np.zeros(22), np.array([0.0, 0.0, 1.0]), 0.0025)
+    assert np.allclose(out.base_pos_W, [0.8, 0.0, 0.6])
+    assert np.allclose(out.base_linvel_W, [0.0, 0.1, 0.0])
+    assert np.allclose(out.base_linacc_W, 0.0)
+    assert np.allclose(out.wheel_pos_W, _ref().wheel_pos_W - [0.2, 0.0, 0.0])
+    assert np.allclose(out.contact_pos_W, _ref().contact_pos_W - [0.2, 0.0, 0.0])
+    assert np.allclose(out.contact_vel_W, 0.0) and np.allclose(out.wheel_vel_W, 0.0)
+
+
+def test_stopping_from_speed_brakes_at_the_set_deceleration():
+    """Driving at 1 m/s when the legs begin to step, the held reference brakes at
+    brake_mps2 from where the base is to a standstill 1 / (2 a) further on."""
+    core = LocomotionCore(load_description(), ImpedanceGains())
+    a, dt = core.params.brake_mps2, 0.0025
+    qp, vp = np.zeros(23), np.zeros(22)
+    qp[:3], qp[6], vp[0] = (0.8, 0.0, 0.6), 1.0, 1.0
+    n = np.array([0.0, 0.0, 1.0])
+    out = core._stopped_along_heading(_ref(), qp, vp, n, dt)
+    assert out.base_linvel_W[0] == pytest.approx(1.0 - a * dt)
+    assert out.base_linacc_W[0] == pytest.approx(-a)
+    for _ in range(int(1.0 / (a * dt)) + 10):
+        out = core._stopped_along_heading(_ref(), qp, vp, n, dt)
+    assert out.base_linvel_W[0] == 0.0 and out.base_linacc_W[0] == 0.0
+    assert out.base_pos_W[0] == pytest.approx(0.8 + 1.0 / (2 * a), abs=0.005)
+
+
+def test_the_base_waits_inside_the_triangle_of_the_three_legs_that_stay_down():
+    """While LF steps, the base stands support_margin_m inside the triangle RF-LH-RH, as
+    close as that allows to where it was asked to be; a place already inside is kept."""
+    from controller.locomotion_core import _support_centre
+
+    cp = np.array([[0.4, 0.3, 0.0], [0.4, -0.3, 0.0], [-0.4, 0.3, 0.0], [-0.4, -0.3, 0.0]])
+    p = _support_centre(0, cp, np.array([0.0, 0.0]), 0.06)
+    a, b, d = cp[1, :2], cp[2, :2], cp[3, :2]
+
+    def dist(q, u, w):  # distance of q from the line u-w
+        e = w - u
+        return abs(e[0] * (q[1] - u[1]) - e[1] * (q[0] - u[0])) / np.linalg.norm(e)
+
+    assert min(dist(p, a, b), dist(p, b, d), dist(p, d, a)) == pytest.approx(0.06, abs=1e-6)
+    assert p[0] < 0.0 and p[1] < 0.0  # moved away from LF, towards the others
+    assert np.linalg.norm(p) < 0.1  # ... not to the incentre (-0.13, -0.1)
+    inside = np.array([-0.2, -0.1])
+    assert np.allclose(_support_centre(0, cp, inside, 0.06), inside)
+
+
+def test_plans_without_a_swing_apex_leave_the_references_alone():
+    """The stepping swing shapes only plans that carry an apex (a step reflex stepping)."""
+    core = LocomotionCore(load_description(), ImpedanceGains())
+    core.use_plan(object())  # any plan: builds the tracker
+    qp = np.zeros(23)
+    qp[2], qp[6] = 0.6, 1.0
+    qp[7:] = core.desc.q_stand_joints
+    ref = _ref()
+
+    class Plan:  # no swing_apex_m
+        pass
+
+    planned = np.array([False, True, True, False])
+    out = core._with_step_swing(ref, Plan(), 1.0, planned, np.ones(4, bool), qp,
+                                np.array([0.0, 0.0, 1.0]))
+    assert out is ref
+    assert np.isfinite(core._lift_t[[0, 3]]).all() and np.isnan(core._lift_t[[1, 2]]).all()
