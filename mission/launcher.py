@@ -247,7 +247,7 @@ class Launcher:
         plant = stats.get("plant", {})
         metrics = plant.get("plant_metrics", {})
         for k in ("sim_time_s", "ground_truth_digest", "distance_m", "mean_speed_mps",
-                  "max_speed_mps", "cot_mech", "falls"):
+                  "max_speed_mps", "cot_mech", "falls", "final_base_pos_m"):
             report[k] = metrics.get(k, plant.get(k))
         report["tracking"]["base_height_rmse_m"] = metrics.get("base_height_rmse_m")
         evaluation = plant.get("evaluation") or {}

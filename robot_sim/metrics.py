@@ -1,6 +1,6 @@
 """Run figures computed from ground truth (evaluation side; never fed back).
 
-Pure accumulation over ticks: distance and speeds of the base, the mechanical
+Pure accumulation over ticks: distance, speeds and final place of the base, the mechanical
 cost of transport (thesis eq. 2.5), base-height tracking, falls, and the
 ground-truth digest that makes lockstep runs comparable.
 """
@@ -34,6 +34,7 @@ class TruthMetrics:
         self._hash = hashlib.sha256()
         self.n = 0
         self._last_xy: np.ndarray | None = None
+        self._last_pos: np.ndarray | None = None  # where the base ended, W [m]
         self.distance_m = 0.0
         self.max_speed_mps = 0.0
         self._speed_sum = 0.0
@@ -66,6 +67,7 @@ class TruthMetrics:
         if self._last_xy is not None:
             self.distance_m += float(np.hypot(*(xy - self._last_xy)))
         self._last_xy = xy.copy()
+        self._last_pos = np.array(base_pos_m[:3], dtype=float)
         speed = float(np.linalg.norm(base_linvel_mps[:2]))
         self._speed_sum += speed
         self.max_speed_mps = max(self.max_speed_mps, speed)
@@ -108,4 +110,5 @@ class TruthMetrics:
             "cot_mech": self.cot_mech,
             "falls": self.falls,
             "base_height_rmse_m": self.base_height_rmse_m,
+            "final_base_pos_m": None if self._last_pos is None else self._last_pos.tolist(),
         }

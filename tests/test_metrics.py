@@ -67,6 +67,9 @@ def test_distance_and_speeds_straight_line():
     assert m.max_speed_mps == pytest.approx(1.0, rel=1e-12)
     s = m.summary()
     assert s["distance_m"] == m.distance_m and s["falls"] == 0
+    t_end = (n - 1) * TICK_S
+    assert s["final_base_pos_m"] == pytest.approx([0.6 * t_end, -0.8 * t_end, 0.5], abs=1e-12)
+    assert TruthMetrics(M_KG, TICK_S).summary()["final_base_pos_m"] is None
 
 
 def test_max_and_mean_speed_differ_for_a_speed_step():
