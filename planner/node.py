@@ -201,7 +201,6 @@ class GeneratedContacts:
                  dt_s: float) -> np.ndarray:
         import pinocchio as pin
 
-        from planner.gait_generation import plan_frame_offsets
         from robot_sim.description import wheel_contacts_pin
 
         pin.framesForwardKinematics(self.model, self.data, q)
