@@ -440,7 +440,7 @@ class LocomotionCore:
         # reference 0.2 m sideways), and its height follows the plane, which rises as a
         # front wheel steps up.
         base = self._hold_pos
-        cp = self._tracker.contact_points(qp, n)
+        cp = cp_now = self._tracker.contact_points(qp, n)
         # Each ground leg's contact point is held where it was when the hold began (or
         # where the leg came down), moving with the base as it brakes: measured, a
         # reference that followed the legs let the hind wheels roll 0.35 m under the body.
@@ -450,11 +450,22 @@ class LocomotionCore:
         self._hold_cp[air] = cp[air] - (self._hold_pos - self._hold_from)
         cp = self._hold_cp + (self._hold_pos - self._hold_from)
         zero = np.zeros((4, 3))
+        cp_vel, cp_acc = along(zero, self._hold_v), along(zero, -a)
+        # A ground leg that bounces off (felt in the air for a moment, see _with_reach) is
+        # a swing leg to the WBC and tracks its wheel reference: that is its own held
+        # place, not the plan's (measured through CAN, seed 2: LF, just landed on the step
+        # 0.19 m past the edge, bounced while the base shifted; tracking the plan's wheel,
+        # at the riser under the one terrain plane, pulled it back 0.2 m in 0.1 s and off
+        # the edge, and the robot rolled over when RF lifted).
+        g = np.asarray(planned, dtype=bool)
+        wheel_pos, wheel_vel = plan.wheel_pos_W.copy(), plan.wheel_vel_W.copy()
+        wheel_acc = plan.wheel_acc_W.copy()
+        wheel_pos[g] = self._tracker.wheel_centres(qp)[g] + (cp - cp_now)[g]
+        wheel_vel[g], wheel_acc[g] = cp_vel[g], cp_acc[g]
         return dataclasses.replace(
             own, base_pos_W=base, base_linvel_W=self._hold_v * h + shift_v, base_linacc_W=-a * h,
-            wheel_pos_W=plan.wheel_pos_W, wheel_vel_W=plan.wheel_vel_W, wheel_acc_W=plan.wheel_acc_W,
-            contact_pos_W=cp, contact_vel_W=along(zero, self._hold_v),
-            contact_acc_W=along(zero, -a), contact_force_W=None)
+            wheel_pos_W=wheel_pos, wheel_vel_W=wheel_vel, wheel_acc_W=wheel_acc,
+            contact_pos_W=cp, contact_vel_W=cp_vel, contact_acc_W=cp_acc, contact_force_W=None)
 
     def _stopped_along_heading(self, ref: WbcReference, qp: np.ndarray, vp: np.ndarray,
                                normal: np.ndarray, dt_s: float) -> WbcReference:

@@ -180,3 +180,26 @@ def test_plans_without_a_swing_apex_leave_the_references_alone():
                                 np.array([0.0, 0.0, 1.0]))
     assert out is ref
     assert np.isfinite(core._lift_t[[0, 3]]).all() and np.isnan(core._lift_t[[1, 2]]).all()
+
+
+def test_held_ground_legs_keep_their_own_wheel_reference_not_the_plans():
+    """While the base is held for a step (hold_own_reference), a leg planned on the ground
+    that bounces off is a swing leg to the WBC: its wheel reference is its own held place
+    (where its wheel stands), not the plan's wheel place; a leg planned in the air keeps
+    the plan's (its stepping swing)."""
+    core = LocomotionCore(load_description(), ImpedanceGains(),
+                          params=LocomotionParams(stall_brake=True, hold_own_reference=True))
+    core.use_plan(object())  # any plan: builds the tracker
+    qp = np.zeros(23)
+    qp[:3], qp[6] = (1.0, 0.0, 0.6), 1.0
+    qp[7:] = core.desc.q_stand_joints
+    n = np.array([0.0, 0.0, 1.0])
+    plan = _ref(base_x=0.8)  # the plan's wheels 0.2 m behind the robot's
+    planned = np.array([True, True, True, False])
+    out = core._held(_ref(), plan, planned, qp, np.zeros(22), n, DT, None, 1.0)
+    own = core._tracker.wheel_centres(qp)
+    assert np.allclose(out.wheel_pos_W[:3], own[:3], atol=1e-3)
+    assert np.allclose(out.wheel_pos_W[3], plan.wheel_pos_W[3])
+    assert np.allclose(out.wheel_vel_W[:3], 0.0) and np.allclose(out.wheel_acc_W[:3], 0.0)
+    assert np.allclose(out.wheel_vel_W[3], plan.wheel_vel_W[3])
+    assert np.allclose(out.contact_pos_W[:3], core._tracker.contact_points(qp, n)[:3], atol=1e-3)
