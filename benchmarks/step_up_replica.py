@@ -87,7 +87,12 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
         sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
         from emulated_harness import InProcessDrives
 
-        drives = InProcessDrives(plant, np.random.default_rng([int(mission.get("seed", 0)), 7]))
+        # The drives' generators as the launched drives node derives them (NodeContext.rng
+        # of node "drives", stream = bus index): with another derivation the drive noise
+        # differs, and on step_up seed 2 the replica passed where the launched run fell.
+        seed = int(mission.get("seed", 0))
+        salt = int.from_bytes(b"drives".ljust(8, b"\0"), "little")
+        drives = InProcessDrives(plant, [np.random.default_rng([seed, salt, b]) for b in range(4)])
         drives.bring_up()
     outs = None
     for k in range(ticks):

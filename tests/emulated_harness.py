@@ -27,9 +27,12 @@ class InProcessDrives:
         self.plant = plant
         codec = CanCodec()
         d = plant.desc
+        # rng: one generator spawned per bus, or a sequence of four (one per bus, as the
+        # launched drives node derives them: see benchmarks/step_up_replica.py).
+        rngs = rng.spawn(4) if isinstance(rng, np.random.Generator) else list(rng)
         self.cores = {b: BusEmulator(b, codec, d.position_lower[4 * i:4 * i + 4],
                                      d.position_upper[4 * i:4 * i + 4], r, plant.cfg.tick_s)
-                      for i, (b, r) in enumerate(zip(BUS_NAMES, rng.spawn(4), strict=True))}
+                      for i, (b, r) in enumerate(zip(BUS_NAMES, rngs, strict=True))}
         self.master = DriveMaster(codec)
         self.frames = 0
 
