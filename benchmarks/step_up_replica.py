@@ -148,7 +148,9 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
             w_, x_, y_, z_ = tr.base_quat_wxyz
             pitch = np.degrees(np.arcsin(np.clip(2 * (w_ * y_ - z_ * x_), -1, 1)))
             print(f"t={t:5.2f} x={tr.base_pos_m[0]:5.2f} z={tr.base_pos_m[2]:4.2f} p={pitch:5.1f} "
-                  f"n={np.round(o.estimate.terrain_normal[:2], 2).tolist()} vx={tr.base_linvel_mps[0]:5.2f} evx={o.estimate.base_linvel_mps[0]:5.2f} est={np.asarray(o.estimate.contact, int)} "
+                  f"n={np.round(o.estimate.terrain_normal[:2], 2).tolist()} "
+                  f"vx={tr.base_linvel_mps[0]:5.2f} evx={o.estimate.base_linvel_mps[0]:5.2f} "
+                  f"est={np.asarray(o.estimate.contact, int)} "
                   f"plan={np.asarray(o.contact_plan, int)} truth={np.asarray(tr.wheel_contact, int)} "
                   f"{'' if wz is None else np.round(wz, 2).tolist()} {o.wbc_status} "
                   f"spin={np.round(spin(jdq, tr.base_angvel_radps), 1).tolist()}"

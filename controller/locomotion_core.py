@@ -74,7 +74,8 @@ class LocomotionParams:
     stop_while_stepping: while the plan carries a swing apex the base reference is held
     where the base is along the heading (the MPC did not stop it: its plans kept the
     measured 1 m/s over their first interval, then went infeasible), braking there at
-    brake_mps2 [m/s^2] (brake_hind_mps2 when a hind wheel stalled, see ``_held``); stall_brake: the loop itself also stops the base so, for
+    brake_mps2 [m/s^2] (brake_hind_mps2 when a hind wheel stalled, see ``_held``);
+    stall_brake: the loop itself also stops the base so, for
     stall_brake_s [s] after it feels a grounded wheel stall (controller.stall: a wheel at
     a riser; the planner's step reflex then steps it; off by default);
     hold_own_reference: while the base is held so, the loop tracks its own base and

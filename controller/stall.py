@@ -91,7 +91,8 @@ class StallDetector:
         g = np.asarray(grounded, dtype=bool)
         self._down_s = np.where(g, self._down_s + dt_s, 0.0)
         f = np.asarray(force_W, dtype=float).reshape(4, 3)
-        pushed = f @ np.asarray(heading_W, dtype=float) < -p.push_back * (f @ np.asarray(normal_W, dtype=float))
+        normal_n = f @ np.asarray(normal_W, dtype=float)
+        pushed = f @ np.asarray(heading_W, dtype=float) < -p.push_back * normal_n
         roll = np.asarray(rolling_mps, dtype=float)
         slow = (np.abs(roll) < p.ratio * base_mps) & (base_mps > p.min_speed_mps) & pushed
         judged = g & (self._down_s >= p.settle_s)
