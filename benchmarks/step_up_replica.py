@@ -87,7 +87,12 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
         sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
         from emulated_harness import InProcessDrives
 
-        drives = InProcessDrives(plant, np.random.default_rng([int(mission.get("seed", 0)), 7]))
+        # The drives' generators as the launched drives node derives them (NodeContext.rng
+        # of node "drives", stream = bus index): with another derivation the drive noise
+        # differs, and on step_up seed 2 the replica passed where the launched run fell.
+        seed = int(mission.get("seed", 0))
+        salt = int.from_bytes(b"drives".ljust(8, b"\0"), "little")
+        drives = InProcessDrives(plant, [np.random.default_rng([seed, salt, b]) for b in range(4)])
         drives.bring_up()
     outs = None
     for k in range(ticks):
@@ -143,8 +148,9 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
             w_, x_, y_, z_ = tr.base_quat_wxyz
             pitch = np.degrees(np.arcsin(np.clip(2 * (w_ * y_ - z_ * x_), -1, 1)))
             print(f"t={t:5.2f} x={tr.base_pos_m[0]:5.2f} z={tr.base_pos_m[2]:4.2f} p={pitch:5.1f} "
-                  f"n={np.round(o.estimate.terrain_normal[:2], 2).tolist()} vx={tr.base_linvel_mps[0]:5.2f} "
-                  f"evx={o.estimate.base_linvel_mps[0]:5.2f} est={np.asarray(o.estimate.contact, int)} "
+                  f"n={np.round(o.estimate.terrain_normal[:2], 2).tolist()} "
+                  f"vx={tr.base_linvel_mps[0]:5.2f} evx={o.estimate.base_linvel_mps[0]:5.2f} "
+                  f"est={np.asarray(o.estimate.contact, int)} "
                   f"plan={np.asarray(o.contact_plan, int)} truth={np.asarray(tr.wheel_contact, int)} "
                   f"{'' if wz is None else np.round(wz, 2).tolist()} {o.wbc_status} "
                   f"spin={np.round(spin(jdq, tr.base_angvel_radps), 1).tolist()}"
