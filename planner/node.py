@@ -19,6 +19,7 @@ from controller.gait import ContactScheduler, gait_by_name, swing_height
 from controller.plan_tracking import PlanTracker, anchored_plan_frame
 from controller.wbc import DriveLimits, PlanState, VelocityCommand
 from mission.config import ControllerConfig, PlannerConfig
+from planner.gait_generation import plan_frame_offsets
 from planner.mpc import MpcParams, WholeBodyMpc, reference_from_command
 from planner.mpc.plan import OK_STATUSES
 from planner.plan_message import to_message
