@@ -38,6 +38,7 @@ from controller.wbc import (
 from controller.wbc.dynamics import cross_rows
 from controller.wbc.references import WbcReference
 from estimator import EstimatorOutput, StateEstimator
+from estimator.params import EstimatorParams
 from robot_sim.description import RobotDescription, pin_model, rot_from_wxyz
 from rwlink.errors import ConfigError
 
@@ -184,8 +185,6 @@ class LocomotionCore:
         self.hold = ImpedanceController(desc, gains)
         est_params = None
         if self.params.step_normal:  # the filter holds its normal across a whole step-up
-            from estimator.params import EstimatorParams
-
             est_params = EstimatorParams.from_imu()
             est_params = dataclasses.replace(est_params, terrain=dataclasses.replace(
                 est_params.terrain, step_timeout_s=self.params.step_hold_s))
