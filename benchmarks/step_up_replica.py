@@ -73,6 +73,9 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
     was_fallen = False
     solve_ms = []
     x_at = []
+    vx_at = []  # (t, truth forward speed)
+    first_stall_t = None
+    up_since = None  # all four wheel centres over the step (x > 2.5, z > 0.25) since
     t_wall = time.perf_counter()
     import mujoco
     wheel_ids = [mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_BODY, f"{leg}_WHEEL_L")
@@ -118,6 +121,8 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
             pending[k + plcfg.latency_ticks] = to_message(plan, k + plcfg.latency_ticks, k,
                                                           solve_ms[-1])
         if getattr(core, "stalls", 0) != last_stalls:
+            if first_stall_t is None:
+                first_stall_t = t
             if last_stalls == 0 or log_k:
                 print(f"stall felt by the loop at t={t:.4f}", flush=True)
             last_stalls = core.stalls
@@ -130,6 +135,12 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
             targets = JointTargets(o.q_des, o.dq_des, o.tau_ff, o.kp, o.kd)
         tr = plant.truth()
         x_at.append((t, float(tr.base_pos_m[0])))
+        vx_at.append(float(tr.base_linvel_mps[0]))
+        wxz = np.array([plant.data.xpos[i] for i in wheel_ids])[:, [0, 2]]
+        if np.all((wxz[:, 0] > 2.5) & (wxz[:, 1] > 0.25)):
+            up_since = t if up_since is None else up_since
+        else:
+            up_since = None
         fallen = plant.fallen(tr)
         if fallen and not was_fallen:
             falls += 1
@@ -164,8 +175,27 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
     xs = np.array(x_at)
     over = (xs[:, 1] > 1.5) & (xs[:, 1] < 3.5)
     speed = float(np.ptp(xs[over, 1]) / np.ptp(xs[over, 0])) if over.sum() > 2 else float("nan")
+    cross = dict(cross_t0=float("nan"), cross_s=float("nan"), cross_vmin=float("nan"),
+                 cross_vmean=float("nan"))
+    if first_stall_t is not None and up_since is not None:
+        vs = np.array(vx_at)
+        w = (xs[:, 0] >= first_stall_t) & (xs[:, 0] <= up_since)
+        if w.any():
+            n_avg = max(int(round(0.1 / dt)), 1)  # 0.1 s moving average of the speed
+            avg = np.convolve(vs[w], np.ones(n_avg) / n_avg, mode="valid")
+            slow = avg < 0.02
+            # the longest stretch with the 0.1 s mean speed below 0.02 m/s ("stopped") [s]
+            run_, best = 0, 0
+            for b in slow:
+                run_ = run_ + 1 if b else 0
+                best = max(best, run_)
+            cross = dict(cross_t0=first_stall_t, cross_s=up_since - first_stall_t,
+                         cross_vmin=float(vs[w].min()), cross_vmean=float(vs[w].mean()),
+                         cross_vmin_avg=float(avg.min()) if avg.size else float("nan"),
+                         cross_stopped_s=best * dt, cross_back_m=float(  # the most it rolled back [m]
+                             (np.maximum.accumulate(xs[w, 1]) - xs[w, 1]).max()))
     return dict(fall_t=fall_t, falls=falls, x_end=float(xs[-1, 1]), t_end=float(xs[-1, 0]),
-                speed_over_step=speed, statuses=dict(planner.statuses),
+                speed_over_step=speed, **cross, statuses=dict(planner.statuses),
                 solve_p50=float(np.percentile(solve_ms, 50)) if solve_ms else float("nan"),
                 wall_s=time.perf_counter() - t_wall)
 

@@ -83,6 +83,15 @@ class LocomotionParams:
     stopped moves the base over the three legs that stay down at shift_speed_mps [m/s],
     support_margin_m [m] inside their triangle, after the whole robot has rolled
     stall_retreat_m [m] back off the riser;
+    hold_creep_mps: while held so, the base brakes to this forward speed [m/s] instead
+    of a standstill and keeps creeping at it (no roll-back off the riser then; the
+    support shift moves on with it; wheels felt stalled, and their lateral partners, stay
+    where they stand while the base creeps over them, and the reference is never left
+    behind the base); 0 (the default) stops; creep_shift_lateral_front: creeping, the
+    shift over the support of a front leg's step is sideways only (not back; measured
+    with ideal actuators: the base rolled back 0.04 m with it, 0.01 m without; through
+    CAN the front step then fell on seed 0), a hind leg's is to the nearest point
+    (sideways-only, the hind step fell);
     max_consecutive_failures: unusable WBC steps in a row that latch the fallback;
     limits: rate limits of the command."""
 
@@ -107,6 +116,8 @@ class LocomotionParams:
     stall_retreat_m: float = 0.08
     step_normal: bool = False
     step_hold_s: float = 20.0
+    hold_creep_mps: float = 0.0
+    creep_shift_lateral_front: bool = True
     max_consecutive_failures: int = 10
 
     limits: DriveLimits = field(default_factory=DriveLimits)
@@ -116,6 +127,8 @@ class LocomotionParams:
             raise ConfigError(f"stand_s={self.stand_s!r}: must be >= 0")
         if not (math.isfinite(self.terrain_tau_s) and self.terrain_tau_s >= 0.0):
             raise ConfigError(f"terrain_tau_s={self.terrain_tau_s!r}: must be >= 0")
+        if not (math.isfinite(self.hold_creep_mps) and self.hold_creep_mps >= 0.0):
+            raise ConfigError(f"hold_creep_mps={self.hold_creep_mps!r}: must be >= 0")
         if not self.max_consecutive_failures >= 1:
             raise ConfigError("max_consecutive_failures: must be >= 1")
         gait_by_name(self.gait)  # raises naming the valid choices
@@ -214,6 +227,8 @@ class LocomotionCore:
         self._shift_leg: int | None = None
         self._stalled_legs = np.zeros(4, dtype=bool)  # felt stalled since the hold began
         self._backed_m = 0.0  # how far the held robot has rolled back off the riser [m]
+        self._pinned = np.zeros(4, dtype=bool)  # held ground legs the creeping base leaves
+        self._pin_off = np.zeros((4, 3))  # their contact points' offset from the base's, W [m]
         self._step_n: np.ndarray | None = None  # terrain normal held across a step, W
         self._hold_cp: np.ndarray | None = None  # (4, 3) held contact points, W [m]
         self._hold_from = np.zeros(3)
@@ -306,6 +321,8 @@ class LocomotionCore:
                 self._hold_pos = self._hold_cp = self._shift_to = self._shift_leg = None
                 self._stalled_legs[:] = False
                 self._backed_m = 0.0
+                self._pinned[:] = False
+                self._pin_off[:] = 0.0
             if stepping:
                 felt_now = np.asarray(est.contact, dtype=bool)
                 ref = self._with_stumble(ref, ~planned & felt_now & ~self._advanced, qp, normal)
@@ -393,11 +410,30 @@ class LocomotionCore:
             # through CAN the hind wheels were unloaded, slipped and the robot fell).
             self._brake_a = (self.params.brake_hind_mps2 if self._stalled_legs[2:].any()
                              else self.params.brake_mps2)
-        a = self._brake_a if self._hold_v > 0.0 else 0.0
-        self._hold_v = max(self._hold_v - self._brake_a * dt_s, 0.0)
+        creep = self.params.hold_creep_mps
+        a = self._brake_a if self._hold_v > creep else 0.0
+        self._hold_v = max(self._hold_v - self._brake_a * dt_s, min(creep, self._hold_v))
         self._hold_pos = self._hold_pos + self._hold_v * dt_s * h
+        slowed = self._hold_v <= creep
+        if creep > 0.0 and slowed:
+            # Creeping: a wheel at the riser (felt stalled, or its lateral partner) stays
+            # where it stands; the base moves on over it (while braking the held contact
+            # points move on with the base: the riser's push on them helps to stop it).
+            for leg in np.flatnonzero(self._stalled_legs).tolist():
+                self._pinned[leg] = self._pinned[PARTNER_LEG[leg]] = True
+            self._pinned &= np.asarray(planned, dtype=bool)
+            self._pin_off[~self._pinned] = 0.0
+            # The reference is never left behind the base (it would pull it back: measured,
+            # braking at 4 m/s^2 the base ran 0.04 m past it and then rolled back at
+            # -0.17 m/s).
+            ahead = max(float((qp[:3] - self._hold_pos) @ h), 0.0)
+            self._hold_pos = self._hold_pos + ahead * h
+            self._pin_off[self._pinned] -= (self._hold_v * dt_s + ahead) * h
+            if self._shift_to is not None:
+                self._shift_to = self._shift_to + (self._hold_v * dt_s * h)[:2]
         shift_v = np.zeros(3)
-        if self._hold_v == 0.0 and self._backed_m < self.params.stall_retreat_m:
+        backing = creep == 0.0 and self._hold_v == 0.0 and self._backed_m < self.params.stall_retreat_m
+        if backing:  # (no roll-back while creeping)
             # Stopped: first the whole robot rolls back off the riser (measured: a hind wheel
             # pressed against it, the body pitched up by the front pair on the step, the
             # hind shank leant over the edge and met it, a fall).
@@ -406,7 +442,7 @@ class LocomotionCore:
             self._backed_m += step
             shift_v = -h * (step / dt_s)
             self._hold_pos = self._hold_pos + shift_v * dt_s
-        elif self._hold_v == 0.0 and self._hold_cp is not None:
+        elif slowed and self._hold_cp is not None:
             # Stopped: the base moves over the support of the three legs that stay down
             # while the fourth steps (measured: held centred, the CoM lay outside the
             # triangle of the other three when a front wheel lifted, and the robot
@@ -414,15 +450,20 @@ class LocomotionCore:
             leg = _next_step_leg(mpc, t_s)
             if leg != self._shift_leg:  # chosen once per step, from where the base stands
                 self._shift_leg = leg
-                held_cp = self._hold_cp + (self._hold_pos - self._hold_from)
+                held_cp = self._hold_cp + (self._hold_pos - self._hold_from) + self._pin_off
                 if leg is not None:
                     # From where the base stands with the stepping leg at its nominal place
                     # along the heading (measured: a hind wheel at the riser with the base
                     # 0.12 m ahead of that, the shank leant over the edge and met it).
                     lead = (held_cp[leg] - self._hold_pos) @ h - self.geometry.contact_offsets_P[leg, 0]
+                    if creep > 0.0:  # creeping: not back
+                        lead = max(lead, 0.0)
                     start = (self._hold_pos + lead * h)[:2]
+                sideways = (creep > 0.0 and leg is not None and leg < 2
+                            and self.params.creep_shift_lateral_front)
                 self._shift_to = None if leg is None else _support_centre(
-                    leg, held_cp, start, self.params.support_margin_m)
+                    leg, held_cp, start, self.params.support_margin_m,
+                    lateral_W=np.cross(n, h)[:2] if sideways else None)
             target = self._shift_to
             if target is not None:
                 d = target - self._hold_pos[:2]
@@ -449,9 +490,10 @@ class LocomotionCore:
             self._hold_cp, self._hold_from = cp.copy(), self._hold_pos.copy()
         air = ~np.asarray(planned, dtype=bool)
         self._hold_cp[air] = cp[air] - (self._hold_pos - self._hold_from)
-        cp = self._hold_cp + (self._hold_pos - self._hold_from)
+        cp = self._hold_cp + (self._hold_pos - self._hold_from) + self._pin_off
         zero = np.zeros((4, 3))
         cp_vel, cp_acc = along(zero, self._hold_v), along(zero, -a)
+        cp_vel[self._pinned] = 0.0
         # A ground leg that bounces off (felt in the air for a moment, see _with_reach) is
         # a swing leg to the WBC and tracks its wheel reference: that is its own held
         # place, not the plan's (measured through CAN, seed 2: LF, just landed on the step
@@ -610,6 +652,10 @@ class LocomotionCore:
 _COS_3DEG = math.cos(math.radians(3.0))
 
 
+#: Each leg's lateral partner: LF-RF, LH-RH.
+PARTNER_LEG = (1, 0, 3, 2)
+
+
 def _next_step_leg(mpc, t_s: float) -> int | None:  # noqa: ANN001 - planner.mpc.MpcPlan
     """The one leg an MPC plan lifts from t_s on, in its horizon (None: none or several)."""
     c = np.asarray(mpc.contact, dtype=bool)
@@ -620,11 +666,13 @@ def _next_step_leg(mpc, t_s: float) -> int | None:  # noqa: ANN001 - planner.mpc
 
 
 def _support_centre(leg: int, contact_W: np.ndarray, base_xy: np.ndarray,
-                    margin_m: float) -> np.ndarray:
+                    margin_m: float, lateral_W: np.ndarray | None = None) -> np.ndarray:
     """(2,) where the base should stand [m] while ``leg`` steps: the point nearest to
     ``base_xy`` (2,) [m] that lies ``margin_m`` inside the triangle of the three legs
     that stay down (or 0.8 of the inradius, if the triangle is smaller). contact_W:
-    (4, 3) contact points, W."""
+    (4, 3) contact points, W. lateral_W: (2,) if given, the point is sought on the line
+    through ``base_xy`` along it first (no move along the heading: a creeping base is
+    not sent back), the nearest one otherwise."""
     tri = [np.asarray(contact_W)[j, :2] for j in range(4) if j != leg]
     a, b, d = tri
     la, lb, ld = np.linalg.norm(b - d), np.linalg.norm(a - d), np.linalg.norm(a - b)
@@ -644,6 +692,11 @@ def _support_centre(leg: int, contact_W: np.ndarray, base_xy: np.ndarray,
     base_xy = np.asarray(base_xy, dtype=float)
     if inside(base_xy) >= want:
         return base_xy
+    if lateral_W is not None:
+        lat = np.asarray(lateral_W, dtype=float) / np.linalg.norm(lateral_W)
+        for d in sorted(np.linspace(-0.3, 0.3, 241), key=abs):
+            if inside(base_xy + d * lat) >= want:
+                return base_xy + d * lat
     # The nearest point of the triangle shrunk by ``want``: on one of its edges or at one
     # of its corners (each the start projected onto an edge's inward-shifted line).
     best, best_d = inc, float(np.linalg.norm(inc - base_xy))
