@@ -694,9 +694,9 @@ def _support_centre(leg: int, contact_W: np.ndarray, base_xy: np.ndarray,
         return base_xy
     if lateral_W is not None:
         lat = np.asarray(lateral_W, dtype=float) / np.linalg.norm(lateral_W)
-        for d in sorted(np.linspace(-0.3, 0.3, 241), key=abs):
-            if inside(base_xy + d * lat) >= want:
-                return base_xy + d * lat
+        for off in sorted(np.linspace(-0.3, 0.3, 241), key=abs):
+            if inside(base_xy + off * lat) >= want:
+                return base_xy + off * lat
     # The nearest point of the triangle shrunk by ``want``: on one of its edges or at one
     # of its corners (each the start projected onto an edge's inward-shifted line).
     best, best_d = inc, float(np.linalg.norm(inc - base_xy))

@@ -98,6 +98,8 @@ def test_bad_parameters_are_rejected_naming_the_key():
         LocomotionParams(gait="gallop")
     with pytest.raises(ConfigError, match="stand_s"):
         LocomotionParams(stand_s=-1.0)
+    with pytest.raises(ConfigError, match="hold_creep_mps"):
+        LocomotionParams(hold_creep_mps=-0.1)
 
 
 def _ref(base_x: float = 1.0, v: float = 1.0) -> WbcReference:
@@ -161,6 +163,18 @@ def test_the_base_waits_inside_the_triangle_of_the_three_legs_that_stay_down():
     assert np.linalg.norm(p) < 0.1  # ... not to the incentre (-0.13, -0.1)
     inside = np.array([-0.2, -0.1])
     assert np.allclose(_support_centre(0, cp, inside, 0.06), inside)
+
+
+def test_a_creeping_base_is_shifted_sideways_only_when_asked():
+    """With a lateral direction the support point lies on the line through the base
+    along it (a creeping base is not sent back), still inside the triangle."""
+    from controller.locomotion_core import _support_centre
+
+    cp = np.array([[0.4, 0.3, 0.0], [0.4, -0.3, 0.0], [-0.4, 0.3, 0.0], [-0.4, -0.3, 0.0]])
+    p = _support_centre(0, cp, np.array([0.0, 0.0]), 0.06, lateral_W=np.array([0.0, 1.0]))
+    assert p[0] == pytest.approx(0.0) and p[1] < 0.0  # away from LF, not back
+    q = _support_centre(0, cp, np.array([0.0, 0.0]), 0.06)
+    assert abs(p[1]) >= abs(q[1])
 
 
 def test_plans_without_a_swing_apex_leave_the_references_alone():
