@@ -119,7 +119,7 @@ def test_stopping_while_stepping_holds_the_base_along_the_heading_only():
     core = LocomotionCore(load_description(), ImpedanceGains())
     qp = np.zeros(23)
     qp[:3], qp[6] = (0.8, 0.05, 0.58), 1.0  # base behind its reference, level, yaw 0
-    out = core._stopped_along_heading(_ref(), qp, np.zeros(22), np.array([0.0, 0.0, 1.0]), 0.0025)
+    out = core.step_hold.stopped_along_heading(_ref(), qp, np.zeros(22), np.array([0.0, 0.0, 1.0]), 0.0025)
     assert np.allclose(out.base_pos_W, [0.8, 0.0, 0.6])
     assert np.allclose(out.base_linvel_W, [0.0, 0.1, 0.0])
     assert np.allclose(out.base_linacc_W, 0.0)
@@ -136,11 +136,11 @@ def test_stopping_from_speed_brakes_at_the_set_deceleration():
     qp, vp = np.zeros(23), np.zeros(22)
     qp[:3], qp[6], vp[0] = (0.8, 0.0, 0.6), 1.0, 1.0
     n = np.array([0.0, 0.0, 1.0])
-    out = core._stopped_along_heading(_ref(), qp, vp, n, dt)
+    out = core.step_hold.stopped_along_heading(_ref(), qp, vp, n, dt)
     assert out.base_linvel_W[0] == pytest.approx(1.0 - a * dt)
     assert out.base_linacc_W[0] == pytest.approx(-a)
     for _ in range(int(1.0 / (a * dt)) + 10):
-        out = core._stopped_along_heading(_ref(), qp, vp, n, dt)
+        out = core.step_hold.stopped_along_heading(_ref(), qp, vp, n, dt)
     assert out.base_linvel_W[0] == 0.0 and out.base_linacc_W[0] == 0.0
     assert out.base_pos_W[0] == pytest.approx(0.8 + 1.0 / (2 * a), abs=0.005)
 
@@ -148,7 +148,7 @@ def test_stopping_from_speed_brakes_at_the_set_deceleration():
 def test_the_base_waits_inside_the_triangle_of_the_three_legs_that_stay_down():
     """While LF steps, the base stands support_margin_m inside the triangle RF-LH-RH, as
     close as that allows to where it was asked to be; a place already inside is kept."""
-    from controller.locomotion_core import _support_centre
+    from controller.step_hold import _support_centre
 
     cp = np.array([[0.4, 0.3, 0.0], [0.4, -0.3, 0.0], [-0.4, 0.3, 0.0], [-0.4, -0.3, 0.0]])
     p = _support_centre(0, cp, np.array([0.0, 0.0]), 0.06)
@@ -168,7 +168,7 @@ def test_the_base_waits_inside_the_triangle_of_the_three_legs_that_stay_down():
 def test_a_creeping_base_is_shifted_sideways_only_when_asked():
     """With a lateral direction the support point lies on the line through the base
     along it (a creeping base is not sent back), still inside the triangle."""
-    from controller.locomotion_core import _support_centre
+    from controller.step_hold import _support_centre
 
     cp = np.array([[0.4, 0.3, 0.0], [0.4, -0.3, 0.0], [-0.4, 0.3, 0.0], [-0.4, -0.3, 0.0]])
     p = _support_centre(0, cp, np.array([0.0, 0.0]), 0.06, lateral_W=np.array([0.0, 1.0]))
@@ -190,10 +190,11 @@ def test_plans_without_a_swing_apex_leave_the_references_alone():
         pass
 
     planned = np.array([False, True, True, False])
-    out = core._with_step_swing(ref, Plan(), 1.0, planned, np.ones(4, bool), qp,
-                                np.array([0.0, 0.0, 1.0]))
+    out = core.step_hold.with_step_swing(ref, Plan(), 1.0, planned, np.ones(4, bool), qp,
+                                         np.array([0.0, 0.0, 1.0]))
     assert out is ref
-    assert np.isfinite(core._lift_t[[0, 3]]).all() and np.isnan(core._lift_t[[1, 2]]).all()
+    lift_t = core.step_hold._lift_t
+    assert np.isfinite(lift_t[[0, 3]]).all() and np.isnan(lift_t[[1, 2]]).all()
 
 
 def test_held_ground_legs_keep_their_own_wheel_reference_not_the_plans():
@@ -210,7 +211,7 @@ def test_held_ground_legs_keep_their_own_wheel_reference_not_the_plans():
     n = np.array([0.0, 0.0, 1.0])
     plan = _ref(base_x=0.8)  # the plan's wheels 0.2 m behind the robot's
     planned = np.array([True, True, True, False])
-    out = core._held(_ref(), plan, planned, qp, np.zeros(22), n, DT, None, 1.0)
+    out = core.step_hold.held(_ref(), plan, planned, qp, np.zeros(22), n, DT, None, 1.0)
     own = core._tracker.wheel_centres(qp)
     assert np.allclose(out.wheel_pos_W[:3], own[:3], atol=1e-3)
     assert np.allclose(out.wheel_pos_W[3], plan.wheel_pos_W[3])
