@@ -263,7 +263,8 @@ class Launcher:
                 prediction_samples=pl["prediction_samples"])
             report["planner"].update({k: pl[k] for k in ("prediction_error_m",
                                                          "prediction_error_std_m",
-                                                         "prediction_samples")})
+                                                         "prediction_samples",
+                                                         "prediction_samples_command_varied")})
         if evaluation.get("contact"):
             report["estimator"]["contact_precision"] = evaluation["contact"].get("precision")
             report["estimator"]["contact_recall"] = evaluation["contact"].get("recall")

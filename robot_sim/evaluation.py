@@ -48,34 +48,76 @@ class LocomotionEvaluation:
         self._states: dict[int, LocomotionState] = {}
         self._lock = threading.Lock()
         self.max_ticks = max_ticks
-        # eq. 5.8: CoM predicted T ahead by each accepted plan, by the tick it is for
-        self._predicted: dict[int, np.ndarray] = {}
-        self.prediction_errors: list[float] = []
+        # eq. 5.8: CoM predicted T ahead by each accepted plan, by the tick it is for, as
+        # (prediction (3,) W true [m], the plan's start tick)
+        self._predicted: dict[int, tuple[np.ndarray, int]] = {}
+        # the true CoM (3,) [m] and base yaw [rad] of recent ticks: where a plan started
+        self._com_hist: collections.OrderedDict[int, tuple[np.ndarray, float]] = \
+            collections.OrderedDict()
+        self.prediction_errors: list[tuple[int, int, float]] = []  # (start, end tick, err m)
         self.plans = 0
 
     def on_plan(self, msg: MpcPlanMsg, tick_s: float, horizon_s: float = 0.8) -> None:
-        """An MPC plan (any thread): keep its CoM prediction ``horizon_s`` ahead."""
+        """An MPC plan (any thread): keep its CoM prediction ``horizon_s`` ahead.
+
+        The plan lives in the estimator's frame, which has drifted from the true one by
+        the time the plan starts (~1 % of the distance driven). Scoring it against the
+        true CoM as it stands would count that drift as prediction error. So the
+        predicted CoM displacement over ``horizon_s`` is rotated by the estimator's yaw
+        error at the plan's start and laid from the true CoM there: what remains is what
+        the plan got wrong over its horizon (from the state it started from).
+        """
         if msg.status not in OK_STATUSES or horizon_s > msg.n * msg.dt_s:
             return
         com = np.asarray(msg.com_pos_W).reshape(msg.n + 1, 3)
         s = horizon_s / msg.dt_s
         k = min(int(s), msg.n - 1)
         w = s - k
+        d_plan = (1.0 - w) * com[k] + w * com[k + 1] - com[0]
+        x, y, z, qw = msg.base_quat_xyzw[:4]
+        yaw_plan = math.atan2(2.0 * (qw * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        start = int(round(msg.t0_s / tick_s))
         with self._lock:
             self.plans += 1
-            target = int(round((msg.t0_s + horizon_s) / tick_s))
-            self._predicted[target] = (1.0 - w) * com[k] + w * com[k + 1]
+            at_start = self._com_hist.get(start)
+            if at_start is None:  # started before the history kept: not scored
+                return
+            c0, yaw0 = at_start
+            dy = yaw0 - yaw_plan
+            cy, sy = math.cos(dy), math.sin(dy)
+            d = np.array([cy * d_plan[0] - sy * d_plan[1], sy * d_plan[0] + cy * d_plan[1],
+                          d_plan[2]])
+            self._predicted[int(round((msg.t0_s + horizon_s) / tick_s))] = (c0 + d, start)
             while len(self._predicted) > 4096:
                 del self._predicted[min(self._predicted)]
 
-    def on_com(self, tick: int, com_W: np.ndarray) -> None:
-        """The realized whole-body CoM (3,) [m] at ``tick``."""
-        if not self._predicted:
-            return
+    def on_com(self, tick: int, com_W: np.ndarray, base_quat_wxyz: np.ndarray) -> None:
+        """The realized whole-body CoM (3,) [m] and the true base orientation at ``tick``."""
+        R = rot_from_wxyz(base_quat_wxyz)
         with self._lock:
+            self._com_hist[tick] = (np.array(com_W, dtype=float),
+                                    math.atan2(R[1, 0], R[0, 0]))
+            while len(self._com_hist) > 1024:
+                self._com_hist.popitem(last=False)
             pred = self._predicted.pop(tick, None)
         if pred is not None:
-            self.prediction_errors.append(float(np.linalg.norm(pred - com_W)))
+            self.prediction_errors.append((pred[1], tick, float(np.linalg.norm(pred[0] - com_W))))
+
+    def _constant_command_errors(self, states: dict[int, LocomotionState]) -> tuple[np.ndarray, int]:
+        """Eq. 5.8 is defined for constant reference velocities: the errors (m) of the
+        predictions over whose horizon the loop's command did not change, and how many
+        others were dropped."""
+        ticks = np.array(sorted(states), dtype=np.int64)
+        if not ticks.size:
+            return np.zeros(0), len(self.prediction_errors)
+        cmd = np.array([(states[t].cmd_forward_mps, states[t].cmd_yaw_rate_radps)
+                        for t in ticks])
+        kept = []
+        for start, end, err in self.prediction_errors:
+            i, j = np.searchsorted(ticks, start), np.searchsorted(ticks, end, side="right")
+            if j - i >= 2 and np.ptp(cmd[i:j], axis=0).max() <= 1e-9:
+                kept.append(err)
+        return np.asarray(kept), len(self.prediction_errors) - len(kept)
 
     def on_truth(self, tick: int, t: Truth) -> None:
         if tick % self.every:
@@ -99,12 +141,13 @@ class LocomotionEvaluation:
         with self._lock:
             states = dict(self._states)
         ticks = sorted(t for t in states if t in self._truth)
-        errs = np.asarray(self.prediction_errors)
+        errs, varying = self._constant_command_errors(states)
         out: dict[str, Any] = {"samples": len(ticks), "estimator": {}, "tracking": {},
                                "contact": {}, "planner": {
                                    "prediction_error_m": float(errs.mean()) if errs.size else None,
                                    "prediction_error_std_m": float(errs.std()) if errs.size else None,
                                    "prediction_samples": int(errs.size),
+                                   "prediction_samples_command_varied": varying,
                                    "plans_scored": self.plans,
                                    "gait": self.gait.summary()}}
         if len(ticks) < 2:

@@ -125,7 +125,7 @@ class PlantNode:
         if k % PREVIEW_EVERY_TICKS == 0:
             self.pub_preview(truth)
         self.evaluation.on_truth(k, t)
-        self.evaluation.on_com(k, p.data.subtree_com[self._root_body])
+        self.evaluation.on_com(k, p.data.subtree_com[self._root_body], t.base_quat_wxyz)
         if k > 0:
             self.metrics.update(k, t.base_pos_m, t.base_quat_wxyz, t.base_linvel_mps,
                                 t.joint_tau_nm, t.joint_vel_radps,

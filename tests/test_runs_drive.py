@@ -80,8 +80,9 @@ def test_drive_flat_through_can_reaches_4mps(tmp_path: Path) -> None:
 @pytest.mark.timeout(240)
 def test_planner_missions_are_reproducible_and_report_the_prediction_error(tmp_path: Path) -> None:
     """The MPC in its own process, its plans waited for in lockstep: two runs started
-    together give the same ground truth; the plant scores eq. 5.8."""
-    args = ("hybrid_trot", "--duration", "2.5", *IDEAL)
+    together give the same ground truth; the plant scores eq. 5.8 (over constant commands:
+    from 2 s on, after the ramp to 1 m/s)."""
+    args = ("hybrid_trot", "--duration", "4.0", *IDEAL)
     a, b = tmp_path / "a", tmp_path / "b"
     pa, pb = launch(a, *args), launch(b, *args)
     (rca, oa), (rcb, ob) = finish(pa, 220), finish(pb, 220)
@@ -89,8 +90,9 @@ def test_planner_missions_are_reproducible_and_report_the_prediction_error(tmp_p
     ra, rb = report(a), report(b)
     assert ra["ground_truth_digest"] == rb["ground_truth_digest"]
     pl = ra["nodes"]["planner"]
-    assert pl["plans"] >= 2.5 * 50 and pl["rate_hz"] == pytest.approx(50.0, rel=0.05)
+    assert pl["plans"] >= 4.0 * 50 and pl["rate_hz"] == pytest.approx(50.0, rel=0.05)
     ctrl = ra["nodes"]["controller"]
     assert ctrl["plans_tracked"] >= pl["plans"] - 2 and ctrl["stale_plan_ticks"] == 0
     assert ra["planner"]["prediction_samples"] > 50
+    assert ra["planner"]["prediction_samples_command_varied"] > 0  # the ramp, not scored
     assert 0.0 < ra["planner"]["prediction_error_m"] < 0.5
