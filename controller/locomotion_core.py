@@ -58,6 +58,8 @@ class LocomotionParams:
     planned on the ground that has lost it (a wheel over an edge) reaches down along
     the normal, to this depth below its nominal place [m] at this speed [m/s], once the
     estimator has felt no contact for lost_after_s [s] (impacts flicker the flags);
+    a ground leg held by the step hold (hold_own_reference) reaches only
+    held_reach_depth_m [m] below its held place;
     terrain_tau_s: the plan frame's height follows the estimated terrain plane under
     the base with this time constant [s]; 0 keeps the height the plan integrates along
     the normal, which nothing pulls back to the ground: on drive_course it drifted
@@ -105,6 +107,7 @@ class LocomotionParams:
     reach_depth_m: float = 0.25
     reach_speed_mps: float = 0.6
     lost_after_s: float = 0.0
+    held_reach_depth_m: float = 0.05
     terrain_tau_s: float = 0.2
     plan_stale_s: float = 0.1
     stumble_retreat_m: float = 0.03
@@ -292,10 +295,12 @@ class LocomotionCore:
         ref = self._with_swing(ref, plan, normal)
         planned = np.asarray(plan.contact)
         mpc = self._mpc_plan
+        held = np.zeros(4, dtype=bool)  # ground legs the step hold holds (see below)
         if mpc is not None and 0.0 <= t_s - mpc.t0_s <= self.params.plan_stale_s:
             own = ref
             ref, planned = self._tracker.reference(mpc, t_s, normal, qp, vp, est.contact)
             ref = self.step_hold.apply(own, ref, planned, mpc, t_s, dt_s, dq, est, qp, vp, normal)
+            held = self.step_hold.held_ground
         else:
             if mpc is not None:
                 self.stale_plan_ticks += 1  # drive on the loop's own references meanwhile
@@ -305,7 +310,14 @@ class LocomotionCore:
         felt = np.asarray(est.contact)
         self._no_contact_s = np.where(felt, 0.0, self._no_contact_s + dt_s)
         contact = planned & (self._no_contact_s <= self.params.lost_after_s)
-        ref = self._with_reach(ref, planned & ~contact, normal)
+        # A held ground leg (step_hold) felt in the air reaches only held_reach_depth_m
+        # below its held place: it stood there on the ground, no edge it went over
+        # (measured through CAN, seed 5: LH, unloaded as the robot rolled back off the
+        # riser, flickered and, reaching reach_depth_m, was driven 0.25 m into the ground:
+        # it kicked the base up 0.12 m and all four wheels left the ground).
+        lost = planned & ~contact
+        ref = self._with_reach(ref, lost & ~held, normal)
+        ref = self._with_reach(ref, lost & held, normal, self.params.held_reach_depth_m)
         cmd = self.wbc.step(WbcInput(qp, vp, contact, normal, ref))
         if cmd.status not in USABLE:
             self.unusable_steps += 1
@@ -327,14 +339,14 @@ class LocomotionCore:
                                 None, np.ones(4, dtype=bool), "")
 
     def _with_reach(self, ref: WbcReference, lost: np.ndarray,
-                    normal: np.ndarray) -> WbcReference:
+                    normal: np.ndarray, depth_m: float | None = None) -> WbcReference:
         """Legs that lost the ground they were planned on reach for it (blind step down)."""
         if not lost.any():
             return ref
         n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
         p = self.params
         pos, vel, acc = ref.wheel_pos_W.copy(), ref.wheel_vel_W.copy(), ref.wheel_acc_W.copy()
-        pos[lost] -= p.reach_depth_m * n
+        pos[lost] -= (p.reach_depth_m if depth_m is None else depth_m) * n
         vel[lost] -= p.reach_speed_mps * n
         acc[lost] = 0.0
         return dataclasses.replace(ref, wheel_pos_W=pos, wheel_vel_W=vel, wheel_acc_W=acc)

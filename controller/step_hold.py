@@ -71,6 +71,10 @@ class StepHold:
         self._hold_from = np.zeros(3)
         self._brake_until_s = -math.inf  # a wheel stalled: the base stops until then [s]
         self.stalls = 0  # ticks on which a grounded wheel was judged stalled
+        #: (4,) bool: ground legs whose wheel reference this tick is their held place on
+        #: the ground (``held``); the loop does not send them reaching down when felt in
+        #: the air.
+        self.held_ground = np.zeros(4, dtype=bool)
         self._stall = StallDetector() if params.stall_brake else None
 
     def apply(self, own: WbcReference, ref: WbcReference, planned: np.ndarray, mpc,  # noqa: ANN001
@@ -81,6 +85,7 @@ class StepHold:
         with hold_own_reference); planned (4,) bool: the plan's contacts; mpc: the plan
         tracked (planner.mpc.MpcPlan); dq (16,) joint rates."""
         p = self.params
+        self.held_ground = np.zeros(4, dtype=bool)
         stepping = getattr(mpc, "swing_apex_m", None) is not None  # (a step reflex)
         if p.stall_brake and self.stalled(t_s, dt_s, dq, est, qp, planned, normal,
                                           _time_to_liftoff(mpc, t_s)):
@@ -228,6 +233,7 @@ class StepHold:
         wheel_acc = plan.wheel_acc_W.copy()
         wheel_pos[g] = self.tracker.wheel_centres(qp)[g] + (cp - cp_now)[g]
         wheel_vel[g], wheel_acc[g] = cp_vel[g], cp_acc[g]
+        self.held_ground = g.copy()
         return dataclasses.replace(
             own, base_pos_W=base, base_linvel_W=self._hold_v * h + shift_v, base_linacc_W=-a * h,
             wheel_pos_W=wheel_pos, wheel_vel_W=wheel_vel, wheel_acc_W=wheel_acc,
