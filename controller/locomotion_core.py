@@ -315,9 +315,8 @@ class LocomotionCore:
         # (measured through CAN, seed 5: LH, unloaded as the robot rolled back off the
         # riser, flickered and, reaching reach_depth_m, was driven 0.25 m into the ground:
         # it kicked the base up 0.12 m and all four wheels left the ground).
-        lost = planned & ~contact
-        ref = self._with_reach(ref, lost & ~held, normal)
-        ref = self._with_reach(ref, lost & held, normal, self.params.held_reach_depth_m)
+        depth = np.where(held, self.params.held_reach_depth_m, self.params.reach_depth_m)
+        ref = self._with_reach(ref, planned & ~contact, normal, depth)
         cmd = self.wbc.step(WbcInput(qp, vp, contact, normal, ref))
         if cmd.status not in USABLE:
             self.unusable_steps += 1
@@ -338,15 +337,16 @@ class LocomotionCore:
         return LocomotionOutput(o.q_des, o.dq_des, o.tau_ff, o.kp, o.kd, mode, est, command,
                                 None, np.ones(4, dtype=bool), "")
 
-    def _with_reach(self, ref: WbcReference, lost: np.ndarray,
-                    normal: np.ndarray, depth_m: float | None = None) -> WbcReference:
-        """Legs that lost the ground they were planned on reach for it (blind step down)."""
+    def _with_reach(self, ref: WbcReference, lost: np.ndarray, normal: np.ndarray,
+                    depth_m: np.ndarray) -> WbcReference:
+        """Legs that lost the ground they were planned on reach for it (blind step down),
+        each to its depth_m (4,) [m] below its reference."""
         if not lost.any():
             return ref
         n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
         p = self.params
         pos, vel, acc = ref.wheel_pos_W.copy(), ref.wheel_vel_W.copy(), ref.wheel_acc_W.copy()
-        pos[lost] -= (p.reach_depth_m if depth_m is None else depth_m) * n
+        pos[lost] -= depth_m[lost, None] * n
         vel[lost] -= p.reach_speed_mps * n
         acc[lost] = 0.0
         return dataclasses.replace(ref, wheel_pos_W=pos, wheel_vel_W=vel, wheel_acc_W=acc)
@@ -382,7 +382,6 @@ class LocomotionCore:
 
 
 _COS_3DEG = math.cos(math.radians(3.0))
-
 
 
 def _follow_terrain(plan: PlanState, terrain_height_m: float, rate: float) -> PlanState:

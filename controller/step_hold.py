@@ -202,9 +202,6 @@ class StepHold:
                     self._hold_pos = self._hold_pos + shift_v * dt_s
                     self._hold_from = self._hold_from + shift_v * dt_s  # feet stay
 
-        def along(v: np.ndarray, x: float) -> np.ndarray:
-            return (v - (v @ h)[..., None] * h if v.ndim > 1 else v - (v @ h) * h) + x * h
-
         # The base waits where it stopped, at the height it had: the loop's own plan runs on
         # with the command (measured: along a heading 10 deg off the base's it pulled the
         # reference 0.2 m sideways), and its height follows the plane, which rises as a
@@ -220,7 +217,7 @@ class StepHold:
         self._hold_cp[air] = cp[air] - (self._hold_pos - self._hold_from)
         cp = self._hold_cp + (self._hold_pos - self._hold_from) + self._pin_off
         zero = np.zeros((4, 3))
-        cp_vel, cp_acc = along(zero, self._hold_v), along(zero, -a)
+        cp_vel, cp_acc = _along(zero, h, self._hold_v), _along(zero, h, -a)
         cp_vel[self._pinned] = 0.0
         # A ground leg that bounces off (felt in the air for a moment, see the loop's
         # _with_reach) is a swing leg to the WBC and tracks its wheel reference: its held
@@ -261,16 +258,13 @@ class StepHold:
         self._hold_pos = self._hold_pos + self._hold_v * dt_s * h
         shift = ((self._hold_pos - ref.base_pos_W) @ h) * h
 
-        def still(v: np.ndarray, along: float) -> np.ndarray:
-            return (v - (v @ h)[..., None] * h if v.ndim > 1 else v - (v @ h) * h) + along * h
-
         v, dv = self._hold_v, -a
         return dataclasses.replace(
-            ref, base_pos_W=ref.base_pos_W + shift, base_linvel_W=still(ref.base_linvel_W, v),
-            base_linacc_W=still(ref.base_linacc_W, dv), wheel_pos_W=ref.wheel_pos_W + shift,
-            wheel_vel_W=still(ref.wheel_vel_W, v), wheel_acc_W=still(ref.wheel_acc_W, dv),
-            contact_pos_W=ref.contact_pos_W + shift, contact_vel_W=still(ref.contact_vel_W, v),
-            contact_acc_W=still(ref.contact_acc_W, dv))
+            ref, base_pos_W=ref.base_pos_W + shift, base_linvel_W=_along(ref.base_linvel_W, h, v),
+            base_linacc_W=_along(ref.base_linacc_W, h, dv), wheel_pos_W=ref.wheel_pos_W + shift,
+            wheel_vel_W=_along(ref.wheel_vel_W, h, v), wheel_acc_W=_along(ref.wheel_acc_W, h, dv),
+            contact_pos_W=ref.contact_pos_W + shift, contact_vel_W=_along(ref.contact_vel_W, h, v),
+            contact_acc_W=_along(ref.contact_acc_W, h, dv))
 
     def with_stumble(self, ref: WbcReference, stumbling: np.ndarray, qp: np.ndarray,
                      normal: np.ndarray) -> WbcReference:
@@ -347,6 +341,11 @@ def _heading(qp: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray
     h = R[:, 0] - (R[:, 0] @ n) * n
     h /= np.linalg.norm(h)
     return n, R, h
+
+
+def _along(v: np.ndarray, h: np.ndarray, x: float) -> np.ndarray:
+    """Vectors v (3,) or (k, 3) with their component along the unit heading h replaced by x."""
+    return (v - (v @ h)[..., None] * h if v.ndim > 1 else v - (v @ h) * h) + x * h
 
 
 #: Each leg's lateral partner: LF-RF, LH-RH.

@@ -62,8 +62,8 @@ class PlannerConfig:
     modeled compute time; in lockstep the loop waits for it there). gait: the contact
     sequence it plans with: a gait of the library (``trot`` ...) or ``generated``
     (online, from the kinematic leg utilities, thesis section 5.5.2). step_reflex:
-    the blind step reflex of ``planner.step_reflex`` (experimental; it does not make
-    ``step_up`` pass yet: docs/step-up-findings.md).
+    the blind step reflex of ``planner.step_reflex`` (used by ``step_up``, with the loop's
+    step hold: docs/step-up-findings.md).
     """
 
     enabled: bool = False

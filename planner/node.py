@@ -17,6 +17,7 @@ import numpy as np
 
 from controller.gait import ContactScheduler, gait_by_name, swing_height
 from controller.plan_tracking import PlanTracker, anchored_plan_frame
+from controller.stall import wheel_rolling_speed
 from controller.wbc import DriveLimits, PlanState, VelocityCommand
 from mission.config import ControllerConfig, PlannerConfig
 from planner.gait_generation import plan_frame_offsets
@@ -93,8 +94,6 @@ class PlannerCore:
         """Legs whose wheel is held back (a riser) step one at a time (StepReflex.schedule);
         while stepping, the swings in progress (``_swing_state``)."""
 
-        from controller.stall import wheel_rolling_speed
-
         heading = np.array([math.cos(yaw), math.sin(yaw), 0.0])
         rolling = wheel_rolling_speed(v[6:], v[3:6], self.desc.wheel.radius_m)
         base_v = float(rot_from_q_pin(q) @ v[:3] @ heading)
@@ -107,14 +106,12 @@ class PlannerCore:
         height = self.tracker.contact_points(q, n) @ n
         self.scheduler = self.reflex.schedule(self.scheduler, t_s, held,
                                               np.asarray(felt, dtype=bool), height, base_v)
-        self._swing_state(t_s, q, grounded, normal)
+        self._swing_state(t_s, grounded, height)
 
-    def _swing_state(self, t_s: float, q: np.ndarray, grounded: np.ndarray,
-                     normal: np.ndarray) -> None:
+    def _swing_state(self, t_s: float, grounded: np.ndarray, h: np.ndarray) -> None:
         """Swings in progress at t_s: time since lift-off [s] and how far each wheel lies
-        below its swing profile over the ground it left [m] (>= 0; NaN: not swinging)."""
-        n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
-        h = self.tracker.contact_points(q, n) @ n
+        below its swing profile over the ground it left [m] (>= 0; NaN: not swinging);
+        h (4,): the wheels' contact points along the terrain normal [m]."""
         self._ground_h = np.where(grounded, h, self._ground_h)
         plan = self.scheduler.at(t_s)
         dur = self.scheduler.segment_at(t_s).gait.swing_duration_s

@@ -28,6 +28,11 @@ from .plant import Truth
 MIN_DRIFT_DISTANCE_M = 1.0
 
 
+def _yaw(w: float, x: float, y: float, z: float) -> float:
+    """Yaw [rad] of a unit quaternion (heading of the body x axis about world z)."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
 def _yaw_rate_W(quat_wxyz: np.ndarray, angvel_B: np.ndarray) -> float:
     """World-z component [rad/s] of a body-frame angular velocity (3,)."""
     return float(rot_from_wxyz(quat_wxyz)[2] @ angvel_B)
@@ -51,8 +56,9 @@ class LocomotionEvaluation:
         # eq. 5.8: CoM predicted T ahead by each accepted plan, by the tick it is for, as
         # (prediction (3,) W true [m], the plan's start tick)
         self._predicted: dict[int, tuple[np.ndarray, int]] = {}
-        # the true CoM (3,) [m] and base yaw [rad] of recent ticks: where a plan started
-        self._com_hist: collections.OrderedDict[int, tuple[np.ndarray, float]] = \
+        # the true CoM (3,) [m] and base quaternion (w, x, y, z) of recent ticks: where a
+        # plan started
+        self._com_hist: collections.OrderedDict[int, tuple[np.ndarray, tuple]] = \
             collections.OrderedDict()
         self.prediction_errors: list[tuple[int, int, float]] = []  # (start, end tick, err m)
         self.plans = 0
@@ -75,15 +81,15 @@ class LocomotionEvaluation:
         w = s - k
         d_plan = (1.0 - w) * com[k] + w * com[k + 1] - com[0]
         x, y, z, qw = msg.base_quat_xyzw[:4]
-        yaw_plan = math.atan2(2.0 * (qw * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        yaw_plan = _yaw(qw, x, y, z)
         start = int(round(msg.t0_s / tick_s))
         with self._lock:
             self.plans += 1
             at_start = self._com_hist.get(start)
             if at_start is None:  # started before the history kept: not scored
                 return
-            c0, yaw0 = at_start
-            dy = yaw0 - yaw_plan
+            c0, quat0 = at_start
+            dy = _yaw(*quat0) - yaw_plan
             cy, sy = math.cos(dy), math.sin(dy)
             d = np.array([cy * d_plan[0] - sy * d_plan[1], sy * d_plan[0] + cy * d_plan[1],
                           d_plan[2]])
@@ -93,10 +99,8 @@ class LocomotionEvaluation:
 
     def on_com(self, tick: int, com_W: np.ndarray, base_quat_wxyz: np.ndarray) -> None:
         """The realized whole-body CoM (3,) [m] and the true base orientation at ``tick``."""
-        R = rot_from_wxyz(base_quat_wxyz)
-        with self._lock:
-            self._com_hist[tick] = (np.array(com_W, dtype=float),
-                                    math.atan2(R[1, 0], R[0, 0]))
+        with self._lock:  # (the yaw is taken only where a plan starts)
+            self._com_hist[tick] = (np.array(com_W, dtype=float), tuple(base_quat_wxyz))
             while len(self._com_hist) > 1024:
                 self._com_hist.popitem(last=False)
             pred = self._predicted.pop(tick, None)
