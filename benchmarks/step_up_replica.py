@@ -195,6 +195,7 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
                          cross_stopped_s=best * dt, cross_back_m=float(  # the most it rolled back [m]
                              (np.maximum.accumulate(xs[w, 1]) - xs[w, 1]).max()))
     return dict(fall_t=fall_t, falls=falls, x_end=float(xs[-1, 1]), t_end=float(xs[-1, 0]),
+                z_end=float(plant.truth().base_pos_m[2]),
                 speed_over_step=speed, **cross, statuses=dict(planner.statuses),
                 solve_p50=float(np.percentile(solve_ms, 50)) if solve_ms else float("nan"),
                 wall_s=time.perf_counter() - t_wall)

@@ -98,6 +98,10 @@ class LocomotionParams:
     with ideal actuators: the base rolled back 0.04 m with it, 0.01 m without; through
     CAN the front step then fell on seed 0), a hind leg's is to the nearest point
     (sideways-only, the hind step fell);
+    step_swing_min_apex_m: only swings whose plan apex is at least this [m] are shaped
+    as stepping swings (rise first, then over the edge); the others follow the plan (0,
+    the default: every swing while the plan carries an apex; with diagonal pairs, the
+    planner's ``pair_diagonal``, the low hind swing of a front step need not rise first);
     max_consecutive_failures: unusable WBC steps in a row that latch the fallback;
     limits: rate limits of the command."""
 
@@ -125,6 +129,7 @@ class LocomotionParams:
     step_hold_s: float = 20.0
     hold_creep_mps: float = 0.0
     creep_shift_lateral_front: bool = True
+    step_swing_min_apex_m: float = 0.0
     max_consecutive_failures: int = 10
 
     limits: DriveLimits = field(default_factory=DriveLimits)

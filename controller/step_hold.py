@@ -40,7 +40,7 @@ class StepHold:
         params: the loop's parameters; the hold reads stumble_retreat_m, step_over_m,
             stop_while_stepping, brake_mps2, brake_hind_mps2, stall_brake, stall_brake_s,
             hold_own_reference, shift_speed_mps, support_margin_m, stall_retreat_m,
-            hold_creep_mps and creep_shift_lateral_front.
+            hold_creep_mps, creep_shift_lateral_front and step_swing_min_apex_m.
         geometry: the stance geometry (each leg's nominal contact offset, base frame).
         wheel_radius_m: for the stall detector's rolling speed [m].
 
@@ -307,7 +307,8 @@ class StepHold:
         pos, vel, acc = ref.wheel_pos_W.copy(), ref.wheel_vel_W.copy(), ref.wheel_acc_W.copy()
         k = np.arange(mpc.contact.shape[0])
         lat = np.cross(n, h)
-        for i in np.flatnonzero(~planned & np.isfinite(self._lift_t)):
+        shaped = np.asarray(apex, dtype=float) >= self.params.step_swing_min_apex_m
+        for i in np.flatnonzero(~planned & np.isfinite(self._lift_t) & shaped):
             later = (mpc.t0_s + k * mpc.dt_s > t_s) & mpc.contact[:, i]
             t_td = mpc.t0_s + k[later][0] * mpc.dt_s if later.any() else t_s + mpc.dt_s
             dur = max(t_td - self._lift_t[i], 0.2)

@@ -17,6 +17,7 @@ import yaml
 from controller.command_profile import CommandProfile
 from controller.impedance import ImpedanceGains
 from controller.locomotion_core import LocomotionParams
+from planner.step_reflex import StepReflexParams
 from robot_sim.config import PlantConfig
 from rwlink.clock import Mode
 from rwlink.config import from_dict, to_dict
@@ -63,7 +64,8 @@ class PlannerConfig:
     sequence it plans with: a gait of the library (``trot`` ...) or ``generated``
     (online, from the kinematic leg utilities, thesis section 5.5.2). step_reflex:
     the blind step reflex of ``planner.step_reflex`` (used by ``step_up``, with the loop's
-    step hold: docs/step-up-findings.md).
+    step hold: docs/step-up-findings.md); step_reflex_params: its parameters
+    (``planner.step_reflex.StepReflexParams``).
     """
 
     enabled: bool = False
@@ -71,6 +73,7 @@ class PlannerConfig:
     latency_ticks: int = 8
     gait: str = "trot"
     step_reflex: bool = False
+    step_reflex_params: StepReflexParams = field(default_factory=StepReflexParams)
 
     def __post_init__(self) -> None:
         if not 1 <= self.period_ticks <= 400:

@@ -47,7 +47,7 @@ class PlannerCore:
         self.desc = load_description()
         # The blind step reflex (planner.step_reflex; experimental, off by default): with
         # it the MPC may iterate on when one real-time iteration leaves a large defect.
-        self.reflex = StepReflex() if cfg.step_reflex else None
+        self.reflex = StepReflex(cfg.step_reflex_params) if cfg.step_reflex else None
         params = MpcParams()
         if self.reflex is not None:
             params = dataclasses.replace(params, solver=dataclasses.replace(

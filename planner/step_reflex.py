@@ -62,7 +62,13 @@ class StepReflexParams:
     slow_mps: the base's reference speed cap while legs step [m/s] (< 0: no cap);
     brake_weight_scale: factor on the MPC's forward-velocity weight while the speed is
     capped; defect_iterations: the MPC's ``SolverSettings.defect_iterations`` with the
-    reflex on."""
+    reflex on;
+    pair_diagonal: a queued leg steps together with its diagonal partner (LF-RH, RF-LH),
+    the two others down, as in a trot, instead of alone on three (off by default: the
+    quasi-static order); the partner swings at ``pair_apex_m`` [m] (0: the MPC's nominal
+    apex). With it the base need not stop and shift over a triangle (the support line of
+    a diagonal pair passes under the base), so the loop may creep at speed
+    (``controller.locomotion.hold_creep_mps``)."""
 
     stall: StallParams = field(default_factory=StallParams)
     high_apex_m: float = 0.25
@@ -74,6 +80,8 @@ class StepReflexParams:
     slow_mps: float = 0.0
     brake_weight_scale: float = 30.0
     defect_iterations: int = 2
+    pair_diagonal: bool = False
+    pair_apex_m: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.brake_weight_scale > 0.0 or self.defect_iterations < 0 or self.retries < 0:
@@ -91,6 +99,9 @@ _HOLD = Gait("step_hold", 1.0, (0.0, 0.0, 0.0, 0.0), (1.0, 1.0, 1.0, 1.0))
 #: Each leg's lateral partner: LF-RF, LH-RH.
 PARTNER = (1, 0, 3, 2)
 
+#: Each leg's diagonal partner: LF-RH, RF-LH.
+DIAGONAL = (3, 2, 1, 0)
+
 
 class StepReflex:
     """Which grounded wheels are held back, the queue of legs to step, the step in
@@ -105,6 +116,7 @@ class StepReflex:
         self._t_last = -math.inf
         self.queue: list[int] = []
         self.leg: int | None = None  # stepping now
+        self.pair: int | None = None  # its diagonal partner swinging with it (pair_diagonal)
         self._t_lift = math.nan
         self._h0 = math.nan  # its wheel's height when it lifted off [m]
         self._tries = np.zeros(4, dtype=int)
@@ -160,7 +172,7 @@ class StepReflex:
                 if since < p.step_swing_s:
                     sched = sched.all_down(t_s)
                 self.steps.append((i, self._t_lift, rise))
-                self.leg = None
+                self.leg = self.pair = None
                 j = PARTNER[i]
                 if down and rise > p.rise_m:
                     if h[j] < h[i] - p.rise_m and j not in self.queue:
@@ -178,7 +190,9 @@ class StepReflex:
                 sched = sched.switch(_HOLD, t_s)
         if self.leg is None and self.queue and abs(base_speed_mps) < p.start_below_mps:
             self.leg = self.queue.pop(0)
-            sched = sched.single_step(self.leg, t_s + p.shift_s, p.step_swing_s)
+            self.pair = DIAGONAL[self.leg] if p.pair_diagonal else None
+            sched = sched.single_step(self.leg, t_s + p.shift_s, p.step_swing_s,
+                                      () if self.pair is None else (self.pair,))
             self._t_lift = sched.segments[-1].start_s
             self._h0 = float(h[self.leg])
         elif self.leg is None and not self.queue and self._base_gait is not None:
@@ -200,9 +214,11 @@ class StepReflex:
     def apex(self, t_s: float, nominal_apex_m: float) -> np.ndarray:
         """(4,) swing apex per leg [m] at sim time t_s [s]: high for the stepping leg."""
         out = np.full(4, float(nominal_apex_m))
+        if self.pair is not None and self.params.pair_apex_m > 0.0:
+            out[self.pair] = self.params.pair_apex_m
         if self.leg is not None:
             out[self.leg] = self.params.high_apex_m
         return out
 
 
-__all__ = ["PARTNER", "StepReflex", "StepReflexParams"]
+__all__ = ["DIAGONAL", "PARTNER", "StepReflex", "StepReflexParams"]
