@@ -98,6 +98,10 @@ class LocomotionParams:
     with ideal actuators: the base rolled back 0.04 m with it, 0.01 m without; through
     CAN the front step then fell on seed 0), a hind leg's is to the nearest point
     (sideways-only, the hind step fell);
+    creep_pin_actual: creeping, a wheel pinned at the riser is held where it stands
+    when the base has slowed (not where its reference, moving on with the braking base,
+    has got to: into the riser), and a leg that lifted is not pinned again once down
+    (it stepped; off by default);
     step_swing_min_apex_m: only swings whose plan apex is at least this [m] are shaped
     as stepping swings (rise first, then over the edge); the others follow the plan (0,
     the default: every swing while the plan carries an apex; with diagonal pairs, the
@@ -129,6 +133,7 @@ class LocomotionParams:
     step_hold_s: float = 20.0
     hold_creep_mps: float = 0.0
     creep_shift_lateral_front: bool = True
+    creep_pin_actual: bool = False
     step_swing_min_apex_m: float = 0.0
     max_consecutive_failures: int = 10
 

@@ -40,7 +40,8 @@ class StepHold:
         params: the loop's parameters; the hold reads stumble_retreat_m, step_over_m,
             stop_while_stepping, brake_mps2, brake_hind_mps2, stall_brake, stall_brake_s,
             hold_own_reference, shift_speed_mps, support_margin_m, stall_retreat_m,
-            hold_creep_mps, creep_shift_lateral_front and step_swing_min_apex_m.
+            hold_creep_mps, creep_shift_lateral_front, creep_pin_actual and
+            step_swing_min_apex_m.
         geometry: the stance geometry (each leg's nominal contact offset, base frame).
         wheel_radius_m: for the stall detector's rolling speed [m].
 
@@ -147,10 +148,21 @@ class StepHold:
             # Creeping: a wheel at the riser (felt stalled, or its lateral partner) stays
             # where it stands; the base moves on over it (while braking the held contact
             # points move on with the base: the riser's push on them helps to stop it).
+            was_pinned = self._pinned.copy()
             for leg in np.flatnonzero(self._stalled_legs).tolist():
                 self._pinned[leg] = self._pinned[PARTNER_LEG[leg]] = True
             self._pinned &= np.asarray(planned, dtype=bool)
             self._pin_off[~self._pinned] = 0.0
+            if self.params.creep_pin_actual:
+                # Pinned where the wheel stands, not where its reference has got to: while
+                # braking it moved on with the base, into the riser (measured: 0.125 m
+                # inside the face, the wheel pressed on with 5-20 Nm), a push that is
+                # wanted while braking but not while a leg lifts.
+                new = self._pinned & ~was_pinned
+                if new.any():
+                    cp_now = self.tracker.contact_points(qp, n)
+                    held_cp = self._hold_cp + (self._hold_pos - self._hold_from)
+                    self._pin_off[new] = (cp_now - held_cp)[new]
             # The reference is never left behind the base (it would pull it back: measured,
             # braking at 4 m/s^2 the base ran 0.04 m past it and then rolled back at
             # -0.17 m/s).
@@ -215,6 +227,10 @@ class StepHold:
             self._hold_cp, self._hold_from = cp.copy(), self._hold_pos.copy()
         air = ~np.asarray(planned, dtype=bool)
         self._hold_cp[air] = cp[air] - (self._hold_pos - self._hold_from)
+        if self.params.creep_pin_actual:
+            # A leg that lifted has stepped (up, off the riser): down again it rolls on with
+            # the creeping base, not pinned.
+            self._stalled_legs &= ~air
         cp = self._hold_cp + (self._hold_pos - self._hold_from) + self._pin_off
         zero = np.zeros((4, 3))
         cp_vel, cp_acc = _along(zero, h, self._hold_v), _along(zero, h, -a)

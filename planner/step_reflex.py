@@ -165,7 +165,10 @@ class StepReflex:
             i = self.leg
             since = t_s - self._t_lift
             rise = float(h[i] - self._h0)
-            down = bool(felt[i])
+            # A diagonal pair's swing ends with both wheels down (measured: LF came down on
+            # the step early, the next pair lifted while RH was still 6 cm up, and the
+            # robot stood on LF alone).
+            down = bool(felt[i]) and (self.pair is None or bool(felt[self.pair]))
             landed_early = since > 0.5 * p.step_swing_s and down and rise > p.rise_m
             ended = since >= p.step_swing_s + 0.05 and (down or since >= p.step_swing_s + 0.3)
             if landed_early or ended:
@@ -188,7 +191,9 @@ class StepReflex:
                 # them at the riser, and fell).
                 self._base_gait = g
                 sched = sched.switch(_HOLD, t_s)
-        if self.leg is None and self.queue and abs(base_speed_mps) < p.start_below_mps:
+        all_felt = not p.pair_diagonal or bool(np.all(felt))
+        if self.leg is None and self.queue and abs(base_speed_mps) < p.start_below_mps \
+                and all_felt:
             self.leg = self.queue.pop(0)
             self.pair = DIAGONAL[self.leg] if p.pair_diagonal else None
             sched = sched.single_step(self.leg, t_s + p.shift_s, p.step_swing_s,
