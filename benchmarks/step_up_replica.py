@@ -73,6 +73,7 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
     was_fallen = False
     solve_ms = []
     x_at = []
+    z_at = []  # truth base height [m]
     vx_at = []  # (t, truth forward speed)
     first_stall_t = None
     up_since = None  # all four wheel centres over the step (x > 2.5, z > 0.25) since
@@ -135,12 +136,13 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
             targets = JointTargets(o.q_des, o.dq_des, o.tau_ff, o.kp, o.kd)
         tr = plant.truth()
         x_at.append((t, float(tr.base_pos_m[0])))
+        z_at.append(float(tr.base_pos_m[2]))
         vx_at.append(float(tr.base_linvel_mps[0]))
         wxz = np.array([plant.data.xpos[i] for i in wheel_ids])[:, [0, 2]]
         if np.all((wxz[:, 0] > 2.5) & (wxz[:, 1] > 0.25)):
             up_since = t if up_since is None else up_since
-        else:
-            up_since = None
+        elif up_since is None or t - up_since < 1.0:  # up for 1 s: up (it may drive on
+            up_since = None  # off the block's far end later, 6 m on)
         fallen = plant.fallen(tr)
         if fallen and not was_fallen:
             falls += 1
@@ -196,6 +198,10 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
                              (np.maximum.accumulate(xs[w, 1]) - xs[w, 1]).max()))
     return dict(fall_t=fall_t, falls=falls, x_end=float(xs[-1, 1]), t_end=float(xs[-1, 0]),
                 z_end=float(plant.truth().base_pos_m[2]),
+                # the base height 1 s after all four wheels were up (on top; a fast run
+                # drives on off the block's far end, x 8.5 m, before the end)
+                z_up=float(z_at[min(int(round((up_since + 1.0) / dt)), len(z_at) - 1)])
+                if up_since is not None else float("nan"),
                 speed_over_step=speed, **cross, statuses=dict(planner.statuses),
                 solve_p50=float(np.percentile(solve_ms, 50)) if solve_ms else float("nan"),
                 wall_s=time.perf_counter() - t_wall)

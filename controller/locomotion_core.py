@@ -27,6 +27,7 @@ import numpy as np
 from controller.command_profile import CommandProfile
 from controller.gait import ContactScheduler, gait_by_name, swing_height
 from controller.impedance import ImpedanceController, ImpedanceGains
+from controller.stall import StallParams
 from controller.step_hold import StepHold
 from controller.wbc import (
     DriveLimits,
@@ -98,6 +99,9 @@ class LocomotionParams:
     with ideal actuators: the base rolled back 0.04 m with it, 0.01 m without; through
     CAN the front step then fell on seed 0), a hind leg's is to the nearest point
     (sideways-only, the hind step fell);
+    hold_creep_hind_mps: the creep when a hind wheel stalled (< 0, the default: the same
+    hold_creep_mps; measured with the front pair on the step, the estimated speed read
+    0.15 m/s below the truth);
     creep_pin_actual: creeping, a wheel pinned at the riser is held where it stands
     when the base has slowed (not where its reference, moving on with the braking base,
     has got to: into the riser), and a leg that lifted is not pinned again once down
@@ -107,7 +111,8 @@ class LocomotionParams:
     the default: every swing while the plan carries an apex; with diagonal pairs, the
     planner's ``pair_diagonal``, the low hind swing of a front step need not rise first);
     max_consecutive_failures: unusable WBC steps in a row that latch the fallback;
-    limits: rate limits of the command."""
+    limits: rate limits of the command; stall: when the loop judges a grounded wheel
+    stalled (controller.stall, with stall_brake)."""
 
     stand_s: float = 0.5
     gait: str = "drive"
@@ -133,11 +138,13 @@ class LocomotionParams:
     step_hold_s: float = 20.0
     hold_creep_mps: float = 0.0
     creep_shift_lateral_front: bool = True
+    hold_creep_hind_mps: float = -1.0
     creep_pin_actual: bool = False
     step_swing_min_apex_m: float = 0.0
     max_consecutive_failures: int = 10
 
     limits: DriveLimits = field(default_factory=DriveLimits)
+    stall: StallParams = field(default_factory=StallParams)
 
     def __post_init__(self) -> None:
         if not self.stand_s >= 0.0:

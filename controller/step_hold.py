@@ -40,7 +40,7 @@ class StepHold:
         params: the loop's parameters; the hold reads stumble_retreat_m, step_over_m,
             stop_while_stepping, brake_mps2, brake_hind_mps2, stall_brake, stall_brake_s,
             hold_own_reference, shift_speed_mps, support_margin_m, stall_retreat_m,
-            hold_creep_mps, creep_shift_lateral_front, creep_pin_actual and
+            hold_creep_mps, hold_creep_hind_mps, creep_shift_lateral_front, creep_pin_actual and
             step_swing_min_apex_m.
         geometry: the stance geometry (each leg's nominal contact offset, base frame).
         wheel_radius_m: for the stall detector's rolling speed [m].
@@ -76,7 +76,7 @@ class StepHold:
         #: the ground (``held``); the loop does not send them reaching down when felt in
         #: the air.
         self.held_ground = np.zeros(4, dtype=bool)
-        self._stall = StallDetector() if params.stall_brake else None
+        self._stall = StallDetector(params.stall) if params.stall_brake else None
 
     def apply(self, own: WbcReference, ref: WbcReference, planned: np.ndarray, mpc,  # noqa: ANN001
               t_s: float, dt_s: float, dq: np.ndarray, est: EstimatorOutput, qp: np.ndarray,
@@ -140,6 +140,8 @@ class StepHold:
             self._brake_a = (self.params.brake_hind_mps2 if self._stalled_legs[2:].any()
                              else self.params.brake_mps2)
         creep = self.params.hold_creep_mps
+        if self.params.hold_creep_hind_mps >= 0.0 and self._stalled_legs[2:].any():
+            creep = self.params.hold_creep_hind_mps
         a = self._brake_a if self._hold_v > creep else 0.0
         self._hold_v = max(self._hold_v - self._brake_a * dt_s, min(creep, self._hold_v))
         self._hold_pos = self._hold_pos + self._hold_v * dt_s * h

@@ -166,7 +166,8 @@ class PlannerCore:
                               swing_apex_m=apex,
                               swing_elapsed_s=self._swing_elapsed if stepping else None,
                               swing_height_error_m=self._swing_error if stepping else None,
-                              state_weight_scale=self._brake_scale if cap is not None else None)
+                              state_weight_scale=self._brake_scale if cap is not None and stepping
+                              else None)
         if stepping:  # the loop shapes its stepping swings from it
             plan = dataclasses.replace(plan, swing_apex_m=apex)
         # The reference's speed and yaw rate one planner period later carry over to the

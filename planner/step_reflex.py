@@ -68,7 +68,11 @@ class StepReflexParams:
     quasi-static order); the partner swings at ``pair_apex_m`` [m] (0: the MPC's nominal
     apex). With it the base need not stop and shift over a triangle (the support line of
     a diagonal pair passes under the base), so the loop may creep at speed
-    (``controller.locomotion.hold_creep_mps``)."""
+    (``controller.locomotion.hold_creep_mps``); between_mps: once both front legs have
+    stepped up, and until both hind legs have, the base's reference speed is capped at
+    this [m/s] (< 0, the default: no cap; the hind wheels meet the riser one body length
+    on, and braking from 1 m/s there took the base past their budget; set the stall's
+    ``min_speed_mps`` below it)."""
 
     stall: StallParams = field(default_factory=StallParams)
     high_apex_m: float = 0.25
@@ -82,6 +86,7 @@ class StepReflexParams:
     defect_iterations: int = 2
     pair_diagonal: bool = False
     pair_apex_m: float = 0.0
+    between_mps: float = -1.0
 
     def __post_init__(self) -> None:
         if not self.brake_weight_scale > 0.0 or self.defect_iterations < 0 or self.retries < 0:
@@ -208,9 +213,16 @@ class StepReflex:
     def speed_cap(self, t_s: float) -> float | None:
         """The cap on the base's reference speed [m/s] at sim time t_s [s] (None: none)."""
         p = self.params
-        if p.slow_mps < 0.0 or not self.stepping(t_s):
-            return None
-        return p.slow_mps
+        if p.slow_mps >= 0.0 and self.stepping(t_s):
+            return p.slow_mps
+        if p.between_mps >= 0.0 and self.between_stages():
+            return p.between_mps
+        return None
+
+    def between_stages(self) -> bool:
+        """Whether both front legs have stepped up and not yet both hind legs."""
+        up = {leg for leg, _, rise in self.steps if rise > self.params.rise_m}
+        return {0, 1} <= up and not {2, 3} <= up
 
     def stepping(self, t_s: float) -> bool:  # noqa: ARG002 - the state is the queue
         """Whether legs step (one in the air or queued) at sim time t_s [s]."""
