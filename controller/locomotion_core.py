@@ -106,6 +106,11 @@ class LocomotionParams:
     when the base has slowed (not where its reference, moving on with the braking base,
     has got to: into the riser), and a leg that lifted is not pinned again once down
     (it stepped; off by default);
+    creep_pin_stepped: with creep_pin_actual, a leg that stepped is pinned again where
+    it comes down (on the step: measured on two legs, a front wheel that rolled on with
+    the base rolled 0.15 m back and forth and off the edge; off by default);
+    creep_lag_m: creeping, the base reference is left at most this far [m] behind the
+    base (0, the default: never behind);
     step_swing_min_apex_m: only swings whose plan apex is at least this [m] are shaped
     as stepping swings (rise first, then over the edge); the others follow the plan (0,
     the default: every swing while the plan carries an apex; with diagonal pairs, the
@@ -140,6 +145,8 @@ class LocomotionParams:
     creep_shift_lateral_front: bool = True
     hold_creep_hind_mps: float = -1.0
     creep_pin_actual: bool = False
+    creep_pin_stepped: bool = False
+    creep_lag_m: float = 0.0
     step_swing_min_apex_m: float = 0.0
     max_consecutive_failures: int = 10
 

@@ -40,8 +40,8 @@ class StepHold:
         params: the loop's parameters; the hold reads stumble_retreat_m, step_over_m,
             stop_while_stepping, brake_mps2, brake_hind_mps2, stall_brake, stall_brake_s,
             hold_own_reference, shift_speed_mps, support_margin_m, stall_retreat_m,
-            hold_creep_mps, hold_creep_hind_mps, creep_shift_lateral_front, creep_pin_actual and
-            step_swing_min_apex_m.
+            hold_creep_mps, hold_creep_hind_mps, creep_shift_lateral_front, creep_pin_actual,
+            creep_pin_stepped, creep_lag_m and step_swing_min_apex_m.
         geometry: the stance geometry (each leg's nominal contact offset, base frame).
         wheel_radius_m: for the stall detector's rolling speed [m].
 
@@ -168,7 +168,7 @@ class StepHold:
             # The reference is never left behind the base (it would pull it back: measured,
             # braking at 4 m/s^2 the base ran 0.04 m past it and then rolled back at
             # -0.17 m/s).
-            ahead = max(float((qp[:3] - self._hold_pos) @ h), 0.0)
+            ahead = max(float((qp[:3] - self._hold_pos) @ h) - self.params.creep_lag_m, 0.0)
             self._hold_pos = self._hold_pos + ahead * h
             self._pin_off[self._pinned] -= (self._hold_v * dt_s + ahead) * h
             if self._shift_to is not None:
@@ -229,7 +229,7 @@ class StepHold:
             self._hold_cp, self._hold_from = cp.copy(), self._hold_pos.copy()
         air = ~np.asarray(planned, dtype=bool)
         self._hold_cp[air] = cp[air] - (self._hold_pos - self._hold_from)
-        if self.params.creep_pin_actual:
+        if self.params.creep_pin_actual and not self.params.creep_pin_stepped:
             # A leg that lifted has stepped (up, off the riser): down again it rolls on with
             # the creeping base, not pinned.
             self._stalled_legs &= ~air

@@ -72,7 +72,9 @@ class StepReflexParams:
     stepped up, and until both hind legs have, the base's reference speed is capped at
     this [m/s] (< 0, the default: no cap; the hind wheels meet the riser one body length
     on, and braking from 1 m/s there took the base past their budget; set the stall's
-    ``min_speed_mps`` below it)."""
+    ``min_speed_mps`` below it); pair_wait_s: a pair lifts once all four wheels are felt
+    down, or this long [s] after the last pair ended; pair_first_only: only the first
+    leg of a lateral pair steps with its diagonal partner, the second alone."""
 
     stall: StallParams = field(default_factory=StallParams)
     high_apex_m: float = 0.25
@@ -87,6 +89,8 @@ class StepReflexParams:
     pair_diagonal: bool = False
     pair_apex_m: float = 0.0
     between_mps: float = -1.0
+    pair_wait_s: float = 0.15
+    pair_first_only: bool = False
 
     def __post_init__(self) -> None:
         if not self.brake_weight_scale > 0.0 or self.defect_iterations < 0 or self.retries < 0:
@@ -123,6 +127,7 @@ class StepReflex:
         self.leg: int | None = None  # stepping now
         self.pair: int | None = None  # its diagonal partner swinging with it (pair_diagonal)
         self._t_lift = math.nan
+        self._t_end = -math.inf  # when the last step ended [s]
         self._h0 = math.nan  # its wheel's height when it lifted off [m]
         self._tries = np.zeros(4, dtype=int)
         self._base_gait = None
@@ -170,16 +175,18 @@ class StepReflex:
             i = self.leg
             since = t_s - self._t_lift
             rise = float(h[i] - self._h0)
-            # A diagonal pair's swing ends with both wheels down (measured: LF came down on
-            # the step early, the next pair lifted while RH was still 6 cm up, and the
-            # robot stood on LF alone).
-            down = bool(felt[i]) and (self.pair is None or bool(felt[self.pair]))
+            # A diagonal pair's swing ends early only with both wheels down (measured: LF
+            # came down on the step early, the next pair lifted while RH was still 6 cm up,
+            # and the robot stood on LF alone).
+            down = bool(felt[i]) and (self.pair is None or bool(felt[self.pair])
+                                      or since >= p.step_swing_s)
             landed_early = since > 0.5 * p.step_swing_s and down and rise > p.rise_m
             ended = since >= p.step_swing_s + 0.05 and (down or since >= p.step_swing_s + 0.3)
             if landed_early or ended:
                 if since < p.step_swing_s:
                     sched = sched.all_down(t_s)
                 self.steps.append((i, self._t_lift, rise))
+                self._t_end = float(t_s)
                 self.leg = self.pair = None
                 j = PARTNER[i]
                 if down and rise > p.rise_m:
@@ -196,11 +203,20 @@ class StepReflex:
                 # them at the riser, and fell).
                 self._base_gait = g
                 sched = sched.switch(_HOLD, t_s)
-        all_felt = not p.pair_diagonal or bool(np.all(felt))
+        # Pairs: the next one lifts once all four wheels are felt down, or pair_wait_s after
+        # the last pair ended (measured, seed 2: RH stood down unloaded, never felt, while
+        # RF waited at the riser until its shank met the edge).
+        all_felt = (not p.pair_diagonal or bool(np.all(felt))
+                    or t_s - self._t_end >= p.pair_wait_s)
         if self.leg is None and self.queue and abs(base_speed_mps) < p.start_below_mps \
                 and all_felt:
             self.leg = self.queue.pop(0)
-            self.pair = DIAGONAL[self.leg] if p.pair_diagonal else None
+            # pair_first_only: the second leg of a lateral pair steps alone, on three (its
+            # partner, just up, then stands on the step instead of balancing on two).
+            first = PARTNER[self.leg] not in {leg for leg, _, rise in self.steps
+                                              if rise > p.rise_m}
+            self.pair = (DIAGONAL[self.leg] if p.pair_diagonal
+                         and (first or not p.pair_first_only) else None)
             sched = sched.single_step(self.leg, t_s + p.shift_s, p.step_swing_s,
                                       () if self.pair is None else (self.pair,))
             self._t_lift = sched.segments[-1].start_s
