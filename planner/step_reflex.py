@@ -74,7 +74,9 @@ class StepReflexParams:
     on, and braking from 1 m/s there took the base past their budget; set the stall's
     ``min_speed_mps`` below it); pair_wait_s: a pair lifts once all four wheels are felt
     down, or this long [s] after the last pair ended; pair_first_only: only the first
-    leg of a lateral pair steps with its diagonal partner, the second alone."""
+    leg of a lateral pair steps with its diagonal partner, the second alone; pair_hind:
+    hind legs step in pairs too (else alone: with the front pair up and the hind wheels
+    held at the riser the base is ahead of them, inside the triangle of the other three)."""
 
     stall: StallParams = field(default_factory=StallParams)
     high_apex_m: float = 0.25
@@ -91,6 +93,7 @@ class StepReflexParams:
     between_mps: float = -1.0
     pair_wait_s: float = 0.15
     pair_first_only: bool = False
+    pair_hind: bool = True
 
     def __post_init__(self) -> None:
         if not self.brake_weight_scale > 0.0 or self.defect_iterations < 0 or self.retries < 0:
@@ -216,7 +219,8 @@ class StepReflex:
             first = PARTNER[self.leg] not in {leg for leg, _, rise in self.steps
                                               if rise > p.rise_m}
             self.pair = (DIAGONAL[self.leg] if p.pair_diagonal
-                         and (first or not p.pair_first_only) else None)
+                         and (first or not p.pair_first_only)
+                         and (self.leg < 2 or p.pair_hind) else None)
             sched = sched.single_step(self.leg, t_s + p.shift_s, p.step_swing_s,
                                       () if self.pair is None else (self.pair,))
             self._t_lift = sched.segments[-1].start_s
