@@ -103,7 +103,10 @@ class PlannerCore:
         h = heading - (heading @ n) * n
         held = self.reflex.held_back(t_s, rolling, base_v, grounded, force, h / np.linalg.norm(h),
                                      n, np.where(now.contact, now.time_to_event_s, 0.0))
-        height = self.tracker.contact_points(q, n) @ n
+        cp = self.tracker.contact_points(q, n)
+        height = cp @ n
+        if self.reflex.params.anticipate_hind_m >= 0.0:  # (off by default)
+            held = held | self.reflex.riser_ahead(held, grounded, cp @ (h / np.linalg.norm(h)))
         self.scheduler = self.reflex.schedule(self.scheduler, t_s, held,
                                               np.asarray(felt, dtype=bool), height, base_v)
         self._swing_state(t_s, grounded, height)

@@ -76,7 +76,12 @@ class StepReflexParams:
     down, or this long [s] after the last pair ended; pair_first_only: only the first
     leg of a lateral pair steps with its diagonal partner, the second alone; pair_hind:
     hind legs step in pairs too (else alone: with the front pair up and the hind wheels
-    held at the riser the base is ahead of them, inside the triangle of the other three)."""
+    held at the riser the base is ahead of them, inside the triangle of the other three);
+    anticipate_hind_m: once both front legs have stepped up, a grounded hind wheel whose
+    contact point comes within this [m] (along the heading) of where the first front
+    wheel stalled is stepped before it meets the riser (< 0, the default: hind wheels
+    step when they stall; measured, the hind wheels stalled 0.1 s after they met the
+    riser, and the second waited at it for the first's whole swing)."""
 
     stall: StallParams = field(default_factory=StallParams)
     high_apex_m: float = 0.25
@@ -94,6 +99,7 @@ class StepReflexParams:
     pair_wait_s: float = 0.15
     pair_first_only: bool = False
     pair_hind: bool = True
+    anticipate_hind_m: float = -1.0
 
     def __post_init__(self) -> None:
         if not self.brake_weight_scale > 0.0 or self.defect_iterations < 0 or self.retries < 0:
@@ -134,6 +140,8 @@ class StepReflex:
         self._h0 = math.nan  # its wheel's height when it lifted off [m]
         self._tries = np.zeros(4, dtype=int)
         self._base_gait = None
+        self._front_stall: int | None = None  # the first front leg felt stalled
+        self._riser_s: float | None = None  # its contact point along the heading then [m]
 
     def held_back(self, t_s: float, rolling_mps: np.ndarray, base_speed_mps: float,
                   grounded: np.ndarray, force_W: np.ndarray, heading_W: np.ndarray,
@@ -154,9 +162,32 @@ class StepReflex:
         self._t_last = float(t_s)
         out = self._stall.update(dt, rolling_mps, base_speed_mps, grounded, force_W, heading_W,
                                  normal_W, to_liftoff_s)
+        if out[:2].any() and self._front_stall is None:
+            self._front_stall = int(np.flatnonzero(out[:2])[0])
         if out.any():
             self.last_block_s = float(t_s)
             self.blocks += int(out.sum())
+        return out
+
+    def riser_ahead(self, held: np.ndarray, grounded: np.ndarray,
+                    along_m: np.ndarray) -> np.ndarray:
+        """(4,) bool: hind legs due to step before their wheels meet the riser the front
+        wheels stalled at (``anticipate_hind_m``). held: (4,) bool, this call's held-back
+        legs (the first front one fixes the riser's place); grounded: (4,) bool;
+        along_m: (4,) the contact points along the heading [m] (any common origin)."""
+        out = np.zeros(4, dtype=bool)
+        if self._riser_s is None:
+            if self._front_stall is not None and held[self._front_stall]:
+                self._riser_s = float(along_m[self._front_stall])
+            return out
+        if not self.between_stages() or self.leg is not None:
+            return out
+        up = {leg for leg, _, rise in self.steps if rise > self.params.rise_m}
+        near = along_m >= self._riser_s - self.params.anticipate_hind_m
+        for leg in (2, 3):
+            if grounded[leg] and near[leg] and leg not in up and leg not in self.queue:
+                out[leg] = True
+                break  # one at a time: the other follows by the rise rule, or stalls
         return out
 
     def schedule(self, sched, t_s: float, held: np.ndarray, felt: np.ndarray,  # noqa: ANN001, ANN201
