@@ -249,3 +249,19 @@ def test_unknown_mission_lists_builtins() -> None:
     assert listed is not None
     assert listed.group(1).split(", ") == sorted(builtin_missions())
     assert "stand" in listed.group(1)
+
+
+def test_step_reflex_and_loop_stall_params_come_from_the_mission() -> None:
+    from mission.config import ControllerConfig, PlannerConfig
+
+    pc = from_dict(PlannerConfig, {"step_reflex": True, "step_reflex_params": {
+        "pair_diagonal": True, "step_swing_s": 0.4, "stall": {"min_speed_mps": 0.3}}},
+        "$.planner")
+    assert pc.step_reflex_params.pair_diagonal and pc.step_reflex_params.step_swing_s == 0.4
+    assert pc.step_reflex_params.stall.min_speed_mps == 0.3
+    assert not PlannerConfig().step_reflex_params.pair_diagonal  # off by default
+    cc = from_dict(ControllerConfig, {"locomotion": {"stall": {"min_speed_mps": 0.3},
+                                                     "hold_creep_hind_mps": 0.1}}, "$.controller")
+    assert cc.locomotion.stall.min_speed_mps == 0.3 and cc.locomotion.hold_creep_hind_mps == 0.1
+    with pytest.raises(ConfigError, match="step_swing"):
+        from_dict(PlannerConfig, {"step_reflex_params": {"step_swing": 0.4}}, "$.planner")

@@ -128,3 +128,88 @@ def test_a_step_that_did_not_rise_queues_no_partner_and_the_gait_resumes() -> No
 def test_params_are_validated(bad: dict) -> None:
     with pytest.raises(ConfigError):
         StepReflexParams(**bad)
+
+
+# --- diagonal pairs (pair_diagonal and its switches; off by default) ---
+
+LF, RF, LH, RH = range(4)
+
+
+def _pairs(**kw) -> StepReflexParams:  # noqa: ANN003
+    return StepReflexParams(pair_diagonal=True, shift_s=0.0, step_swing_s=0.4,
+                            start_below_mps=0.25, **kw)
+
+
+def test_a_diagonal_pair_lifts_together_and_only_the_held_leg_swings_high() -> None:
+    p = _pairs(pair_apex_m=0.05)
+    r = StepReflex(p)
+    drive = ContactScheduler(gait_by_name("drive"), 0.0)
+    sched = r.schedule(drive, 0.0, np.array([True, True, False, False]), ALL, FLAT, 0.2)
+    assert r.leg == LF and r.pair == RH and r.queue == [RF]
+    assert sched.at(0.01).contact.tolist() == [False, True, True, False]
+    assert np.allclose(r.apex(0.01, 0.08), [p.high_apex_m, 0.08, 0.08, 0.05])
+    # LF down on the step early while RH is still in the air: the pair has not ended.
+    up = np.array([0.2, 0.0, 0.0, 0.0])
+    sched = r.schedule(sched, 0.3, NONE, np.array([True, True, True, False]), up, 0.2)
+    assert r.leg == LF
+    # Both down: it ends; RF (0.2 m lower) steps next, with LH.
+    sched = r.schedule(sched, 0.32, NONE, ALL, up, 0.2)
+    assert r.steps[-1][0] == LF and r.leg == RF and r.pair == LH
+
+
+def test_the_next_pair_waits_for_all_four_felt_or_pair_wait_s() -> None:
+    p = _pairs(pair_wait_s=0.15)
+    r = StepReflex(p)
+    drive = ContactScheduler(gait_by_name("drive"), 0.0)
+    sched = r.schedule(drive, 0.0, np.array([True, False, False, False]), ALL, FLAT, 0.2)
+    up = np.array([0.2, 0.0, 0.0, 0.0])
+    rh_unfelt = np.array([True, True, True, False])
+    # Past its swing, LF down: the pair ends although RH is not felt; RF waits.
+    sched = r.schedule(sched, 0.45, NONE, rh_unfelt, up, 0.2)
+    assert r.leg is None and r.queue == [RF]
+    sched = r.schedule(sched, 0.55, NONE, rh_unfelt, up, 0.2)
+    assert r.leg is None
+    sched = r.schedule(sched, 0.61, NONE, rh_unfelt, up, 0.2)
+    assert r.leg == RF
+
+
+def test_pair_first_only_steps_the_second_front_leg_alone_and_pair_hind_off_the_hinds() -> None:
+    r = StepReflex(_pairs(pair_first_only=True, pair_hind=False))
+    drive = ContactScheduler(gait_by_name("drive"), 0.0)
+    sched = r.schedule(drive, 0.0, np.array([True, False, False, False]), ALL, FLAT, 0.2)
+    assert r.pair == RH
+    up = np.array([0.2, 0.0, 0.0, 0.0])
+    sched = r.schedule(sched, 0.45, NONE, ALL, up, 0.2)
+    assert r.leg == RF and r.pair is None
+    assert sched.at(0.5).contact.tolist() == [True, False, True, True]
+    up = np.array([0.2, 0.2, 0.0, 0.0])
+    sched = r.schedule(sched, 0.95, NONE, ALL, up, 0.2)
+    assert r.leg is None and not r.stepping(0.95)
+    sched = r.schedule(sched, 1.5, np.array([False, False, True, False]), ALL, up, 0.2)
+    assert r.leg == LH and r.pair is None
+
+
+def test_between_the_stages_the_speed_is_capped_and_hind_wheels_near_the_riser_step() -> None:
+    p = _pairs(between_mps=0.5, anticipate_hind_m=0.2)
+    r = StepReflex(p)
+    t = _drive_up_to_riser(r)
+    along = np.array([2.40, 2.40, 1.68, 1.68])  # contact points along the heading [m]
+    held = np.array([True, True, False, False])
+    assert not r.riser_ahead(held, ALL, along).any()  # the front stall fixes the riser
+    assert not r.between_stages() and r.speed_cap(t) is None
+    r.steps += [(LF, 0.0, 0.2), (RF, 0.5, 0.2)]  # both front legs stepped up
+    assert r.between_stages() and r.speed_cap(t) == 0.5
+    assert not r.riser_ahead(NONE, ALL, np.array([3.0, 3.0, 2.15, 2.15])).any()
+    near = r.riser_ahead(NONE, ALL, np.array([3.0, 3.0, 2.22, 2.22]))
+    assert near.tolist() == [False, False, True, False]  # one at a time
+    r.steps += [(LH, 1.0, 0.2), (RH, 1.5, 0.2)]
+    assert not r.between_stages() and r.speed_cap(t) is None
+
+
+def test_the_pair_switches_are_off_by_default() -> None:
+    p = StepReflexParams()
+    assert not p.pair_diagonal and p.between_mps < 0.0 and p.anticipate_hind_m < 0.0
+    r = StepReflex(p)
+    drive = ContactScheduler(gait_by_name("drive"), 0.0)
+    r.schedule(drive, 0.0, np.array([True, False, False, False]), ALL, FLAT, 0.0)
+    assert r.leg == LF and r.pair is None
