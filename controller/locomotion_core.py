@@ -111,6 +111,9 @@ class LocomotionParams:
     the base rolled 0.15 m back and forth and off the edge; off by default);
     creep_lag_m: creeping, the base reference is left at most this far [m] behind the
     base (0, the default: never behind);
+    hold_descend_unfelt: held, a leg planned down again but not yet felt since it lifted
+    keeps its held place where it is (it reaches on down from there) instead of where
+    the plan's touch-down found it (off by default);
     step_swing_min_apex_m: only swings whose plan apex is at least this [m] are shaped
     as stepping swings (rise first, then over the edge); the others follow the plan (0,
     the default: every swing while the plan carries an apex; with diagonal pairs, the
@@ -147,6 +150,7 @@ class LocomotionParams:
     creep_pin_actual: bool = False
     creep_pin_stepped: bool = False
     creep_lag_m: float = 0.0
+    hold_descend_unfelt: bool = False
     step_swing_min_apex_m: float = 0.0
     max_consecutive_failures: int = 10
 

@@ -41,7 +41,7 @@ class StepHold:
             stop_while_stepping, brake_mps2, brake_hind_mps2, stall_brake, stall_brake_s,
             hold_own_reference, shift_speed_mps, support_margin_m, stall_retreat_m,
             hold_creep_mps, hold_creep_hind_mps, creep_shift_lateral_front, creep_pin_actual,
-            creep_pin_stepped, creep_lag_m and step_swing_min_apex_m.
+            creep_pin_stepped, creep_lag_m, hold_descend_unfelt and step_swing_min_apex_m.
         geometry: the stance geometry (each leg's nominal contact offset, base frame).
         wheel_radius_m: for the stall detector's rolling speed [m].
 
@@ -76,6 +76,7 @@ class StepHold:
         #: the ground (``held``); the loop does not send them reaching down when felt in
         #: the air.
         self.held_ground = np.zeros(4, dtype=bool)
+        self._landed = np.ones(4, dtype=bool)  # felt down since its last lift-off
         self._stall = StallDetector(params.stall) if params.stall_brake else None
 
     def apply(self, own: WbcReference, ref: WbcReference, planned: np.ndarray, mpc,  # noqa: ANN001
@@ -93,7 +94,8 @@ class StepHold:
             self._brake_until_s = t_s + p.stall_brake_s
         if p.stop_while_stepping and (stepping or t_s < self._brake_until_s):
             if p.hold_own_reference:
-                ref = self.held(own, ref, planned, qp, vp, normal, dt_s, mpc, t_s)
+                ref = self.held(own, ref, planned, qp, vp, normal, dt_s, mpc, t_s,
+                                np.asarray(est.contact, dtype=bool))
             else:
                 ref = self.stopped_along_heading(ref, qp, vp, normal, dt_s)
         else:
@@ -122,7 +124,8 @@ class StepHold:
         return bool(stalled.any())
 
     def held(self, own: WbcReference, plan: WbcReference, planned: np.ndarray, qp: np.ndarray,
-             vp: np.ndarray, normal: np.ndarray, dt_s: float, mpc, t_s: float) -> WbcReference:  # noqa: ANN001
+             vp: np.ndarray, normal: np.ndarray, dt_s: float, mpc, t_s: float,  # noqa: ANN001
+             felt: np.ndarray | None = None) -> WbcReference:
         """While the base stops for a step (hold_own_reference): the loop's own base
         reference (height and attitude over the estimated terrain, not the plan's: measured
         on step_up with the front wheels stopped at the riser, the plan's base rose at up to
@@ -228,6 +231,13 @@ class StepHold:
         if self._hold_cp is None:
             self._hold_cp, self._hold_from = cp.copy(), self._hold_pos.copy()
         air = ~np.asarray(planned, dtype=bool)
+        if self.params.hold_descend_unfelt and felt is not None:
+            # A leg planned down again but not yet felt since it lifted is still coming
+            # down: its held place follows it (measured: RH, held where the plan's touch-down
+            # found it, 0.12 m up, reached only 0.05 m below that and stood 7 cm in the air
+            # while the robot lifted the next pair onto it).
+            self._landed = (self._landed | felt) & ~air
+            air = air | ~self._landed
         self._hold_cp[air] = cp[air] - (self._hold_pos - self._hold_from)
         if self.params.creep_pin_actual and not self.params.creep_pin_stepped:
             # A leg that lifted has stepped (up, off the riser): down again it rolls on with

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -218,3 +219,48 @@ def test_held_ground_legs_keep_their_own_wheel_reference_not_the_plans():
     assert np.allclose(out.wheel_vel_W[:3], 0.0) and np.allclose(out.wheel_acc_W[:3], 0.0)
     assert np.allclose(out.wheel_vel_W[3], plan.wheel_vel_W[3])
     assert np.allclose(out.contact_pos_W[:3], core._tracker.contact_points(qp, n)[:3], atol=1e-3)
+
+
+def _standing_qp(core: LocomotionCore) -> np.ndarray:
+    qp = np.zeros(23)
+    qp[:3], qp[6] = (1.0, 0.0, 0.6), 1.0
+    qp[7:] = core.desc.q_stand_joints
+    return qp
+
+
+@pytest.mark.parametrize("descend", [False, True])
+def test_a_leg_planned_down_but_not_yet_felt_keeps_coming_down_when_asked(descend: bool) -> None:
+    """hold_descend_unfelt: a leg planned on the ground again that has not been felt since
+    it lifted is held where its wheel now is (it reaches on down from there); without it,
+    where the plan's touch-down found it."""
+    core = LocomotionCore(load_description(), ImpedanceGains(), params=LocomotionParams(
+        stall_brake=True, hold_own_reference=True, hold_descend_unfelt=descend))
+    core.use_plan(object())  # any plan: builds the tracker
+    qp, n = _standing_qp(core), np.array([0.0, 0.0, 1.0])
+    rh_up = np.array([True, True, True, False])
+    core.step_hold.held(_ref(), _ref(), rh_up, qp, np.zeros(22), n, DT, None, 1.0, rh_up)
+    qp2 = qp.copy()
+    qp2[7 + 4 * 3 + 2] += 0.3  # RH's knee: its wheel moves
+    out = core.step_hold.held(_ref(), _ref(), np.ones(4, bool), qp2, np.zeros(22), n, DT, None,
+                              1.0 + DT, rh_up)
+    now, then = core._tracker.wheel_centres(qp2)[3], core._tracker.wheel_centres(qp)[3]
+    assert np.linalg.norm(now - then) > 0.02
+    assert np.allclose(out.wheel_pos_W[3], now if descend else then, atol=2e-3)
+
+
+def test_a_hind_stall_creeps_at_hold_creep_hind_mps() -> None:
+    """Creeping, the held base brakes to hold_creep_mps, or to hold_creep_hind_mps once a
+    hind wheel has stalled."""
+    for hind, want in ((False, 0.2), (True, 0.1)):
+        core = LocomotionCore(load_description(), ImpedanceGains(), params=LocomotionParams(
+            stall_brake=True, hold_own_reference=True, hold_creep_mps=0.2,
+            hold_creep_hind_mps=0.1, brake_mps2=4.0, brake_hind_mps2=4.0))
+        core.use_plan(object())
+        qp, vp, n = _standing_qp(core), np.zeros(22), np.array([0.0, 0.0, 1.0])
+        vp[0] = 1.0
+        core.step_hold._stalled_legs[3] = hind
+        plan = SimpleNamespace(contact=np.ones((25, 4), bool), t0_s=1.0, dt_s=0.04)  # no step
+        for k in range(150):
+            out = core.step_hold.held(_ref(), _ref(), np.ones(4, bool), qp, vp, n, DT, plan,
+                                      1.0 + k * DT)
+        assert out.base_linvel_W[0] == pytest.approx(want)
