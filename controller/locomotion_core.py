@@ -114,6 +114,9 @@ class LocomotionParams:
     hold_descend_unfelt: held, a leg planned down again but not yet felt since it lifted
     keeps its held place where it is (it reaches on down from there) instead of where
     the plan's touch-down found it (off by default);
+    hold_stepped_p2: with creep_pin_stepped, the WBC tracks a stepped leg's pinned contact
+    point at the base-motion priority too (WbcInput.held), so that balancing does not
+    roll the wheel off the step (off by default);
     step_swing_min_apex_m: only swings whose plan apex is at least this [m] are shaped
     as stepping swings (rise first, then over the edge); the others follow the plan (0,
     the default: every swing while the plan carries an apex; with diagonal pairs, the
@@ -151,6 +154,7 @@ class LocomotionParams:
     creep_pin_stepped: bool = False
     creep_lag_m: float = 0.0
     hold_descend_unfelt: bool = False
+    hold_stepped_p2: bool = False
     step_swing_min_apex_m: float = 0.0
     max_consecutive_failures: int = 10
 
@@ -345,7 +349,8 @@ class LocomotionCore:
         # it kicked the base up 0.12 m and all four wheels left the ground).
         depth = np.where(held, self.params.held_reach_depth_m, self.params.reach_depth_m)
         ref = self._with_reach(ref, planned & ~contact, normal, depth)
-        cmd = self.wbc.step(WbcInput(qp, vp, contact, normal, ref))
+        p2 = self.step_hold.stepped_pinned if self.params.hold_stepped_p2 else None
+        cmd = self.wbc.step(WbcInput(qp, vp, contact, normal, ref, p2))
         if cmd.status not in USABLE:
             self.unusable_steps += 1
             self.consecutive_failures += 1

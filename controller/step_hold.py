@@ -77,6 +77,9 @@ class StepHold:
         #: the air.
         self.held_ground = np.zeros(4, dtype=bool)
         self._landed = np.ones(4, dtype=bool)  # felt down since its last lift-off
+        self._stepped = np.zeros(4, dtype=bool)  # lifted since the hold began
+        #: (4,) bool: pinned ground legs that have stepped in this hold (on the step).
+        self.stepped_pinned = np.zeros(4, dtype=bool)
         self._stall = StallDetector(params.stall) if params.stall_brake else None
 
     def apply(self, own: WbcReference, ref: WbcReference, planned: np.ndarray, mpc,  # noqa: ANN001
@@ -88,6 +91,7 @@ class StepHold:
         tracked (planner.mpc.MpcPlan); dq (16,) joint rates."""
         p = self.params
         self.held_ground = np.zeros(4, dtype=bool)
+        self.stepped_pinned = np.zeros(4, dtype=bool)
         stepping = getattr(mpc, "swing_apex_m", None) is not None  # (a step reflex)
         if p.stall_brake and self.stalled(t_s, dt_s, dq, est, qp, planned, normal,
                                           _time_to_liftoff(mpc, t_s)):
@@ -104,6 +108,7 @@ class StepHold:
             self._backed_m = 0.0
             self._pinned[:] = False
             self._pin_off[:] = 0.0
+            self._stepped[:] = False
         if stepping:
             felt_now = np.asarray(est.contact, dtype=bool)
             ref = self.with_stumble(ref, ~planned & felt_now & ~self._advanced, qp, normal)
@@ -157,6 +162,12 @@ class StepHold:
             for leg in np.flatnonzero(self._stalled_legs).tolist():
                 self._pinned[leg] = self._pinned[PARTNER_LEG[leg]] = True
             self._pinned &= np.asarray(planned, dtype=bool)
+            if self.params.creep_pin_actual and self.params.creep_pin_stepped:
+                # A leg that stepped is pinned only while another swings (it holds the
+                # robot then); with all four down it rolls on with the base (measured,
+                # pinned on through the hind stage: the base crept past the front wheels).
+                self._pinned[self._stepped] = not np.asarray(planned, dtype=bool).all()
+                self._pinned &= np.asarray(planned, dtype=bool)
             self._pin_off[~self._pinned] = 0.0
             if self.params.creep_pin_actual:
                 # Pinned where the wheel stands, not where its reference has got to: while
@@ -259,6 +270,8 @@ class StepHold:
         wheel_pos[g] = self.tracker.wheel_centres(qp)[g] + (cp - cp_now)[g]
         wheel_vel[g], wheel_acc[g] = cp_vel[g], cp_acc[g]
         self.held_ground = g.copy()
+        self._stepped |= air
+        self.stepped_pinned = self._pinned & g & self._stepped
         return dataclasses.replace(
             own, base_pos_W=base, base_linvel_W=self._hold_v * h + shift_v, base_linacc_W=-a * h,
             wheel_pos_W=wheel_pos, wheel_vel_W=wheel_vel, wheel_acc_W=wheel_acc,

@@ -137,6 +137,7 @@ class StepReflex:
         self.pair: int | None = None  # its diagonal partner swinging with it (pair_diagonal)
         self._t_lift = math.nan
         self._t_end = -math.inf  # when the last step ended [s]
+        self._stage_from = 0  # pairs: steps before this index belong to a riser left behind
         self._h0 = math.nan  # its wheel's height when it lifted off [m]
         self._tries = np.zeros(4, dtype=int)
         self._base_gait = None
@@ -202,6 +203,13 @@ class StepReflex:
         """
         p = self.params
         h = np.asarray(height_m, dtype=float)
+        if p.pair_diagonal:
+            # A leg up on the step is not stepped again until all four are up (measured: LF,
+            # held in place on the step while the base crept on, was judged stalled).
+            up = {leg for leg, _, rise in self.steps[self._stage_from:] if rise > p.rise_m}
+            if len(up) == 4:
+                self._stage_from, up = len(self.steps), set()
+            held = np.asarray(held, dtype=bool) & ~np.isin(np.arange(4), list(up))
         for leg in np.flatnonzero(held).tolist():
             if leg != self.leg and leg not in self.queue:
                 self.queue.append(leg)
