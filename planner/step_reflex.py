@@ -81,7 +81,8 @@ class StepReflexParams:
     contact point comes within this [m] (along the heading) of where the first front
     wheel stalled is stepped before it meets the riser (< 0, the default: hind wheels
     step when they stall; measured, the hind wheels stalled 0.1 s after they met the
-    riser, and the second waited at it for the first's whole swing)."""
+    riser, and the second waited at it for the first's whole swing); after_up_s: pairs,
+    for this long [s] after all four legs have stepped up no leg is stepped (0: none)."""
 
     stall: StallParams = field(default_factory=StallParams)
     high_apex_m: float = 0.25
@@ -100,6 +101,7 @@ class StepReflexParams:
     pair_first_only: bool = False
     pair_hind: bool = True
     anticipate_hind_m: float = -1.0
+    after_up_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.brake_weight_scale > 0.0 or self.defect_iterations < 0 or self.retries < 0:
@@ -138,6 +140,8 @@ class StepReflex:
         self._t_lift = math.nan
         self._t_end = -math.inf  # when the last step ended [s]
         self._stage_from = 0  # pairs: steps before this index belong to a riser left behind
+        self._all_up_s = -math.inf  # pairs: when all four were last up [s]
+        self._h_low = np.full(4, np.inf)  # the lowest each wheel has been [m]
         self._h0 = math.nan  # its wheel's height when it lifted off [m]
         self._tries = np.zeros(4, dtype=int)
         self._base_gait = None
@@ -203,13 +207,19 @@ class StepReflex:
         """
         p = self.params
         h = np.asarray(height_m, dtype=float)
+        self._h_low = np.fmin(self._h_low, h)
         if p.pair_diagonal:
             # A leg up on the step is not stepped again until all four are up (measured: LF,
             # held in place on the step while the base crept on, was judged stalled).
             up = {leg for leg, _, rise in self.steps[self._stage_from:] if rise > p.rise_m}
             if len(up) == 4:
                 self._stage_from, up = len(self.steps), set()
+                self._all_up_s = float(t_s)
             held = np.asarray(held, dtype=bool) & ~np.isin(np.arange(4), list(up))
+            if t_s - self._all_up_s < p.after_up_s:
+                # All four just up: nothing is stepped for a while (measured: RH, judged
+                # stalled again and again on the step, stepped four more times).
+                held = np.zeros(4, dtype=bool)
         for leg in np.flatnonzero(held).tolist():
             if leg != self.leg and leg not in self.queue:
                 self.queue.append(leg)
@@ -217,6 +227,11 @@ class StepReflex:
             i = self.leg
             since = t_s - self._t_lift
             rise = float(h[i] - self._h0)
+            if p.pair_diagonal:
+                # Pairs: the rise over the lowest the wheel has been (measured: RH, pushed
+                # 0.1 m up the riser face before it lifted, rose 0.11 m from there and was
+                # taken for not up, and stepped again and again on the step).
+                rise = float(h[i] - min(self._h0, self._h_low[i]))
             # A diagonal pair's swing ends early only with both wheels down (measured: LF
             # came down on the step early, the next pair lifted while RH was still 6 cm up,
             # and the robot stood on LF alone).
