@@ -213,3 +213,24 @@ def test_the_pair_switches_are_off_by_default() -> None:
     drive = ContactScheduler(gait_by_name("drive"), 0.0)
     r.schedule(drive, 0.0, np.array([True, False, False, False]), ALL, FLAT, 0.0)
     assert r.leg == LF and r.pair is None
+
+
+def test_pairs_measure_a_rise_from_the_lowest_the_wheel_has_been_and_rest_after_all_up() -> None:
+    """A wheel pushed up the riser face before it lifted still counts as up once on the
+    step (the rise from the lowest it has been); once all four are up nothing is stepped
+    for after_up_s."""
+    p = _pairs(after_up_s=1.0)
+    r = StepReflex(p)
+    drive = ContactScheduler(gait_by_name("drive"), 0.0)
+    sched = r.schedule(drive, 0.0, NONE, ALL, FLAT, 0.2)  # all four seen on the ground
+    r.steps += [(LF, 0.0, 0.2), (RF, 0.5, 0.2), (LH, 1.0, 0.2)]
+    face = np.array([0.2, 0.2, 0.2, 0.1])  # RH 0.1 m up the face
+    sched = r.schedule(sched, 2.0, np.array([False, False, False, True]), ALL, face, 0.2)
+    assert r.leg == RH
+    on_top = np.array([0.2, 0.2, 0.2, 0.2])  # 0.1 m above where it lifted, 0.2 m above ground
+    sched = r.schedule(sched, 2.45, NONE, ALL, on_top, 0.2)
+    assert r.leg is None and r.steps[-1][0] == RH and r.steps[-1][2] == pytest.approx(0.2)
+    sched = r.schedule(sched, 2.5, np.array([False, False, False, True]), ALL, on_top, 0.2)
+    assert r.leg is None and r.queue == []  # all four up: resting
+    sched = r.schedule(sched, 3.6, np.array([True, False, False, False]), ALL, on_top, 0.2)
+    assert r.leg == LF  # a new riser, after the rest
