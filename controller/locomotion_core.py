@@ -27,6 +27,7 @@ import numpy as np
 from controller.command_profile import CommandProfile
 from controller.gait import ContactScheduler, gait_by_name, swing_height
 from controller.impedance import ImpedanceController, ImpedanceGains
+from controller.stall import StallParams
 from controller.step_hold import StepHold
 from controller.wbc import (
     DriveLimits,
@@ -98,8 +99,31 @@ class LocomotionParams:
     with ideal actuators: the base rolled back 0.04 m with it, 0.01 m without; through
     CAN the front step then fell on seed 0), a hind leg's is to the nearest point
     (sideways-only, the hind step fell);
+    hold_creep_hind_mps: the creep when a hind wheel stalled (< 0, the default: the same
+    hold_creep_mps; measured with the front pair on the step, the estimated speed read
+    0.15 m/s below the truth);
+    creep_pin_actual: creeping, a wheel pinned at the riser is held where it stands
+    when the base has slowed (not where its reference, moving on with the braking base,
+    has got to: into the riser), and a leg that lifted is not pinned again once down
+    (it stepped; off by default);
+    creep_pin_stepped: with creep_pin_actual, a leg that stepped is pinned again where
+    it comes down (on the step: measured on two legs, a front wheel that rolled on with
+    the base rolled 0.15 m back and forth and off the edge; off by default);
+    creep_lag_m: creeping, the base reference is left at most this far [m] behind the
+    base (0, the default: never behind);
+    hold_descend_unfelt: held, a leg planned down again but not yet felt since it lifted
+    keeps its held place where it is (it reaches on down from there) instead of where
+    the plan's touch-down found it (off by default);
+    hold_stepped_p2: with creep_pin_stepped, the WBC tracks a stepped leg's pinned contact
+    point at the base-motion priority too (WbcInput.held), so that balancing does not
+    roll the wheel off the step (off by default);
+    step_swing_min_apex_m: only swings whose plan apex is at least this [m] are shaped
+    as stepping swings (rise first, then over the edge); the others follow the plan (0,
+    the default: every swing while the plan carries an apex; with diagonal pairs, the
+    planner's ``pair_diagonal``, the low hind swing of a front step need not rise first);
     max_consecutive_failures: unusable WBC steps in a row that latch the fallback;
-    limits: rate limits of the command."""
+    limits: rate limits of the command; stall: when the loop judges a grounded wheel
+    stalled (controller.stall, with stall_brake)."""
 
     stand_s: float = 0.5
     gait: str = "drive"
@@ -125,9 +149,17 @@ class LocomotionParams:
     step_hold_s: float = 20.0
     hold_creep_mps: float = 0.0
     creep_shift_lateral_front: bool = True
+    hold_creep_hind_mps: float = -1.0
+    creep_pin_actual: bool = False
+    creep_pin_stepped: bool = False
+    creep_lag_m: float = 0.0
+    hold_descend_unfelt: bool = False
+    hold_stepped_p2: bool = False
+    step_swing_min_apex_m: float = 0.0
     max_consecutive_failures: int = 10
 
     limits: DriveLimits = field(default_factory=DriveLimits)
+    stall: StallParams = field(default_factory=StallParams)
 
     def __post_init__(self) -> None:
         if not self.stand_s >= 0.0:
@@ -317,7 +349,8 @@ class LocomotionCore:
         # it kicked the base up 0.12 m and all four wheels left the ground).
         depth = np.where(held, self.params.held_reach_depth_m, self.params.reach_depth_m)
         ref = self._with_reach(ref, planned & ~contact, normal, depth)
-        cmd = self.wbc.step(WbcInput(qp, vp, contact, normal, ref))
+        p2 = self.step_hold.stepped_pinned if self.params.hold_stepped_p2 else None
+        cmd = self.wbc.step(WbcInput(qp, vp, contact, normal, ref, p2))
         if cmd.status not in USABLE:
             self.unusable_steps += 1
             self.consecutive_failures += 1

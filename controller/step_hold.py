@@ -40,7 +40,8 @@ class StepHold:
         params: the loop's parameters; the hold reads stumble_retreat_m, step_over_m,
             stop_while_stepping, brake_mps2, brake_hind_mps2, stall_brake, stall_brake_s,
             hold_own_reference, shift_speed_mps, support_margin_m, stall_retreat_m,
-            hold_creep_mps and creep_shift_lateral_front.
+            hold_creep_mps, hold_creep_hind_mps, creep_shift_lateral_front, creep_pin_actual,
+            creep_pin_stepped, creep_lag_m, hold_descend_unfelt and step_swing_min_apex_m.
         geometry: the stance geometry (each leg's nominal contact offset, base frame).
         wheel_radius_m: for the stall detector's rolling speed [m].
 
@@ -75,7 +76,11 @@ class StepHold:
         #: the ground (``held``); the loop does not send them reaching down when felt in
         #: the air.
         self.held_ground = np.zeros(4, dtype=bool)
-        self._stall = StallDetector() if params.stall_brake else None
+        self._landed = np.ones(4, dtype=bool)  # felt down since its last lift-off
+        self._stepped = np.zeros(4, dtype=bool)  # lifted since the hold began
+        #: (4,) bool: pinned ground legs that have stepped in this hold (on the step).
+        self.stepped_pinned = np.zeros(4, dtype=bool)
+        self._stall = StallDetector(params.stall) if params.stall_brake else None
 
     def apply(self, own: WbcReference, ref: WbcReference, planned: np.ndarray, mpc,  # noqa: ANN001
               t_s: float, dt_s: float, dq: np.ndarray, est: EstimatorOutput, qp: np.ndarray,
@@ -86,13 +91,15 @@ class StepHold:
         tracked (planner.mpc.MpcPlan); dq (16,) joint rates."""
         p = self.params
         self.held_ground = np.zeros(4, dtype=bool)
+        self.stepped_pinned = np.zeros(4, dtype=bool)
         stepping = getattr(mpc, "swing_apex_m", None) is not None  # (a step reflex)
         if p.stall_brake and self.stalled(t_s, dt_s, dq, est, qp, planned, normal,
                                           _time_to_liftoff(mpc, t_s)):
             self._brake_until_s = t_s + p.stall_brake_s
         if p.stop_while_stepping and (stepping or t_s < self._brake_until_s):
             if p.hold_own_reference:
-                ref = self.held(own, ref, planned, qp, vp, normal, dt_s, mpc, t_s)
+                ref = self.held(own, ref, planned, qp, vp, normal, dt_s, mpc, t_s,
+                                np.asarray(est.contact, dtype=bool))
             else:
                 ref = self.stopped_along_heading(ref, qp, vp, normal, dt_s)
         else:
@@ -101,6 +108,7 @@ class StepHold:
             self._backed_m = 0.0
             self._pinned[:] = False
             self._pin_off[:] = 0.0
+            self._stepped[:] = False
         if stepping:
             felt_now = np.asarray(est.contact, dtype=bool)
             ref = self.with_stumble(ref, ~planned & felt_now & ~self._advanced, qp, normal)
@@ -121,7 +129,8 @@ class StepHold:
         return bool(stalled.any())
 
     def held(self, own: WbcReference, plan: WbcReference, planned: np.ndarray, qp: np.ndarray,
-             vp: np.ndarray, normal: np.ndarray, dt_s: float, mpc, t_s: float) -> WbcReference:  # noqa: ANN001
+             vp: np.ndarray, normal: np.ndarray, dt_s: float, mpc, t_s: float,  # noqa: ANN001
+             felt: np.ndarray | None = None) -> WbcReference:
         """While the base stops for a step (hold_own_reference): the loop's own base
         reference (height and attitude over the estimated terrain, not the plan's: measured
         on step_up with the front wheels stopped at the riser, the plan's base rose at up to
@@ -139,6 +148,8 @@ class StepHold:
             self._brake_a = (self.params.brake_hind_mps2 if self._stalled_legs[2:].any()
                              else self.params.brake_mps2)
         creep = self.params.hold_creep_mps
+        if self.params.hold_creep_hind_mps >= 0.0 and self._stalled_legs[2:].any():
+            creep = self.params.hold_creep_hind_mps
         a = self._brake_a if self._hold_v > creep else 0.0
         self._hold_v = max(self._hold_v - self._brake_a * dt_s, min(creep, self._hold_v))
         self._hold_pos = self._hold_pos + self._hold_v * dt_s * h
@@ -147,14 +158,31 @@ class StepHold:
             # Creeping: a wheel at the riser (felt stalled, or its lateral partner) stays
             # where it stands; the base moves on over it (while braking the held contact
             # points move on with the base: the riser's push on them helps to stop it).
+            was_pinned = self._pinned.copy()
             for leg in np.flatnonzero(self._stalled_legs).tolist():
                 self._pinned[leg] = self._pinned[PARTNER_LEG[leg]] = True
             self._pinned &= np.asarray(planned, dtype=bool)
+            if self.params.creep_pin_actual and self.params.creep_pin_stepped:
+                # A leg that stepped is pinned only while another swings (it holds the
+                # robot then); with all four down it rolls on with the base (measured,
+                # pinned on through the hind stage: the base crept past the front wheels).
+                self._pinned[self._stepped] = not np.asarray(planned, dtype=bool).all()
+                self._pinned &= np.asarray(planned, dtype=bool)
             self._pin_off[~self._pinned] = 0.0
+            if self.params.creep_pin_actual:
+                # Pinned where the wheel stands, not where its reference has got to: while
+                # braking it moved on with the base, into the riser (measured: 0.125 m
+                # inside the face, the wheel pressed on with 5-20 Nm), a push that is
+                # wanted while braking but not while a leg lifts.
+                new = self._pinned & ~was_pinned
+                if new.any():
+                    cp_now = self.tracker.contact_points(qp, n)
+                    held_cp = self._hold_cp + (self._hold_pos - self._hold_from)
+                    self._pin_off[new] = (cp_now - held_cp)[new]
             # The reference is never left behind the base (it would pull it back: measured,
             # braking at 4 m/s^2 the base ran 0.04 m past it and then rolled back at
             # -0.17 m/s).
-            ahead = max(float((qp[:3] - self._hold_pos) @ h), 0.0)
+            ahead = max(float((qp[:3] - self._hold_pos) @ h) - self.params.creep_lag_m, 0.0)
             self._hold_pos = self._hold_pos + ahead * h
             self._pin_off[self._pinned] -= (self._hold_v * dt_s + ahead) * h
             if self._shift_to is not None:
@@ -214,7 +242,18 @@ class StepHold:
         if self._hold_cp is None:
             self._hold_cp, self._hold_from = cp.copy(), self._hold_pos.copy()
         air = ~np.asarray(planned, dtype=bool)
+        if self.params.hold_descend_unfelt and felt is not None:
+            # A leg planned down again but not yet felt since it lifted is still coming
+            # down: its held place follows it (measured: RH, held where the plan's touch-down
+            # found it, 0.12 m up, reached only 0.05 m below that and stood 7 cm in the air
+            # while the robot lifted the next pair onto it).
+            self._landed = (self._landed | felt) & ~air
+            air = air | ~self._landed
         self._hold_cp[air] = cp[air] - (self._hold_pos - self._hold_from)
+        if self.params.creep_pin_actual and not self.params.creep_pin_stepped:
+            # A leg that lifted has stepped (up, off the riser): down again it rolls on with
+            # the creeping base, not pinned.
+            self._stalled_legs &= ~air
         cp = self._hold_cp + (self._hold_pos - self._hold_from) + self._pin_off
         zero = np.zeros((4, 3))
         cp_vel, cp_acc = _along(zero, h, self._hold_v), _along(zero, h, -a)
@@ -231,6 +270,8 @@ class StepHold:
         wheel_pos[g] = self.tracker.wheel_centres(qp)[g] + (cp - cp_now)[g]
         wheel_vel[g], wheel_acc[g] = cp_vel[g], cp_acc[g]
         self.held_ground = g.copy()
+        self._stepped |= air
+        self.stepped_pinned = self._pinned & g & self._stepped
         return dataclasses.replace(
             own, base_pos_W=base, base_linvel_W=self._hold_v * h + shift_v, base_linacc_W=-a * h,
             wheel_pos_W=wheel_pos, wheel_vel_W=wheel_vel, wheel_acc_W=wheel_acc,
@@ -307,7 +348,8 @@ class StepHold:
         pos, vel, acc = ref.wheel_pos_W.copy(), ref.wheel_vel_W.copy(), ref.wheel_acc_W.copy()
         k = np.arange(mpc.contact.shape[0])
         lat = np.cross(n, h)
-        for i in np.flatnonzero(~planned & np.isfinite(self._lift_t)):
+        shaped = np.asarray(apex, dtype=float) >= self.params.step_swing_min_apex_m
+        for i in np.flatnonzero(~planned & np.isfinite(self._lift_t) & shaped):
             later = (mpc.t0_s + k * mpc.dt_s > t_s) & mpc.contact[:, i]
             t_td = mpc.t0_s + k[later][0] * mpc.dt_s if later.any() else t_s + mpc.dt_s
             dur = max(t_td - self._lift_t[i], 0.2)

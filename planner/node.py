@@ -47,7 +47,7 @@ class PlannerCore:
         self.desc = load_description()
         # The blind step reflex (planner.step_reflex; experimental, off by default): with
         # it the MPC may iterate on when one real-time iteration leaves a large defect.
-        self.reflex = StepReflex() if cfg.step_reflex else None
+        self.reflex = StepReflex(cfg.step_reflex_params) if cfg.step_reflex else None
         params = MpcParams()
         if self.reflex is not None:
             params = dataclasses.replace(params, solver=dataclasses.replace(
@@ -103,7 +103,10 @@ class PlannerCore:
         h = heading - (heading @ n) * n
         held = self.reflex.held_back(t_s, rolling, base_v, grounded, force, h / np.linalg.norm(h),
                                      n, np.where(now.contact, now.time_to_event_s, 0.0))
-        height = self.tracker.contact_points(q, n) @ n
+        cp = self.tracker.contact_points(q, n)
+        height = cp @ n
+        if self.reflex.params.anticipate_hind_m >= 0.0:  # (off by default)
+            held = held | self.reflex.riser_ahead(held, grounded, cp @ (h / np.linalg.norm(h)))
         self.scheduler = self.reflex.schedule(self.scheduler, t_s, held,
                                               np.asarray(felt, dtype=bool), height, base_v)
         self._swing_state(t_s, grounded, height)
@@ -166,7 +169,8 @@ class PlannerCore:
                               swing_apex_m=apex,
                               swing_elapsed_s=self._swing_elapsed if stepping else None,
                               swing_height_error_m=self._swing_error if stepping else None,
-                              state_weight_scale=self._brake_scale if cap is not None else None)
+                              state_weight_scale=self._brake_scale if cap is not None and stepping
+                              else None)
         if stepping:  # the loop shapes its stepping swings from it
             plan = dataclasses.replace(plan, swing_apex_m=apex)
         # The reference's speed and yaw rate one planner period later carry over to the
