@@ -101,12 +101,13 @@ class PlannerCore:
         grounded = np.asarray(felt, dtype=bool) & now.contact
         n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
         h = heading - (heading @ n) * n
-        held = self.reflex.held_back(t_s, rolling, base_v, grounded, force, h / np.linalg.norm(h),
+        h = h / np.linalg.norm(h)
+        held = self.reflex.held_back(t_s, rolling, base_v, grounded, force, h,
                                      n, np.where(now.contact, now.time_to_event_s, 0.0))
         cp = self.tracker.contact_points(q, n)
         height = cp @ n
         if self.reflex.params.anticipate_hind_m >= 0.0:  # (off by default)
-            held = held | self.reflex.riser_ahead(held, grounded, cp @ (h / np.linalg.norm(h)))
+            held = held | self.reflex.riser_ahead(held, grounded, cp @ h)
         self.scheduler = self.reflex.schedule(self.scheduler, t_s, held,
                                               np.asarray(felt, dtype=bool), height, base_v)
         self._swing_state(t_s, grounded, height)

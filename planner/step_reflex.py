@@ -187,7 +187,7 @@ class StepReflex:
             return out
         if not self.between_stages() or self.leg is not None:
             return out
-        up = {leg for leg, _, rise in self.steps if rise > self.params.rise_m}
+        up = self.legs_up()
         near = along_m >= self._riser_s - self.params.anticipate_hind_m
         for leg in (2, 3):
             if grounded[leg] and near[leg] and leg not in up and leg not in self.queue:
@@ -211,7 +211,7 @@ class StepReflex:
         if p.pair_diagonal:
             # A leg up on the step is not stepped again until all four are up (measured: LF,
             # held in place on the step while the base crept on, was judged stalled).
-            up = {leg for leg, _, rise in self.steps[self._stage_from:] if rise > p.rise_m}
+            up = self.legs_up(self._stage_from)
             if len(up) == 4:
                 self._stage_from, up = len(self.steps), set()
                 self._all_up_s = float(t_s)
@@ -270,8 +270,7 @@ class StepReflex:
             self.leg = self.queue.pop(0)
             # pair_first_only: the second leg of a lateral pair steps alone, on three (its
             # partner, just up, then stands on the step instead of balancing on two).
-            first = PARTNER[self.leg] not in {leg for leg, _, rise in self.steps
-                                              if rise > p.rise_m}
+            first = PARTNER[self.leg] not in self.legs_up()
             self.pair = (DIAGONAL[self.leg] if p.pair_diagonal
                          and (first or not p.pair_first_only)
                          and (self.leg < 2 or p.pair_hind) else None)
@@ -293,9 +292,13 @@ class StepReflex:
             return p.between_mps
         return None
 
+    def legs_up(self, since: int = 0) -> set[int]:
+        """The legs whose steps from ``self.steps[since]`` on went up (rose > rise_m)."""
+        return {leg for leg, _, rise in self.steps[since:] if rise > self.params.rise_m}
+
     def between_stages(self) -> bool:
         """Whether both front legs have stepped up and not yet both hind legs."""
-        up = {leg for leg, _, rise in self.steps if rise > self.params.rise_m}
+        up = self.legs_up()
         return {0, 1} <= up and not {2, 3} <= up
 
     def stepping(self, t_s: float) -> bool:  # noqa: ARG002 - the state is the queue
