@@ -17,6 +17,7 @@ import yaml
 from controller.command_profile import CommandProfile
 from controller.impedance import ImpedanceGains
 from controller.locomotion_core import LocomotionParams
+from planner.mpc.params import MpcParams
 from planner.step_reflex import StepReflexParams
 from robot_sim.config import PlantConfig
 from rwlink.clock import Mode
@@ -65,7 +66,8 @@ class PlannerConfig:
     (online, from the kinematic leg utilities, thesis section 5.5.2). step_reflex:
     the blind step reflex of ``planner.step_reflex`` (used by ``step_up``, with the loop's
     step hold: docs/step-up-findings.md); step_reflex_params: its parameters
-    (``planner.step_reflex.StepReflexParams``).
+    (``planner.step_reflex.StepReflexParams``). mpc: the MPC's own parameters
+    (``planner.mpc.MpcParams``: horizon, swing apex, weights, solver settings).
     """
 
     enabled: bool = False
@@ -74,6 +76,7 @@ class PlannerConfig:
     gait: str = "trot"
     step_reflex: bool = False
     step_reflex_params: StepReflexParams = field(default_factory=StepReflexParams)
+    mpc: MpcParams = field(default_factory=MpcParams)
 
     def __post_init__(self) -> None:
         if not 1 <= self.period_ticks <= 400:

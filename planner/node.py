@@ -21,7 +21,7 @@ from controller.stall import wheel_rolling_speed
 from controller.wbc import DriveLimits, PlanState, VelocityCommand
 from mission.config import ControllerConfig, PlannerConfig
 from planner.gait_generation import plan_frame_offsets
-from planner.mpc import MpcParams, WholeBodyMpc, reference_from_command
+from planner.mpc import WholeBodyMpc, reference_from_command
 from planner.mpc.plan import OK_STATUSES
 from planner.plan_message import to_message
 from planner.step_reflex import StepReflex
@@ -48,7 +48,7 @@ class PlannerCore:
         # The blind step reflex (planner.step_reflex; experimental, off by default): with
         # it the MPC may iterate on when one real-time iteration leaves a large defect.
         self.reflex = StepReflex(cfg.step_reflex_params) if cfg.step_reflex else None
-        params = MpcParams()
+        params = cfg.mpc
         if self.reflex is not None:
             params = dataclasses.replace(params, solver=dataclasses.replace(
                 params.solver, defect_iterations=self.reflex.params.defect_iterations))

@@ -265,3 +265,24 @@ def test_step_reflex_and_loop_stall_params_come_from_the_mission() -> None:
     assert cc.locomotion.stall.min_speed_mps == 0.3 and cc.locomotion.hold_creep_hind_mps == 0.1
     with pytest.raises(ConfigError, match="step_swing"):
         from_dict(PlannerConfig, {"step_reflex_params": {"step_swing": 0.4}}, "$.planner")
+
+
+def test_mpc_params_come_from_the_mission_and_reach_the_planner() -> None:
+    from controller.wbc import DriveLimits
+    from mission.config import PlannerConfig
+    from planner.mpc import MpcParams
+    from planner.node import PlannerCore
+
+    pc = from_dict(PlannerConfig, {"enabled": True, "mpc": {
+        "swing_apex_m": 0.15, "weights": {"force": 2e-4}, "solver": {"qp_max_iter": 40}}},
+        "$.planner")
+    core = PlannerCore(pc, DriveLimits())
+    assert core.mpc.params.swing_apex_m == 0.15 and core.mpc.params.weights.force == 2e-4
+    assert core.mpc.params.solver.qp_max_iter == 40
+    assert PlannerConfig().mpc == MpcParams()  # the defaults unchanged
+    with pytest.raises(ConfigError, match=r"\$\.planner\.mpc\.swing_apx: unknown key.*swing_apex_m"):
+        from_dict(PlannerConfig, {"mpc": {"swing_apx": 0.15}}, "$.planner")
+    with pytest.raises(ConfigError, match="integrator.*valid choices: euler, rk2"):
+        from_dict(PlannerConfig, {"mpc": {"integrator": "rk4"}}, "$.planner")
+    with pytest.raises(ConfigError, match="swing_apex_m=-0.1"):
+        from_dict(PlannerConfig, {"mpc": {"swing_apex_m": -0.1}}, "$.planner")
