@@ -76,7 +76,11 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
     z_at = []  # truth base height [m]
     vx_at = []  # (t, truth forward speed)
     first_stall_t = None
-    up_since = None  # all four wheel centres over the step (x > 2.5, z > 0.25) since
+    # all four wheel centres over the (first) step, x > its edge and z > 0.75 of its
+    # height over the wheel radius (0.25 m on step_up's 0.20 m step), since [s]
+    step = next(e for e in pcfg.terrain if getattr(type(e), "kind", "") == "step")
+    edge_x, up_z = step.start_x_m, 0.1 + 0.75 * step.height_m
+    up_since = None
     t_wall = time.perf_counter()
     import mujoco
     wheel_ids = [mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_BODY, f"{leg}_WHEEL_L")
@@ -139,7 +143,7 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
         z_at.append(float(tr.base_pos_m[2]))
         vx_at.append(float(tr.base_linvel_mps[0]))
         wxz = np.array([plant.data.xpos[i] for i in wheel_ids])[:, [0, 2]]
-        if np.all((wxz[:, 0] > 2.5) & (wxz[:, 1] > 0.25)):
+        if np.all((wxz[:, 0] > edge_x) & (wxz[:, 1] > up_z)):
             up_since = t if up_since is None else up_since
         elif up_since is None or t - up_since < 1.0:  # up for 1 s: up (it may drive on
             up_since = None  # off the block's far end later, 6 m on)
@@ -164,7 +168,10 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
                   f"n={np.round(o.estimate.terrain_normal[:2], 2).tolist()} "
                   f"vx={tr.base_linvel_mps[0]:5.2f} evx={o.estimate.base_linvel_mps[0]:5.2f} "
                   f"est={np.asarray(o.estimate.contact, int)} "
-                  f"plan={np.asarray(o.contact_plan, int)} truth={np.asarray(tr.wheel_contact, int)} "
+                  f"fz={np.round(np.asarray(o.estimate.contact_force_n)[:, 2]).astype(int).tolist()} "
+                  + ("" if o.reference is None else
+                     f"refz={np.round(np.asarray(o.reference.wheel_pos_W)[:, 2], 2).tolist()} ")
+                  + f"plan={np.asarray(o.contact_plan, int)} truth={np.asarray(tr.wheel_contact, int)} "
                   f"{'' if wz is None else np.round(wz, 2).tolist()} {o.wbc_status} "
                   f"spin={np.round(spin(jdq, tr.base_angvel_radps), 1).tolist()}"
                   + ("" if planner.scheduler is None else
@@ -175,7 +182,7 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
         if fall_t is not None and t > fall_t + 0.3:
             break
     xs = np.array(x_at)
-    over = (xs[:, 1] > 1.5) & (xs[:, 1] < 3.5)
+    over = (xs[:, 1] > edge_x - 1.0) & (xs[:, 1] < edge_x + 1.0)
     speed = float(np.ptp(xs[over, 1]) / np.ptp(xs[over, 0])) if over.sum() > 2 else float("nan")
     cross = dict(cross_t0=float("nan"), cross_s=float("nan"), cross_vmin=float("nan"),
                  cross_vmean=float("nan"))

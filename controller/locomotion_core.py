@@ -113,7 +113,10 @@ class LocomotionParams:
     base (0, the default: never behind);
     hold_descend_unfelt: held, a leg planned down again but not yet felt since it lifted
     keeps its held place where it is (it reaches on down from there) instead of where
-    the plan's touch-down found it (off by default);
+    the plan's touch-down found it. On by default: without it, on steps lower than the
+    0.20 m the swing was shaped for (0.10-0.125 m), the stepped front wheel was held
+    0.065 m over the step and reached only held_reach_depth_m below that; it stood on
+    the step unloaded, unfelt, and the robot sat down on its hind legs and fell;
     hold_stepped_p2: with creep_pin_stepped, the WBC tracks a stepped leg's pinned contact
     point at the base-motion priority too (WbcInput.held), so that balancing does not
     roll the wheel off the step (off by default);
@@ -153,7 +156,7 @@ class LocomotionParams:
     creep_pin_actual: bool = False
     creep_pin_stepped: bool = False
     creep_lag_m: float = 0.0
-    hold_descend_unfelt: bool = False
+    hold_descend_unfelt: bool = True
     hold_stepped_p2: bool = False
     step_swing_min_apex_m: float = 0.0
     max_consecutive_failures: int = 10
