@@ -76,10 +76,12 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
     z_at = []  # truth base height [m]
     vx_at = []  # (t, truth forward speed)
     first_stall_t = None
-    # all four wheel centres over the (first) step, x > its edge and z > 0.75 of its
-    # height over the wheel radius (0.25 m on step_up's 0.20 m step), since [s]
-    step = next(e for e in pcfg.terrain if getattr(type(e), "kind", "") == "step")
-    edge_x, up_z = step.start_x_m, 0.1 + 0.75 * step.height_m
+    # all four wheel centres over the (first) step, x > its edge and z > the wheel radius
+    # plus 0.75 of its height (0.25 m on step_up's 0.20 m step), since [s]; a mission
+    # without a step is never up, and its speed is taken over x 1.5-3.5 m
+    step = next((e for e in pcfg.terrain if getattr(type(e), "kind", "") == "step"), None)
+    edge_x, up_z = ((step.start_x_m, planner.desc.wheel.radius_m + 0.75 * step.height_m)
+                    if step is not None else (2.5, np.inf))
     up_since = None
     t_wall = time.perf_counter()
     import mujoco

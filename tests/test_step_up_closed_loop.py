@@ -10,7 +10,9 @@ import pytest
 from benchmarks.step_up_replica import mission_dict, run
 
 STEP_EDGE_X_M = 2.5  # step_up.yaml
-STAND_Z_M = 0.6  # base height standing on flat ground [m] (0.61 measured; the step adds to it)
+# base height 1 s after all four wheels are up, less the riser [m]; measured 0.595-0.599
+# on 0.10-0.20 m risers
+STAND_Z_M = 0.6
 
 
 @pytest.mark.parametrize("seed", [2, 5])
