@@ -106,20 +106,12 @@ class LocomotionParams:
     when the base has slowed (not where its reference, moving on with the braking base,
     has got to: into the riser), and a leg that lifted is not pinned again once down
     (it stepped; off by default);
-    creep_pin_stepped: with creep_pin_actual, a leg that stepped is pinned again where
-    it comes down (on the step: measured on two legs, a front wheel that rolled on with
-    the base rolled 0.15 m back and forth and off the edge; off by default);
-    creep_lag_m: creeping, the base reference is left at most this far [m] behind the
-    base (0, the default: never behind);
     hold_descend_unfelt: held, a leg planned down again but not yet felt since it lifted
     keeps its held place where it is (it reaches on down from there) instead of where
     the plan's touch-down found it. On by default: without it, on steps lower than the
     0.20 m the swing was shaped for (0.10-0.125 m), the stepped front wheel was held
     0.065 m over the step and reached only held_reach_depth_m below that; it stood on
     the step unloaded, unfelt, and the robot sat down on its hind legs and fell;
-    hold_stepped_p2: with creep_pin_stepped, the WBC tracks a stepped leg's pinned contact
-    point at the base-motion priority too (WbcInput.held), so that balancing does not
-    roll the wheel off the step (off by default);
     step_swing_min_apex_m: only swings whose plan apex is at least this [m] are shaped
     as stepping swings (rise first, then over the edge); the others follow the plan (0,
     the default: every swing while the plan carries an apex; with diagonal pairs, the
@@ -154,10 +146,7 @@ class LocomotionParams:
     creep_shift_lateral_front: bool = True
     hold_creep_hind_mps: float = -1.0
     creep_pin_actual: bool = False
-    creep_pin_stepped: bool = False
-    creep_lag_m: float = 0.0
     hold_descend_unfelt: bool = True
-    hold_stepped_p2: bool = False
     step_swing_min_apex_m: float = 0.0
     max_consecutive_failures: int = 10
 
@@ -352,8 +341,7 @@ class LocomotionCore:
         # it kicked the base up 0.12 m and all four wheels left the ground).
         depth = np.where(held, self.params.held_reach_depth_m, self.params.reach_depth_m)
         ref = self._with_reach(ref, planned & ~contact, normal, depth)
-        p2 = self.step_hold.stepped_pinned if self.params.hold_stepped_p2 else None
-        cmd = self.wbc.step(WbcInput(qp, vp, contact, normal, ref, p2))
+        cmd = self.wbc.step(WbcInput(qp, vp, contact, normal, ref))
         if cmd.status not in USABLE:
             self.unusable_steps += 1
             self.consecutive_failures += 1

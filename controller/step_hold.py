@@ -41,7 +41,7 @@ class StepHold:
             stop_while_stepping, brake_mps2, brake_hind_mps2, stall_brake, stall_brake_s,
             hold_own_reference, shift_speed_mps, support_margin_m, stall_retreat_m,
             hold_creep_mps, hold_creep_hind_mps, creep_shift_lateral_front, creep_pin_actual,
-            creep_pin_stepped, creep_lag_m, hold_descend_unfelt and step_swing_min_apex_m.
+            hold_descend_unfelt and step_swing_min_apex_m.
         geometry: the stance geometry (each leg's nominal contact offset, base frame).
         wheel_radius_m: for the stall detector's rolling speed [m].
 
@@ -77,9 +77,6 @@ class StepHold:
         #: the air.
         self.held_ground = np.zeros(4, dtype=bool)
         self._landed = np.ones(4, dtype=bool)  # felt down since its last lift-off
-        self._stepped = np.zeros(4, dtype=bool)  # lifted since the hold began
-        #: (4,) bool: pinned ground legs that have stepped in this hold (on the step).
-        self.stepped_pinned = np.zeros(4, dtype=bool)
         self._stall = StallDetector(params.stall) if params.stall_brake else None
 
     def apply(self, own: WbcReference, ref: WbcReference, planned: np.ndarray, mpc,  # noqa: ANN001
@@ -91,7 +88,6 @@ class StepHold:
         tracked (planner.mpc.MpcPlan); dq (16,) joint rates."""
         p = self.params
         self.held_ground = np.zeros(4, dtype=bool)
-        self.stepped_pinned = np.zeros(4, dtype=bool)
         stepping = getattr(mpc, "swing_apex_m", None) is not None  # (a step reflex)
         if p.stall_brake and self.stalled(t_s, dt_s, dq, est, qp, planned, normal,
                                           _time_to_liftoff(mpc, t_s)):
@@ -108,7 +104,6 @@ class StepHold:
             self._backed_m = 0.0
             self._pinned[:] = False
             self._pin_off[:] = 0.0
-            self._stepped[:] = False
         if stepping:
             felt_now = np.asarray(est.contact, dtype=bool)
             ref = self.with_stumble(ref, ~planned & felt_now & ~self._advanced, qp, normal)
@@ -162,12 +157,6 @@ class StepHold:
             for leg in np.flatnonzero(self._stalled_legs).tolist():
                 self._pinned[leg] = self._pinned[PARTNER_LEG[leg]] = True
             self._pinned &= np.asarray(planned, dtype=bool)
-            if self.params.creep_pin_actual and self.params.creep_pin_stepped:
-                # A leg that stepped is pinned only while another swings (it holds the
-                # robot then); with all four down it rolls on with the base (measured,
-                # pinned on through the hind stage: the base crept past the front wheels).
-                self._pinned[self._stepped] = not np.asarray(planned, dtype=bool).all()
-                self._pinned &= np.asarray(planned, dtype=bool)
             self._pin_off[~self._pinned] = 0.0
             if self.params.creep_pin_actual:
                 # Pinned where the wheel stands, not where its reference has got to: while
@@ -182,7 +171,7 @@ class StepHold:
             # The reference is never left behind the base (it would pull it back: measured,
             # braking at 4 m/s^2 the base ran 0.04 m past it and then rolled back at
             # -0.17 m/s).
-            ahead = max(float((qp[:3] - self._hold_pos) @ h) - self.params.creep_lag_m, 0.0)
+            ahead = max(float((qp[:3] - self._hold_pos) @ h), 0.0)
             self._hold_pos = self._hold_pos + ahead * h
             self._pin_off[self._pinned] -= (self._hold_v * dt_s + ahead) * h
             if self._shift_to is not None:
@@ -250,7 +239,7 @@ class StepHold:
             self._landed = (self._landed | felt) & ~air
             air = air | ~self._landed
         self._hold_cp[air] = cp[air] - (self._hold_pos - self._hold_from)
-        if self.params.creep_pin_actual and not self.params.creep_pin_stepped:
+        if self.params.creep_pin_actual:
             # A leg that lifted has stepped (up, off the riser): down again it rolls on with
             # the creeping base, not pinned.
             self._stalled_legs &= ~air
@@ -270,8 +259,6 @@ class StepHold:
         wheel_pos[g] = self.tracker.wheel_centres(qp)[g] + (cp - cp_now)[g]
         wheel_vel[g], wheel_acc[g] = cp_vel[g], cp_acc[g]
         self.held_ground = g.copy()
-        self._stepped |= air
-        self.stepped_pinned = self._pinned & g & self._stepped
         return dataclasses.replace(
             own, base_pos_W=base, base_linvel_W=self._hold_v * h + shift_v, base_linacc_W=-a * h,
             wheel_pos_W=wheel_pos, wheel_vel_W=wheel_vel, wheel_acc_W=wheel_acc,

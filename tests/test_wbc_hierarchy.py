@@ -318,18 +318,3 @@ def test_strictly_active_rows_kept_by_the_null_space_change_nothing():
         np.testing.assert_allclose(a.eq_residual, b.eq_residual, rtol=1e-6, atol=1e-6)
         np.testing.assert_allclose(a.x, b.x, atol=1e-5)
     assert degraded >= 1
-
-
-def test_held_ground_legs_are_tracked_at_the_base_motion_priority_too(robot):
-    """WbcInput.held: the held ground legs' rolling-direction tracking joins p2 (one row
-    each); without it p2 is unchanged."""
-    desc, geo = robot
-    wbc = WholeBodyController(WbcParams(), desc)
-    inp = driving_input(desc, geo, contact=(True, True, True, False))
-    _, plain = wbc.build(inp)
-    held = np.array([True, False, False, True])  # RH is in the air: not tracked
-    _, levels = wbc.build(dataclasses.replace(inp, held=held))
-    p2, p2_plain = levels[2].equalities, plain[2].equalities
-    assert [t.name for t in p2] == [t.name for t in p2_plain] + ["ground_leg_motion"]
-    assert p2[-1].A.shape[0] == 1
-    assert wbc.step(dataclasses.replace(inp, held=held)).ok

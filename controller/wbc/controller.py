@@ -31,18 +31,13 @@ CommandStatus = Literal["ok", "degraded", "infeasible", "failed", "invalid_input
 @dataclass(frozen=True, eq=False)
 class WbcInput:
     """One step's input. q (23,), v (22,) Pinocchio state; contact (4,) bool planned or
-    estimated contacts (LEGS order); terrain_normal (3,) world; reference; held (4,) bool
-    or None: ground legs whose contact point is also tracked along the rolling direction
-    at the base-motion priority (p2), not only at p3 (with p3 alone the base task rolls
-    the wheel freely: measured, a wheel just set down on a step rolled 0.3 m back and forth
-    and off its edge)."""
+    estimated contacts (LEGS order); terrain_normal (3,) world; reference."""
 
     q: np.ndarray
     v: np.ndarray
     contact: np.ndarray
     terrain_normal: np.ndarray
     reference: WbcReference
-    held: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,8 +79,7 @@ class WbcCommand:
 
 def build_levels(dyn: Dynamics, contact: np.ndarray, ref: WbcReference,
                  params: WbcParams, tau_max: np.ndarray,
-                 knee_sign: np.ndarray | None = None,
-                 held: np.ndarray | None = None) -> list[Level]:
+                 knee_sign: np.ndarray | None = None) -> list[Level]:
     """The task levels of table 3.2, highest priority first.
 
     Priority 1 is split in two levels: its equalities (equations of motion, rolling
@@ -105,10 +99,6 @@ def build_levels(dyn: Dynamics, contact: np.ndarray, ref: WbcReference,
         p2.append(T.swing_leg_motion(dyn, contact, ref.wheel_pos_W, ref.wheel_vel_W,
                                      ref.wheel_acc_W, g))
         p2.append(T.swing_wheel_damping(dyn, contact, g.swing_wheel_kd))
-    if held is not None and (np.asarray(held, dtype=bool) & contact).any():
-        p2.append(T.ground_leg_motion(dyn, np.asarray(held, dtype=bool) & contact,
-                                      ref.contact_pos_W, ref.contact_vel_W, ref.contact_acc_W,
-                                      g, params.ground_weight))
     p1_ineq = [T.torque_limits(dyn, tau_max)]
     if knee_sign is not None and params.knee_min_bend_rad > 0.0:
         p1_ineq.append(T.knee_bend(dyn, knee_sign, params.knee_min_bend_rad,
@@ -189,7 +179,7 @@ class WholeBodyController:
         dyn = self.dynamics.compute(np.asarray(inp.q, dtype=float),
                                     np.asarray(inp.v, dtype=float), inp.terrain_normal)
         return dyn, build_levels(dyn, inp.contact, inp.reference, self.params, self.tau_max,
-                                 self.knee_sign, inp.held)
+                                 self.knee_sign)
 
     def step(self, inp: WbcInput) -> WbcCommand:
         """One control step; never raises (see :class:`WbcCommand` ``status``)."""
