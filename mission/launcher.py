@@ -250,6 +250,7 @@ class Launcher:
                   "max_speed_mps", "cot_mech", "falls", "final_base_pos_m"):
             report[k] = metrics.get(k, plant.get(k))
         report["tracking"]["base_height_rmse_m"] = metrics.get("base_height_rmse_m")
+        report["step_crossings"] = plant.get("step_crossings") or []
         evaluation = plant.get("evaluation") or {}
         report["tracking"].update(evaluation.get("tracking") or {})
         report["estimator"].update(evaluation.get("estimator") or {})

@@ -34,6 +34,7 @@ def empty_report(mission: str, mode: str, seed: int) -> dict[str, Any]:
         "can": {b: {"load_pct": None, "frames": None, "errors": None, "dropped": None}
                 for b in CAN_BUSES},
         "faults": [],
+        "step_crossings": [],
         "mission_result": {},
     }
 
@@ -42,7 +43,7 @@ def merge_node(report: dict[str, Any], name: str, stats: dict[str, Any]) -> None
     """Put one node's stats under ``nodes.<name>`` (contract keys first, extras kept)."""
     entry = report["nodes"].setdefault(name, dict.fromkeys(NODE_KEYS))
     for k, v in stats.items():
-        if k not in ("plant_metrics", "also", "can_bus", "evaluation"):
+        if k not in ("plant_metrics", "also", "can_bus", "evaluation", "step_crossings"):
             entry[k] = v
 
 

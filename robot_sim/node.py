@@ -21,6 +21,7 @@ from robot_sim.config import PlantConfig
 from robot_sim.evaluation import LocomotionEvaluation
 from robot_sim.metrics import TruthMetrics
 from robot_sim.plant import JointTargets, Plant
+from robot_sim.step_crossing import StepCrossings
 from rwlink.clock import DueGate
 from rwlink.config import from_dict
 from rwlink.errors import SimulationError
@@ -58,6 +59,10 @@ class PlantNode:
         self.cfg = from_dict(PlantConfig, ctx.mission.get("plant"), "$.plant")
         self.plant = Plant(self.cfg, ctx.rng(0), dump_dir=Path(ctx.run_dir))
         self.metrics = TruthMetrics(self.plant.desc.total_mass_kg, self.cfg.tick_s)
+        self.crossings = StepCrossings(
+            [(e.start_x_m, e.height_m, e.width_m) for e in self.cfg.terrain
+             if getattr(type(e), "kind", "") == "step"],
+            self.cfg.start.x_m, self.plant.desc.wheel.radius_m, self.cfg.tick_s)
         every = int((ctx.mission.get("controller") or {}).get("state_every_ticks", 4))
         self.evaluation = LocomotionEvaluation(every, tick_s=self.cfg.tick_s)
         io.subscribe(key(ctx.run_id, "lpc", "controller", "state"), LocomotionState,
@@ -126,6 +131,9 @@ class PlantNode:
             self.pub_preview(truth)
         self.evaluation.on_truth(k, t)
         self.evaluation.on_com(k, p.data.subtree_com[self._root_body], t.base_quat_wxyz)
+        if self.crossings.active:
+            self.crossings.update(p.sim_time_s, t.base_pos_m, t.base_linvel_mps,
+                                  p.wheel_centres_m())
         if k > 0:
             self.metrics.update(k, t.base_pos_m, t.base_quat_wxyz, t.base_linvel_mps,
                                 t.joint_tau_nm, t.joint_vel_radps,
@@ -235,6 +243,7 @@ class PlantNode:
                                             for p in self.gates},
             "plant_metrics": {**self.metrics.summary(), "sim_time_s": self.plant.sim_time_s},
             "evaluation": self.evaluation.summary(),
+            "step_crossings": self.crossings.summary(),
         }
 
 

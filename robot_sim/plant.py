@@ -160,6 +160,10 @@ class Plant:
         self._imu_mean: tuple[np.ndarray, np.ndarray] | None = None  # tick_mean sampling
         self.start_height_m = float(d.qpos[2]) - DROP_CLEARANCE_M - ground
 
+    def wheel_centres_m(self) -> np.ndarray:
+        """(4, 3) wheel centres (LEGS order), W [m] (ground truth, for evaluation)."""
+        return self.data.geom_xpos[self._wheel_geoms].copy()
+
     def ground_height_m(self, x_m: float, y_m: float) -> float:
         """Terrain height [m] at world (x, y), as the start pose takes it (0 where no
         element has a surface)."""

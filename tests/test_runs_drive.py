@@ -96,3 +96,16 @@ def test_planner_missions_are_reproducible_and_report_the_prediction_error(tmp_p
     assert ra["planner"]["prediction_samples"] > 50
     assert ra["planner"]["prediction_samples_command_varied"] > 0  # the ramp, not scored
     assert 0.0 < ra["planner"]["prediction_error_m"] < 0.5
+
+
+@pytest.mark.timeout(180)
+def test_a_launched_run_reports_the_step_it_meets(tmp_path: Path) -> None:
+    """report.json step_crossings, from the plant's ground truth: step_up's riser (2.5 m)
+    is reached after ~3.7 s; at 5 s the robot is still stepping, so it is not crossed yet
+    (and the crossing's figures are null)."""
+    rc, out = finish(launch(tmp_path, "step_up", "--duration", "5.0", *IDEAL), timeout_s=160)
+    assert rc == 0, out
+    (s,) = report(tmp_path)["step_crossings"]
+    assert s["start_x_m"] == 2.5 and s["height_m"] == pytest.approx(0.20)
+    assert 3.0 < s["reached_s"] < 4.5
+    assert s["crossed"] is False and s["crossing_s"] is None and s["mean_speed_mps"] is None
