@@ -23,6 +23,8 @@ from planner.node import PlannerCore
 from planner.plan_message import from_message, to_message
 from robot_sim.config import PlantConfig
 from robot_sim.plant import JointTargets, Plant
+from robot_sim.step_crossing import StepCrossings
+from robot_sim.terrain import Step
 from rwlink.config import from_dict
 
 
@@ -76,17 +78,16 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
     z_at = []  # truth base height [m]
     vx_at = []  # (t, truth forward speed)
     first_stall_t = None
-    # all four wheel centres over the (first) step, x > its edge and z > the wheel radius
-    # plus 0.75 of its height (0.25 m on step_up's 0.20 m step), since [s]; a mission
-    # without a step is never up, and its speed is taken over x 1.5-3.5 m
-    step = next((e for e in pcfg.terrain if getattr(type(e), "kind", "") == "step"), None)
-    edge_x, up_z = ((step.start_x_m, planner.desc.wheel.radius_m + 0.75 * step.height_m)
-                    if step is not None else (2.5, np.inf))
+    # "up": all four wheels on the (first) step ahead, as report.json's step_crossings
+    # judge it (robot_sim.step_crossing); a mission without a step is never up, and its
+    # speed is taken over x 1.5-3.5 m
+    crossings = StepCrossings.for_terrain(pcfg.terrain, pcfg.start.x_m,
+                                          planner.desc.wheel.radius_m, dt)
+    step = next((e for e in pcfg.terrain if isinstance(e, Step)), None)
+    edge_x = step.start_x_m if step is not None else 2.5
     up_since = None
     t_wall = time.perf_counter()
     import mujoco
-    wheel_ids = [mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_BODY, f"{leg}_WHEEL_L")
-                 for leg in ("LF", "RF", "LH", "RH")]
     log_k = int(round(log_every_s / dt)) if log_every_s > 0 else 0
     last_stalls = 0
     drives = None
@@ -144,11 +145,9 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
         x_at.append((t, float(tr.base_pos_m[0])))
         z_at.append(float(tr.base_pos_m[2]))
         vx_at.append(float(tr.base_linvel_mps[0]))
-        wxz = np.array([plant.data.xpos[i] for i in wheel_ids])[:, [0, 2]]
-        if np.all((wxz[:, 0] > edge_x) & (wxz[:, 1] > up_z)):
-            up_since = t if up_since is None else up_since
-        elif up_since is None or t - up_since < 1.0:  # up for 1 s: up (it may drive on
-            up_since = None  # off the block's far end later, 6 m on)
+        if crossings.active and up_since is None:  # (it may drive on off the block later)
+            crossings.update(t, tr.base_pos_m, tr.base_linvel_mps, plant.wheel_centres_m())
+            up_since = crossings.summary()[0]["all_up_s"]
         fallen = plant.fallen(tr)
         if fallen and not was_fallen:
             falls += 1
@@ -163,7 +162,7 @@ def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
                 fall_t = t
         was_fallen = fallen
         if log_k and k % log_k == 0:
-            wz = np.array([plant.data.xpos[i] for i in wheel_ids])[:, [0, 2]]
+            wz = plant.wheel_centres_m()[:, [0, 2]]
             w_, x_, y_, z_ = tr.base_quat_wxyz
             pitch = np.degrees(np.arcsin(np.clip(2 * (w_ * y_ - z_ * x_), -1, 1)))
             print(f"t={t:5.2f} x={tr.base_pos_m[0]:5.2f} z={tr.base_pos_m[2]:4.2f} p={pitch:5.1f} "

@@ -59,10 +59,8 @@ class PlantNode:
         self.cfg = from_dict(PlantConfig, ctx.mission.get("plant"), "$.plant")
         self.plant = Plant(self.cfg, ctx.rng(0), dump_dir=Path(ctx.run_dir))
         self.metrics = TruthMetrics(self.plant.desc.total_mass_kg, self.cfg.tick_s)
-        self.crossings = StepCrossings(
-            [(e.start_x_m, e.height_m, e.width_m) for e in self.cfg.terrain
-             if getattr(type(e), "kind", "") == "step"],
-            self.cfg.start.x_m, self.plant.desc.wheel.radius_m, self.cfg.tick_s)
+        self.crossings = StepCrossings.for_terrain(
+            self.cfg.terrain, self.cfg.start.x_m, self.plant.desc.wheel.radius_m, self.cfg.tick_s)
         every = int((ctx.mission.get("controller") or {}).get("state_every_ticks", 4))
         self.evaluation = LocomotionEvaluation(every, tick_s=self.cfg.tick_s)
         io.subscribe(key(ctx.run_id, "lpc", "controller", "state"), LocomotionState,

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robot_sim.terrain import Step
+
 REACH_MARGIN_M = 0.02
 UP_FRACTION = 0.75
 HOLD_S = 1.0
@@ -57,6 +59,13 @@ class StepCrossings:
                        if float(x) > start_x_m]
         n_avg = max(int(round(STILL_AVG_S / self.tick_s)), 1)
         self._speeds: deque[float] = deque(maxlen=n_avg)
+
+    @classmethod
+    def for_terrain(cls, terrain, start_x_m: float, wheel_radius_m: float,  # noqa: ANN001
+                    tick_s: float) -> StepCrossings:
+        """The crossings of the ``Step`` elements of ``terrain`` (robot_sim.terrain)."""
+        steps = [(e.start_x_m, e.height_m, e.width_m) for e in terrain if isinstance(e, Step)]
+        return cls(steps, start_x_m, wheel_radius_m, tick_s)
 
     @property
     def active(self) -> bool:
