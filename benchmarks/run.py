@@ -9,7 +9,8 @@
   each with and without the dashboard; the emulated tick broken down into plant
   step, drive step and the locomotion loop's cycle (SYNC -> STATE -> COMMAND).
 
-Results are printed and written to ``runs/bench-<stamp>.json``.
+Results are printed and written to ``runs/bench-<stamp>.json``, and the headline
+figures to ``docs/performance.md`` (``benchmarks/performance.py``).
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
+
+from benchmarks import performance
 
 
 def zenoh_rtt(n: int = 3000) -> dict[str, float]:
@@ -235,6 +238,7 @@ def main() -> None:
     path = out / f"bench-{datetime.now(UTC).strftime('%Y%m%d-%H%M%S')}.json"
     path.write_text(json.dumps(results, indent=2) + "\n")
     print(f"written: {path}")
+    print(f"written: {performance.write(results)}")
 
 
 if __name__ == "__main__":
