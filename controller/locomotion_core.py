@@ -48,74 +48,52 @@ from rwlink.errors import ConfigError
 
 #: WBC statuses whose torques may be sent (see WbcCommand): "infeasible" torques are
 #: the best effort clipped to the limits, which beats switching controllers mid-motion
-#: (measured: on the 0.20 m step down, falling back on it made the robot fall).
+#: (on the 0.20 m step down, falling back to the impedance hold makes the robot fall).
 USABLE = ("ok", "degraded", "infeasible")
 
 
 @dataclass(frozen=True)
 class LocomotionParams:
     """stand_s: impedance hold at start [s]; gait: contact schedule (controller.gait
-    names); swing_apex_m: swing height [m]; reach_depth_m, reach_speed_mps: a leg
-    planned on the ground that has lost it (a wheel over an edge) reaches down along
-    the normal, to this depth below its nominal place [m] at this speed [m/s], once the
-    estimator has felt no contact for lost_after_s [s] (impacts flicker the flags);
-    a ground leg held by the step hold (hold_own_reference) reaches only
-    held_reach_depth_m [m] below its held place;
+    names); swing_apex_m: swing height [m];
+    reach_depth_m, reach_speed_mps: a leg planned on the ground that the estimator feels
+    in the air (a wheel over an edge) reaches down along the normal, to this depth below
+    its nominal place [m] at this speed [m/s]; a ground leg held by the step hold
+    (hold_own_reference) reaches only held_reach_depth_m [m] below its held place: it
+    stood on the ground there a tick ago, and a bounce that sent it reach_depth_m into
+    the ground kicks the base up;
     terrain_tau_s: the plan frame's height follows the estimated terrain plane under
     the base with this time constant [s]; 0 keeps the height the plan integrates along
-    the normal, which nothing pulls back to the ground: on drive_course it drifted
-    +0.07 m over the bumps (and stayed 0.2 m high after the step down) and the base
-    reference then stretched the legs to the knee guard, torques at their limits;
+    the normal, which nothing pulls back to the ground: over bumps it drifts up (and
+    stays high after a step down), and the base reference then stretches the legs to
+    the knee guard, torques at their limits;
     plan_stale_s: an MPC plan older than this [s] (from its t0) is not tracked: the loop
     falls back to driving on its own references with all wheels down;
     stumble_retreat_m: a swinging wheel that the estimator feels in contact (a wheel
     lifting off against a riser, or meeting its face in the swing) is held this far [m]
     behind where it is along the heading, instead of being pulled on into the face by
-    the swing reference: measured on step_up, a front wheel lifting off against the
-    riser stayed at its foot (friction on the face) while the swing reference pressed it
-    forward; the height reference is kept, so it rises along the face (both only while
-    the plan carries a swing apex, i.e. a step reflex is stepping);
+    the swing reference (friction on the face would keep it at the riser's foot); the
+    height reference is kept, so it rises along the face (both only while the plan
+    carries a swing apex, i.e. a step reflex is stepping);
     step_over_m: a stepping swing moves at least this far [m] along the heading beyond
     its lift-off place before it comes down (onto the step; the wheel lifts off
     stall_retreat_m behind the riser);
-    stop_while_stepping: while the plan carries a swing apex the base reference is held
-    where the base is along the heading (the MPC did not stop it: its plans kept the
-    measured 1 m/s over their first interval, then went infeasible), braking there at
-    brake_mps2 [m/s^2] (brake_hind_mps2 when a hind wheel stalled, see ``_held``);
-    stall_brake: the loop itself also stops the base so, for
-    stall_brake_s [s] after it feels a grounded wheel stall (controller.stall: a wheel at
-    a riser; the planner's step reflex then steps it; off by default);
+    brake_mps2, brake_hind_mps2: while the plan carries a swing apex, or for a moment
+    after a stall (stall_brake), the base reference is brought to a standstill along the
+    heading (the MPC alone does not stop the base: its plans keep the 1 m/s over their
+    first interval, then go infeasible), braking at brake_mps2 [m/s^2], or at
+    brake_hind_mps2 when a hind wheel stalled (see ``controller.step_hold``);
+    stall_brake: the loop itself also stops the base so, for stall_brake_s [s] after it
+    feels a grounded wheel stall (controller.stall: a wheel at a riser; the planner's
+    step reflex then steps it; off by default, on in ``step_up``);
     hold_own_reference: while the base is held so, the loop tracks its own base and
-    ground-leg references (``_held``) instead of the plan's (off by default), and once
-    stopped moves the base over the three legs that stay down at shift_speed_mps [m/s],
-    support_margin_m [m] inside their triangle, after the whole robot has rolled
-    stall_retreat_m [m] back off the riser;
-    hold_creep_mps: while held so, the base brakes to this forward speed [m/s] instead
-    of a standstill and keeps creeping at it (no roll-back off the riser then; the
-    support shift moves on with it; wheels felt stalled, and their lateral partners, stay
-    where they stand while the base creeps over them, and the reference is never left
-    behind the base); 0 (the default) stops; creep_shift_lateral_front: creeping, the
-    shift over the support of a front leg's step is sideways only (not back; measured
-    with ideal actuators: the base rolled back 0.04 m with it, 0.01 m without; through
-    CAN the front step then fell on seed 0), a hind leg's is to the nearest point
-    (sideways-only, the hind step fell);
-    hold_creep_hind_mps: the creep when a hind wheel stalled (< 0, the default: the same
-    hold_creep_mps; measured with the front pair on the step, the estimated speed read
-    0.15 m/s below the truth);
-    creep_pin_actual: creeping, a wheel pinned at the riser is held where it stands
-    when the base has slowed (not where its reference, moving on with the braking base,
-    has got to: into the riser), and a leg that lifted is not pinned again once down
-    (it stepped; off by default);
-    hold_descend_unfelt: held, a leg planned down again but not yet felt since it lifted
-    keeps its held place where it is (it reaches on down from there) instead of where
-    the plan's touch-down found it. On by default: without it, on steps lower than the
-    0.20 m the swing was shaped for (0.10-0.125 m), the stepped front wheel was held
-    0.065 m over the step and reached only held_reach_depth_m below that; it stood on
-    the step unloaded, unfelt, and the robot sat down on its hind legs and fell;
-    step_swing_min_apex_m: only swings whose plan apex is at least this [m] are shaped
-    as stepping swings (rise first, then over the edge); the others follow the plan (0,
-    the default: every swing while the plan carries an apex; with diagonal pairs, the
-    planner's ``pair_diagonal``, the low hind swing of a front step need not rise first);
+    ground-leg references (``StepHold.held``) instead of the plan's (off by default, on
+    in ``step_up``), and once stopped moves the base over the three legs that stay down
+    at shift_speed_mps [m/s], support_margin_m [m] inside their triangle, after the
+    whole robot has rolled stall_retreat_m [m] back off the riser;
+    step_normal: while the robot straddles a step, the terrain normal from before it is
+    held (the estimator's ``step_normal``, its timeout raised to step_hold_s [s]; off by
+    default, on in ``step_up``);
     max_consecutive_failures: unusable WBC steps in a row that latch the fallback;
     limits: rate limits of the command; stall: when the loop judges a grounded wheel
     stalled (controller.stall, with stall_brake)."""
@@ -125,13 +103,11 @@ class LocomotionParams:
     swing_apex_m: float = 0.08
     reach_depth_m: float = 0.25
     reach_speed_mps: float = 0.6
-    lost_after_s: float = 0.0
     held_reach_depth_m: float = 0.05
     terrain_tau_s: float = 0.2
     plan_stale_s: float = 0.1
     stumble_retreat_m: float = 0.03
     step_over_m: float = 0.28
-    stop_while_stepping: bool = True
     brake_mps2: float = 2.0
     brake_hind_mps2: float = 4.0
     stall_brake: bool = False
@@ -142,12 +118,6 @@ class LocomotionParams:
     stall_retreat_m: float = 0.08
     step_normal: bool = False
     step_hold_s: float = 20.0
-    hold_creep_mps: float = 0.0
-    creep_shift_lateral_front: bool = True
-    hold_creep_hind_mps: float = -1.0
-    creep_pin_actual: bool = False
-    hold_descend_unfelt: bool = True
-    step_swing_min_apex_m: float = 0.0
     max_consecutive_failures: int = 10
 
     limits: DriveLimits = field(default_factory=DriveLimits)
@@ -158,8 +128,6 @@ class LocomotionParams:
             raise ConfigError(f"stand_s={self.stand_s!r}: must be >= 0")
         if not (math.isfinite(self.terrain_tau_s) and self.terrain_tau_s >= 0.0):
             raise ConfigError(f"terrain_tau_s={self.terrain_tau_s!r}: must be >= 0")
-        if not (math.isfinite(self.hold_creep_mps) and self.hold_creep_mps >= 0.0):
-            raise ConfigError(f"hold_creep_mps={self.hold_creep_mps!r}: must be >= 0")
         if not self.max_consecutive_failures >= 1:
             raise ConfigError("max_consecutive_failures: must be >= 1")
         gait_by_name(self.gait)  # raises naming the valid choices
@@ -244,7 +212,6 @@ class LocomotionCore:
         self._tracker = None
         self.plans_tracked = 0
         self.stale_plan_ticks = 0
-        self._no_contact_s = np.zeros(4)
         self._step_n: np.ndarray | None = None  # terrain normal held across a step, W
         self.step_hold = StepHold(self.params, self.geometry, desc.wheel.radius_m)
         self.timer = timer
@@ -282,12 +249,11 @@ class LocomotionCore:
             est = self.estimator.step(t_s, dt_s, accel, gyro, q, dq, tau)
         t1 = clock()
         if self.params.step_normal:
-            # Straddling a step: the terrain normal from before it (the plane through both
-            # levels' contact points is tilted: measured after a front wheel stepped onto
-            # 0.20 m, 20 deg, and the robot pitched after it and rolled off the step). Held
-            # until the plane is back within 3 deg of it (the estimator lets go after
-            # step_timeout_s: stepping up leg by leg took longer, and at 8.4 s the plane's
-            # 11 deg pitched the robot over).
+            # Straddling a step: the terrain normal from before it. The plane through both
+            # levels' contact points is tilted (20 deg with a front wheel on a 0.20 m step),
+            # and a base that follows it pitches and rolls off the step. Held until the
+            # plane is back within 3 deg of it: stepping up leg by leg takes longer than
+            # the estimator's own step_timeout_s.
             if est.step_normal is not None and self._step_n is None:  # the first one: a
                 self._step_n = est.step_normal  # later step's is taken on the tilted plane
             if self._step_n is not None:
@@ -331,14 +297,12 @@ class LocomotionCore:
             ref = self._ground_under_base(ref, qp, vp)
         # A leg planned on the ground that the estimator feels in the air (a wheel over
         # an edge) is treated as swinging: no rolling constraint, no force asked of it.
-        felt = np.asarray(est.contact)
-        self._no_contact_s = np.where(felt, 0.0, self._no_contact_s + dt_s)
-        contact = planned & (self._no_contact_s <= self.params.lost_after_s)
+        contact = planned & np.asarray(est.contact, dtype=bool)
         # A held ground leg (step_hold) felt in the air reaches only held_reach_depth_m
-        # below its held place: it stood there on the ground, no edge it went over
-        # (measured through CAN, seed 5: LH, unloaded as the robot rolled back off the
-        # riser, flickered and, reaching reach_depth_m, was driven 0.25 m into the ground:
-        # it kicked the base up 0.12 m and all four wheels left the ground).
+        # below its held place: it stood there on the ground, no edge it went over. (A
+        # hind wheel unloaded as the robot rolls back off the riser flickers; driven
+        # reach_depth_m into the ground, it kicks the base up and all four wheels leave
+        # the ground.)
         depth = np.where(held, self.params.held_reach_depth_m, self.params.reach_depth_m)
         ref = self._with_reach(ref, planned & ~contact, normal, depth)
         cmd = self.wbc.step(WbcInput(qp, vp, contact, normal, ref))
@@ -380,8 +344,8 @@ class LocomotionCore:
         """Ground legs' rolling-direction references at their nominal place under the
         actual base (leg posture), not under the plan: the base tracks the plan; a
         wheel held back (an unseen bump, rolling drag at 4 m/s) is then pushed on by its
-        leg instead of the leg stretching until its knee straightens (measured on
-        drive_flat through CAN: front knees at -18 deg instead of -48 deg at 4 m/s)."""
+        leg instead of the leg stretching until its knee straightens (under the plan,
+        the front knees stood at -18 deg instead of -48 deg at 4 m/s through CAN)."""
         R = rot_from_wxyz(np.array([qp[6], qp[3], qp[4], qp[5]]))
         r = self.geometry.contact_offsets_P @ R.T  # (4, 3) W
         omega_W, v_W = R @ vp[3:6], R @ vp[:3]

@@ -5,14 +5,13 @@ riser face at its own centre height and stops. Blind, the robot feels that first
 its encoders: a rolling wheel's centre moves at its spin rate about the axle (wheel
 joint rate plus the shank's pitch rate: the HFE and KFE rates and the base's pitch
 rate) times the radius, and a stalled one does not, while the base still moves.
-A trotting wheel may also stand still for a moment in its stance (the MPC plans the
-stance legs' motion, rolling included): measured at 0.78 m/s on flat ground, a hind
-stance wheel rolled at 0.0 for 0.05 s, its contact force pointing forward (+22 N of
-255 N). A wheel against a riser is pushed back by it: at the step, the estimated
-contact forces of the two front wheels pointed back at 0.15-0.5 of their normal
-force. A wheel counts as stalled when both hold. Both the locomotion loop (to brake
-at once) and the planner (to step the leg) judge it from the same estimates. Pure:
-time comes in with the inputs.
+Slowness alone is not enough: a trotting wheel may stand still for a moment in its
+stance (the MPC plans the stance legs' motion, rolling included: a hind stance wheel
+at 0.78 m/s rolls at 0.0 for 0.05 s), its contact force then pointing forward. A
+wheel against a riser is pushed back by it: its contact force points back along the
+heading at a sizeable fraction of its normal force. A wheel counts as stalled when
+both hold. Both the locomotion loop (to brake at once) and the planner (to step the
+leg) judge it from the same estimates. Pure: time comes in with the inputs.
 """
 
 from __future__ import annotations
@@ -40,29 +39,27 @@ def wheel_rolling_speed(dq_joints: np.ndarray, omega_B: np.ndarray, radius_m: fl
 @dataclass(frozen=True)
 class StallParams:
     """ratio: a wheel rolling forward slower than this fraction of the base's forward
-    speed is stalling (trotting at 1 m/s on flat ground, stance wheels rolled at 0.9 to
-    1.1 of the base speed, at 0.5 m/s while accelerating down to 0.23 of it: the stance
-    legs walk a little; at the riser 0.0 +- 0.1: measured on step_up, seed 0);
+    speed is stalling (trotting at 1 m/s on flat ground, stance wheels roll at 0.9 to
+    1.1 of the base speed, and down to 0.23 of it while accelerating at 0.5 m/s: the
+    stance legs walk a little; a wheel at a riser rolls at 0.0 +- 0.1);
     push_back: and its contact force points back along the heading by more than this
-    fraction of its normal force;
+    fraction of its normal force (at a riser the front wheels' forces point back at
+    0.15-0.5 of their normal force; a trotting stance wheel that pauses pushes forward,
+    +22 N of 255 N);
     min_speed_mps: below this base speed nothing is judged [m/s];
     settle_s: a wheel is judged only after this long on the ground [s] (touch-down
-    transients); persist_s: it must stall this long [s]; stance_left_s: a wheel due to
-    lift off within this time [s] is not judged (at the end of a trot's stance the
-    wheels slow down: at 0.77 m/s, accelerating, stance wheels rolled at 0.0-0.2 of it
-    over the last 0.05 s before lift-off, measured on step_up, seed 0)."""
+    transients); persist_s: it must stall this long [s]."""
 
     ratio: float = 0.15
     push_back: float = 0.1
     min_speed_mps: float = 0.6
     settle_s: float = 0.06
     persist_s: float = 0.02
-    stance_left_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.ratio < 1.0:
             raise ConfigError(f"StallParams.ratio={self.ratio!r}: must lie in (0, 1)")
-        for name in ("push_back", "min_speed_mps", "settle_s", "persist_s", "stance_left_s"):
+        for name in ("push_back", "min_speed_mps", "settle_s", "persist_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ConfigError(f"StallParams.{name}={v!r}: must be finite and >= 0")
@@ -78,14 +75,13 @@ class StallDetector:
 
     def update(self, dt_s: float, rolling_mps: np.ndarray, base_mps: float,
                grounded: np.ndarray, force_W: np.ndarray, heading_W: np.ndarray,
-               normal_W: np.ndarray, to_liftoff_s: np.ndarray | None = None) -> np.ndarray:
+               normal_W: np.ndarray) -> np.ndarray:
         """(4,) bool: grounded wheels stalled over the last dt_s [s].
 
         rolling_mps: (4,) wheel rolling speeds (wheel_rolling_speed) [m/s]; base_mps:
         the base's forward speed [m/s]; grounded: (4,) bool, planned and felt down;
         force_W: (4, 3) estimated contact forces on the robot, W [N]; heading_W,
-        normal_W: (3,) unit heading (in the terrain plane) and terrain normal;
-        to_liftoff_s: (4,) time to each leg's next planned lift-off [s] (None: none).
+        normal_W: (3,) unit heading (in the terrain plane) and terrain normal.
         """
         p = self.params
         g = np.asarray(grounded, dtype=bool)
@@ -96,8 +92,6 @@ class StallDetector:
         roll = np.asarray(rolling_mps, dtype=float)
         slow = (np.abs(roll) < p.ratio * base_mps) & (base_mps > p.min_speed_mps) & pushed
         judged = g & (self._down_s >= p.settle_s)
-        if to_liftoff_s is not None:
-            judged &= np.asarray(to_liftoff_s, dtype=float) >= p.stance_left_s
         self._stall_s = np.where(judged & slow, self._stall_s + dt_s, 0.0)
         return self._stall_s >= max(p.persist_s, 1e-9) - 1e-12
 

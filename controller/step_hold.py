@@ -2,12 +2,12 @@
 
 While the plan carries a swing apex (the planner's step reflex is stepping a leg held
 back by a riser), or for a moment after the loop itself feels a grounded wheel stall,
-the base reference is brought to a stop (or a creep) along the heading and the legs
-that stay down are held where they stand, the base moved over their support; swinging
-wheels felt in contact are held back off the riser's face; stepping swings rise first
-and move on only once up. :class:`StepHold` owns that state; ``LocomotionCore`` keeps
-one and hands it each tick's tracked plan reference. The parameters are
-``LocomotionParams``' (mission keys ``controller.locomotion.*``).
+the base reference is brought to a stop along the heading and the legs that stay down
+are held where they stand, the base moved over their support; swinging wheels felt in
+contact are held back off the riser's face; stepping swings rise first and move on
+only once up. :class:`StepHold` owns that state; ``LocomotionCore`` keeps one and hands
+it each tick's tracked plan reference. The parameters are ``LocomotionParams``'
+(mission keys ``controller.locomotion.*``).
 
 Units SI (m, s, m/s, m/s^2, N); W is the world frame. Arrays per leg are (4,) or
 (4, 3), legs in the order LF, RF, LH, RH; qp (23,), vp (22,) the Pinocchio state;
@@ -38,10 +38,8 @@ class StepHold:
 
     Args:
         params: the loop's parameters; the hold reads stumble_retreat_m, step_over_m,
-            stop_while_stepping, brake_mps2, brake_hind_mps2, stall_brake, stall_brake_s,
-            hold_own_reference, shift_speed_mps, support_margin_m, stall_retreat_m,
-            hold_creep_mps, hold_creep_hind_mps, creep_shift_lateral_front, creep_pin_actual,
-            hold_descend_unfelt and step_swing_min_apex_m.
+            brake_mps2, brake_hind_mps2, stall_brake, stall_brake_s, hold_own_reference,
+            shift_speed_mps, support_margin_m and stall_retreat_m.
         geometry: the stance geometry (each leg's nominal contact offset, base frame).
         wheel_radius_m: for the stall detector's rolling speed [m].
 
@@ -66,10 +64,8 @@ class StepHold:
         self._shift_leg: int | None = None
         self._stalled_legs = np.zeros(4, dtype=bool)  # felt stalled since the hold began
         self._backed_m = 0.0  # how far the held robot has rolled back off the riser [m]
-        self._pinned = np.zeros(4, dtype=bool)  # held ground legs the creeping base leaves
-        self._pin_off = np.zeros((4, 3))  # their contact points' offset from the base's, W [m]
         self._hold_cp: np.ndarray | None = None  # (4, 3) held contact points, W [m]
-        self._hold_from = np.zeros(3)
+        self._hold_from = np.zeros(3)  # the base's hold place the held points are relative to
         self._brake_until_s = -math.inf  # a wheel stalled: the base stops until then [s]
         self.stalls = 0  # ticks on which a grounded wheel was judged stalled
         #: (4,) bool: ground legs whose wheel reference this tick is their held place on
@@ -88,195 +84,191 @@ class StepHold:
         tracked (planner.mpc.MpcPlan); dq (16,) joint rates."""
         p = self.params
         self.held_ground = np.zeros(4, dtype=bool)
+        felt = np.asarray(est.contact, dtype=bool)
         stepping = getattr(mpc, "swing_apex_m", None) is not None  # (a step reflex)
-        if p.stall_brake and self.stalled(t_s, dt_s, dq, est, qp, planned, normal,
-                                          _time_to_liftoff(mpc, t_s)):
+        if p.stall_brake and self.stalled(dt_s, dq, est, qp, planned, normal):
             self._brake_until_s = t_s + p.stall_brake_s
-        if p.stop_while_stepping and (stepping or t_s < self._brake_until_s):
+        if stepping or t_s < self._brake_until_s:
             if p.hold_own_reference:
-                ref = self.held(own, ref, planned, qp, vp, normal, dt_s, mpc, t_s,
-                                np.asarray(est.contact, dtype=bool))
+                ref = self.held(own, ref, planned, qp, vp, normal, dt_s, mpc, t_s, felt)
             else:
                 ref = self.stopped_along_heading(ref, qp, vp, normal, dt_s)
         else:
             self._hold_pos = self._hold_cp = self._shift_to = self._shift_leg = None
             self._stalled_legs[:] = False
             self._backed_m = 0.0
-            self._pinned[:] = False
-            self._pin_off[:] = 0.0
         if stepping:
-            felt_now = np.asarray(est.contact, dtype=bool)
-            ref = self.with_stumble(ref, ~planned & felt_now & ~self._advanced, qp, normal)
-        return self.with_step_swing(ref, mpc, t_s, planned, np.asarray(est.contact, dtype=bool),
-                                    qp, normal)
+            ref = self.with_stumble(ref, ~planned & felt & ~self._advanced, qp, normal)
+        return self.with_step_swing(ref, mpc, t_s, planned, felt, qp, normal)
 
-    def stalled(self, t_s: float, dt_s: float, dq: np.ndarray, est: EstimatorOutput,
-                qp: np.ndarray, planned: np.ndarray, normal: np.ndarray,
-                to_liftoff_s: np.ndarray) -> bool:
+    def stalled(self, dt_s: float, dq: np.ndarray, est: EstimatorOutput, qp: np.ndarray,
+                planned: np.ndarray, normal: np.ndarray) -> bool:
         """Whether a wheel planned and felt on the ground has stalled (controller.stall)."""
         n, _, h = _heading(qp, normal)
         rolling = wheel_rolling_speed(dq, est.base_angvel_radps, self.wheel_radius_m)
         grounded = np.asarray(planned, dtype=bool) & np.asarray(est.contact, dtype=bool)
         stalled = self._stall.update(dt_s, rolling, float(est.base_linvel_mps @ h), grounded,
-                                     est.contact_force_n, h, n, to_liftoff_s)
+                                     est.contact_force_n, h, n)
         self.stalls += int(stalled.any())
         self._stalled_legs |= stalled
         return bool(stalled.any())
 
+    # --- the held reference (hold_own_reference) ------------------------------------------
+
     def held(self, own: WbcReference, plan: WbcReference, planned: np.ndarray, qp: np.ndarray,
              vp: np.ndarray, normal: np.ndarray, dt_s: float, mpc, t_s: float,  # noqa: ANN001
-             felt: np.ndarray | None = None) -> WbcReference:
+             felt: np.ndarray) -> WbcReference:
         """While the base stops for a step (hold_own_reference): the loop's own base
-        reference (height and attitude over the estimated terrain, not the plan's: measured
-        on step_up with the front wheels stopped at the riser, the plan's base rose at up to
-        6.9 m/s^2 and the robot left the ground), brought to a stop along the heading as in
-        ``stopped_along_heading``; the ground legs' contact points held where they are,
-        moving with the base as it brakes; swing references from the plan; no planned
-        contact forces."""
+        reference (height and attitude over the estimated terrain, not the plan's: with
+        the front wheels stopped at the riser the plan's base rises at up to 6.9 m/s^2 and
+        lifts the robot off the ground), brought to a stop along the heading as in
+        ``stopped_along_heading``, then rolled back off the riser and moved over the
+        support of the legs that stay down; the ground legs' contact points held where
+        they are, moving with the base; swing references from the plan; no planned
+        contact forces. felt: (4,) bool, the wheels the estimator feels down.
+
+        The steps, in order: :meth:`_brake` (the base's speed along the heading down to
+        a standstill), :meth:`_roll_back` or :meth:`_over_support` (once stopped),
+        :meth:`_held_contacts` (where the ground legs are held) and
+        :meth:`_held_wheels` (their wheel references)."""
         n, R, h = _heading(qp, normal)
+        a = self._brake(R, h, qp, vp, dt_s)
+        shift_v = np.zeros(3)
+        stopped = self._hold_v == 0.0
+        if stopped and self._backed_m < self.params.stall_retreat_m:
+            shift_v = self._roll_back(h, dt_s)
+        elif stopped and self._hold_cp is not None:
+            shift_v = self._over_support(mpc, t_s, h, dt_s)
+        cp, cp_now = self._held_contacts(qp, n, planned, felt)
+        zero = np.zeros((4, 3))
+        cp_vel, cp_acc = _along(zero, h, self._hold_v), _along(zero, h, -a)
+        wheel_pos, wheel_vel, wheel_acc = self._held_wheels(plan, qp, planned, cp - cp_now,
+                                                            cp_vel, cp_acc)
+        # The base waits where it stopped, at the height it had, not on the loop's own
+        # plan: that runs on with the command (along a heading 10 deg off the base's it
+        # pulls the reference 0.2 m sideways), and its height follows the plane, which
+        # rises as a front wheel steps up.
+        return dataclasses.replace(
+            own, base_pos_W=self._hold_pos, base_linvel_W=self._hold_v * h + shift_v,
+            base_linacc_W=-a * h, wheel_pos_W=wheel_pos, wheel_vel_W=wheel_vel,
+            wheel_acc_W=wheel_acc, contact_pos_W=cp, contact_vel_W=cp_vel,
+            contact_acc_W=cp_acc, contact_force_W=None)
+
+    def _brake(self, R: np.ndarray, h: np.ndarray, qp: np.ndarray, vp: np.ndarray,
+               dt_s: float) -> float:
+        """The held base's speed along the heading h brought down by one tick of braking,
+        its place advanced; the hold latched where the base is on its first tick. Returns
+        the deceleration this tick [m/s^2] (0 once stopped)."""
         if self._hold_pos is None:
             self._hold_pos, self._hold_v = qp[:3].copy(), max(float((R @ np.asarray(vp[:3])) @ h), 0.0)
             # A hind wheel stopped by the riser (the front pair up already): the front
-            # wheels carry the braking, harder (measured through CAN at 2 m/s^2, the base
-            # ran 0.27 m on and a hind shank met the edge); a front one: gentler (at 3 m/s^2
-            # through CAN the hind wheels were unloaded, slipped and the robot fell).
+            # wheels carry the braking, harder (at 2 m/s^2 through CAN the base runs
+            # 0.27 m on and a hind shank meets the edge); a front one: gentler (at 3 m/s^2
+            # through CAN the hind wheels are unloaded, slip and the robot falls).
             self._brake_a = (self.params.brake_hind_mps2 if self._stalled_legs[2:].any()
                              else self.params.brake_mps2)
-        creep = self.params.hold_creep_mps
-        if self.params.hold_creep_hind_mps >= 0.0 and self._stalled_legs[2:].any():
-            creep = self.params.hold_creep_hind_mps
-        a = self._brake_a if self._hold_v > creep else 0.0
-        self._hold_v = max(self._hold_v - self._brake_a * dt_s, min(creep, self._hold_v))
+        a = self._brake_a if self._hold_v > 0.0 else 0.0
+        self._hold_v = max(self._hold_v - self._brake_a * dt_s, 0.0)
         self._hold_pos = self._hold_pos + self._hold_v * dt_s * h
-        slowed = self._hold_v <= creep
-        if creep > 0.0 and slowed:
-            # Creeping: a wheel at the riser (felt stalled, or its lateral partner) stays
-            # where it stands; the base moves on over it (while braking the held contact
-            # points move on with the base: the riser's push on them helps to stop it).
-            was_pinned = self._pinned.copy()
-            for leg in np.flatnonzero(self._stalled_legs).tolist():
-                self._pinned[leg] = self._pinned[PARTNER_LEG[leg]] = True
-            self._pinned &= np.asarray(planned, dtype=bool)
-            self._pin_off[~self._pinned] = 0.0
-            if self.params.creep_pin_actual:
-                # Pinned where the wheel stands, not where its reference has got to: while
-                # braking it moved on with the base, into the riser (measured: 0.125 m
-                # inside the face, the wheel pressed on with 5-20 Nm), a push that is
-                # wanted while braking but not while a leg lifts.
-                new = self._pinned & ~was_pinned
-                if new.any():
-                    cp_now = self.tracker.contact_points(qp, n)
-                    held_cp = self._hold_cp + (self._hold_pos - self._hold_from)
-                    self._pin_off[new] = (cp_now - held_cp)[new]
-            # The reference is never left behind the base (it would pull it back: measured,
-            # braking at 4 m/s^2 the base ran 0.04 m past it and then rolled back at
-            # -0.17 m/s).
-            ahead = max(float((qp[:3] - self._hold_pos) @ h), 0.0)
-            self._hold_pos = self._hold_pos + ahead * h
-            self._pin_off[self._pinned] -= (self._hold_v * dt_s + ahead) * h
-            if self._shift_to is not None:
-                self._shift_to = self._shift_to + (self._hold_v * dt_s * h)[:2]
-        shift_v = np.zeros(3)
-        backing = creep == 0.0 and self._hold_v == 0.0 and self._backed_m < self.params.stall_retreat_m
-        if backing:  # (no roll-back while creeping)
-            # Stopped: first the whole robot rolls back off the riser (measured: a hind wheel
-            # pressed against it, the body pitched up by the front pair on the step, the
-            # hind shank leant over the edge and met it, a fall).
-            step = min(self.params.stall_retreat_m - self._backed_m,
-                       self.params.shift_speed_mps * dt_s)
-            self._backed_m += step
-            shift_v = -h * (step / dt_s)
-            self._hold_pos = self._hold_pos + shift_v * dt_s
-        elif slowed and self._hold_cp is not None:
-            # Stopped: the base moves over the support of the three legs that stay down
-            # while the fourth steps (measured: held centred, the CoM lay outside the
-            # triangle of the other three when a front wheel lifted, and the robot
-            # tipped towards it).
-            leg = _next_step_leg(mpc, t_s)
-            if leg != self._shift_leg:  # chosen once per step, from where the base stands
-                self._shift_leg = leg
-                held_cp = self._hold_cp + (self._hold_pos - self._hold_from) + self._pin_off
-                if leg is not None:
-                    # From where the base stands with the stepping leg at its nominal place
-                    # along the heading (measured: a hind wheel at the riser with the base
-                    # 0.12 m ahead of that, the shank leant over the edge and met it).
-                    lead = (held_cp[leg] - self._hold_pos) @ h - self.geometry.contact_offsets_P[leg, 0]
-                    if creep > 0.0:  # creeping: not back
-                        lead = max(lead, 0.0)
-                    start = (self._hold_pos + lead * h)[:2]
-                sideways = (creep > 0.0 and leg is not None and leg < 2
-                            and self.params.creep_shift_lateral_front)
-                self._shift_to = None if leg is None else _support_centre(
-                    leg, held_cp, start, self.params.support_margin_m,
-                    lateral_W=np.cross(n, h)[:2] if sideways else None)
-            target = self._shift_to
-            if target is not None:
-                d = target - self._hold_pos[:2]
-                dist = float(np.linalg.norm(d))
-                if dist > 1e-4:
-                    step = min(dist, self.params.shift_speed_mps * dt_s)
-                    shift_v[:2] = d / dist * (step / dt_s)
-                    self._hold_pos = self._hold_pos + shift_v * dt_s
-                    self._hold_from = self._hold_from + shift_v * dt_s  # feet stay
+        return a
 
-        # The base waits where it stopped, at the height it had: the loop's own plan runs on
-        # with the command (measured: along a heading 10 deg off the base's it pulled the
-        # reference 0.2 m sideways), and its height follows the plane, which rises as a
-        # front wheel steps up.
-        base = self._hold_pos
-        cp = cp_now = self.tracker.contact_points(qp, n)
-        # Each ground leg's contact point is held where it was when the hold began (or
-        # where the leg came down), moving with the base as it brakes: measured, a
-        # reference that followed the legs let the hind wheels roll 0.35 m under the body.
+    def _roll_back(self, h: np.ndarray, dt_s: float) -> np.ndarray:
+        """Stopped: first the whole robot rolls back stall_retreat_m off the riser, at
+        shift_speed_mps (a hind wheel pressed against the riser, with the body pitched up
+        by the front pair on the step, leans its shank over the edge into it). Returns
+        the base's velocity this tick, W [m/s]."""
+        p = self.params
+        step = min(p.stall_retreat_m - self._backed_m, p.shift_speed_mps * dt_s)
+        self._backed_m += step
+        shift_v = -h * (step / dt_s)
+        self._hold_pos = self._hold_pos + shift_v * dt_s
+        return shift_v
+
+    def _over_support(self, mpc, t_s: float, h: np.ndarray, dt_s: float) -> np.ndarray:  # noqa: ANN001
+        """Stopped and rolled back: the base moves at shift_speed_mps over the support of
+        the three legs that stay down while the plan's one lifting leg steps (held
+        centred, the CoM lies outside the triangle of the other three when a front wheel
+        lifts, and the robot tips towards it); the held contact points stay. Returns the
+        base's velocity this tick, W [m/s]."""
+        shift_v = np.zeros(3)
+        leg = _next_step_leg(mpc, t_s)
+        if leg != self._shift_leg:  # chosen once per step, from where the base stands
+            self._shift_leg = leg
+            self._shift_to = None if leg is None else self._support_target(leg, h)
+        target = self._shift_to
+        if target is not None:
+            d = target - self._hold_pos[:2]
+            dist = float(np.linalg.norm(d))
+            if dist > 1e-4:
+                step = min(dist, self.params.shift_speed_mps * dt_s)
+                shift_v[:2] = d / dist * (step / dt_s)
+                self._hold_pos = self._hold_pos + shift_v * dt_s
+                self._hold_from = self._hold_from + shift_v * dt_s  # feet stay
+        return shift_v
+
+    def _support_target(self, leg: int, h: np.ndarray) -> np.ndarray:
+        """(2,) where the base waits while ``leg`` steps, W [m]: support_margin_m inside
+        the triangle of the other three held contact points, nearest to where the base
+        stands with the stepping leg at its nominal place along the heading (a hind wheel
+        at the riser with the base 0.12 m ahead of that leans its shank over the edge)."""
+        held_cp = self._hold_cp + (self._hold_pos - self._hold_from)
+        lead = (held_cp[leg] - self._hold_pos) @ h - self.geometry.contact_offsets_P[leg, 0]
+        start = (self._hold_pos + lead * h)[:2]
+        return _support_centre(leg, held_cp, start, self.params.support_margin_m)
+
+    def _held_contacts(self, qp: np.ndarray, n: np.ndarray, planned: np.ndarray,
+                       felt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(held contact points, actual contact points), each (4, 3), W [m].
+
+        Each ground leg's contact point is held where it was when the hold began (or
+        where the leg came down), moving with the base's hold place (a reference that
+        follows the legs lets the hind wheels roll 0.35 m under the body). A leg in the
+        air, or planned down again but not yet felt since it lifted, is still coming
+        down: its held place follows it (held where the plan's touch-down found it, a
+        stepped wheel can stand unloaded above the step, never felt, while the robot
+        lifts the next leg onto it)."""
+        cp_now = self.tracker.contact_points(qp, n)
         if self._hold_cp is None:
-            self._hold_cp, self._hold_from = cp.copy(), self._hold_pos.copy()
+            self._hold_cp, self._hold_from = cp_now.copy(), self._hold_pos.copy()
         air = ~np.asarray(planned, dtype=bool)
-        if self.params.hold_descend_unfelt and felt is not None:
-            # A leg planned down again but not yet felt since it lifted is still coming
-            # down: its held place follows it (measured: RH, held where the plan's touch-down
-            # found it, 0.12 m up, reached only 0.05 m below that and stood 7 cm in the air
-            # while the robot lifted the next pair onto it).
-            self._landed = (self._landed | felt) & ~air
-            air = air | ~self._landed
-        self._hold_cp[air] = cp[air] - (self._hold_pos - self._hold_from)
-        if self.params.creep_pin_actual:
-            # A leg that lifted has stepped (up, off the riser): down again it rolls on with
-            # the creeping base, not pinned.
-            self._stalled_legs &= ~air
-        cp = self._hold_cp + (self._hold_pos - self._hold_from) + self._pin_off
-        zero = np.zeros((4, 3))
-        cp_vel, cp_acc = _along(zero, h, self._hold_v), _along(zero, h, -a)
-        cp_vel[self._pinned] = 0.0
-        # A ground leg that bounces off (felt in the air for a moment, see the loop's
-        # _with_reach) is a swing leg to the WBC and tracks its wheel reference: its held
-        # place, not the plan's (measured through CAN, seed 2: LF, just landed on the step
-        # 0.19 m past the edge, bounced while the base shifted; tracking the plan's wheel,
-        # at the riser under the one terrain plane, pulled it back 0.2 m in 0.1 s and off
-        # the edge, and the robot rolled over when RF lifted).
+        self._landed = (self._landed | felt) & ~air
+        air = air | ~self._landed
+        self._hold_cp[air] = cp_now[air] - (self._hold_pos - self._hold_from)
+        return self._hold_cp + (self._hold_pos - self._hold_from), cp_now
+
+    def _held_wheels(self, plan: WbcReference, qp: np.ndarray, planned: np.ndarray,
+                     cp_off: np.ndarray, cp_vel: np.ndarray,
+                     cp_acc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Wheel-centre references (position, velocity, acceleration), each (4, 3), W: a
+        ground leg's is its own wheel moved by its contact point's offset cp_off from its
+        held place (it moves as its held contact point does), a swing leg's the plan's.
+
+        A ground leg that bounces off (felt in the air for a moment, see the loop's
+        ``_with_reach``) is a swing leg to the WBC and tracks its wheel reference: its
+        held place, not the plan's. The plan's wheel of a leg just landed on the step
+        lies at the riser under the one terrain plane, and tracking it pulls the wheel
+        back off the edge."""
         g = np.asarray(planned, dtype=bool)
         wheel_pos, wheel_vel = plan.wheel_pos_W.copy(), plan.wheel_vel_W.copy()
         wheel_acc = plan.wheel_acc_W.copy()
-        wheel_pos[g] = self.tracker.wheel_centres(qp)[g] + (cp - cp_now)[g]
+        wheel_pos[g] = self.tracker.wheel_centres(qp)[g] + cp_off[g]
         wheel_vel[g], wheel_acc[g] = cp_vel[g], cp_acc[g]
         self.held_ground = g.copy()
-        return dataclasses.replace(
-            own, base_pos_W=base, base_linvel_W=self._hold_v * h + shift_v, base_linacc_W=-a * h,
-            wheel_pos_W=wheel_pos, wheel_vel_W=wheel_vel, wheel_acc_W=wheel_acc,
-            contact_pos_W=cp, contact_vel_W=cp_vel, contact_acc_W=cp_acc, contact_force_W=None)
+        return wheel_pos, wheel_vel, wheel_acc
+
+    # --- the plan's reference stopped (hold_own_reference off), stumbles, stepping swings --
 
     def stopped_along_heading(self, ref: WbcReference, qp: np.ndarray, vp: np.ndarray,
                               normal: np.ndarray, dt_s: float) -> WbcReference:
         """The plan brought to a stop along the heading (in the terrain plane): from where
         the base is when the legs begin to step, at its speed then, braking at
-        ``brake_mps2`` to a standstill that is then held (measured: a reference that
-        followed the base let the legs pressed against the riser push it back, to
-        -0.77 m/s; one latched where the base was when it still drove at 1 m/s made the
-        WBC brake infeasibly): base, wheel and contact references translated by the plan's
-        lead over that stop,
-        with no velocity or acceleration along the heading (the ground legs would
-        otherwise roll on with the plan while the base stands: measured, a front wheel
-        rolled 0.14 m ahead on the step); across the heading and along the normal the
-        plan is kept."""
+        ``brake_mps2`` to a standstill that is then held (a reference that follows the
+        base lets the legs pressed against the riser push it back; one latched where the
+        base was when it still drove at 1 m/s asks the WBC for an infeasible brake): base,
+        wheel and contact references translated by the plan's lead over that stop, with
+        no velocity or acceleration along the heading (else the ground legs roll on with
+        the plan while the base stands); across the heading and along the normal the plan
+        is kept."""
         n, R, h = _heading(qp, normal)
         if self._hold_pos is None:
             R_v = R @ np.asarray(vp[:3])
@@ -312,16 +304,18 @@ class StepHold:
 
     def with_step_swing(self, ref: WbcReference, mpc, t_s: float, planned: np.ndarray,  # noqa: ANN001
                         felt: np.ndarray, qp: np.ndarray, normal: np.ndarray) -> WbcReference:
-        """Stepping swings (the plan asks for more than the MPC's nominal apex: a wheel was
-        held back by a step): rise first, move on only once the wheel is up.
+        """Stepping swings (the plan carries a swing apex: a wheel was held back by a
+        step): rise first, move on only once the wheel is up.
 
         Along the normal the wheel centre is asked for at least ``apex`` over where it
-        lifted off, reached in the first 40 % of the swing and held to 70 %; along the
-        heading it stays ``stumble_retreat_m`` behind its lift-off place until it has
-        risen to 60 % of the apex, and moves to the plan's reference by 90 %; sideways it
-        stays where it lifted off (measured: the MPC's plan raised the wheel by swinging
-        the leg out, 0.3 m sideways, HAA at 24 deg, and the wheel rose only 0.16 m). A
-        wheel felt in contact late in the swing (it came down on the step) is held where
+        lifted off, reached 35 % into the swing; along the heading it stays
+        ``stumble_retreat_m`` behind its lift-off place until it has risen by 70 % of the
+        apex, and moves on to the plan's reference (at least ``step_over_m`` beyond its
+        lift-off place) as it rises from 70 to 95 % of it; sideways it stays where it
+        lifted off (the MPC's plan raises the wheel by swinging the leg out sideways,
+        0.3 m with HAA at 24 deg, and the wheel rises only 0.16 m). Once over the edge
+        (at that place and risen by 70 %, or 95 % into the swing) it comes down as the
+        plan says; a wheel felt in contact then (it came down on the step) is held where
         it is."""
         lifting = ~planned & self._was_planned
         self._was_planned = planned.copy()
@@ -335,8 +329,7 @@ class StepHold:
         pos, vel, acc = ref.wheel_pos_W.copy(), ref.wheel_vel_W.copy(), ref.wheel_acc_W.copy()
         k = np.arange(mpc.contact.shape[0])
         lat = np.cross(n, h)
-        shaped = np.asarray(apex, dtype=float) >= self.params.step_swing_min_apex_m
-        for i in np.flatnonzero(~planned & np.isfinite(self._lift_t) & shaped):
+        for i in np.flatnonzero(~planned & np.isfinite(self._lift_t)):
             later = (mpc.t0_s + k * mpc.dt_s > t_s) & mpc.contact[:, i]
             t_td = mpc.t0_s + k[later][0] * mpc.dt_s if later.any() else t_s + mpc.dt_s
             dur = max(t_td - self._lift_t[i], 0.2)
@@ -377,10 +370,6 @@ def _along(v: np.ndarray, h: np.ndarray, x: float) -> np.ndarray:
     return (v - (v @ h)[..., None] * h if v.ndim > 1 else v - (v @ h) * h) + x * h
 
 
-#: Each leg's lateral partner: LF-RF, LH-RH.
-PARTNER_LEG = (1, 0, 3, 2)
-
-
 def _next_step_leg(mpc, t_s: float) -> int | None:  # noqa: ANN001 - planner.mpc.MpcPlan
     """The one leg an MPC plan lifts from t_s on, in its horizon (None: none or several)."""
     c = np.asarray(mpc.contact, dtype=bool)
@@ -391,13 +380,11 @@ def _next_step_leg(mpc, t_s: float) -> int | None:  # noqa: ANN001 - planner.mpc
 
 
 def _support_centre(leg: int, contact_W: np.ndarray, base_xy: np.ndarray,
-                    margin_m: float, lateral_W: np.ndarray | None = None) -> np.ndarray:
+                    margin_m: float) -> np.ndarray:
     """(2,) where the base should stand [m] while ``leg`` steps: the point nearest to
     ``base_xy`` (2,) [m] that lies ``margin_m`` inside the triangle of the three legs
     that stay down (or 0.8 of the inradius, if the triangle is smaller). contact_W:
-    (4, 3) contact points, W. lateral_W: (2,) if given, the point is sought on the line
-    through ``base_xy`` along it first (no move along the heading: a creeping base is
-    not sent back), the nearest one otherwise."""
+    (4, 3) contact points, W."""
     tri = [np.asarray(contact_W)[j, :2] for j in range(4) if j != leg]
     a, b, d = tri
     la, lb, ld = np.linalg.norm(b - d), np.linalg.norm(a - d), np.linalg.norm(a - b)
@@ -417,11 +404,6 @@ def _support_centre(leg: int, contact_W: np.ndarray, base_xy: np.ndarray,
     base_xy = np.asarray(base_xy, dtype=float)
     if inside(base_xy) >= want:
         return base_xy
-    if lateral_W is not None:
-        lat = np.asarray(lateral_W, dtype=float) / np.linalg.norm(lateral_W)
-        for off in sorted(np.linspace(-0.3, 0.3, 241), key=abs):
-            if inside(base_xy + off * lat) >= want:
-                return base_xy + off * lat
     # The nearest point of the triangle shrunk by ``want``: on one of its edges or at one
     # of its corners (each the start projected onto an edge's inward-shifted line).
     best, best_d = inc, float(np.linalg.norm(inc - base_xy))
@@ -441,19 +423,6 @@ def _support_centre(leg: int, contact_W: np.ndarray, base_xy: np.ndarray,
             if inside(qq) >= want - 1e-9 and np.linalg.norm(qq - base_xy) < best_d:
                 best, best_d = qq, float(np.linalg.norm(qq - base_xy))
     return best
-
-
-def _time_to_liftoff(mpc, t_s: float) -> np.ndarray:  # noqa: ANN001 - planner.mpc.MpcPlan
-    """(4,) time [s] from t_s to each leg's next planned lift-off in an MPC plan (inf: none
-    in its horizon; 0 for a leg planned in the air)."""
-    c = np.asarray(mpc.contact, dtype=bool)
-    times = mpc.t0_s + mpc.dt_s * np.arange(c.shape[0])
-    out = np.full(4, np.inf)
-    for i in range(4):
-        up = np.flatnonzero(~c[:, i] & (times > t_s - mpc.dt_s))
-        if up.size:
-            out[i] = max(float(times[up[0]] - t_s), 0.0)
-    return out
 
 
 def _smooth(x: float) -> float:

@@ -45,8 +45,8 @@ class PlannerCore:
     def __init__(self, cfg: PlannerConfig, limits: DriveLimits, tick_s: float = 0.0025) -> None:
         self.cfg, self.limits, self.tick_s = cfg, limits, tick_s
         self.desc = load_description()
-        # The blind step reflex (planner.step_reflex; experimental, off by default): with
-        # it the MPC may iterate on when one real-time iteration leaves a large defect.
+        # The blind step reflex (planner.step_reflex, mission key planner.step_reflex):
+        # with it the MPC may iterate on when one real-time iteration leaves a large defect.
         self.reflex = StepReflex(cfg.step_reflex_params) if cfg.step_reflex else None
         params = cfg.mpc
         if self.reflex is not None:
@@ -102,12 +102,8 @@ class PlannerCore:
         n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
         h = heading - (heading @ n) * n
         h = h / np.linalg.norm(h)
-        held = self.reflex.held_back(t_s, rolling, base_v, grounded, force, h,
-                                     n, np.where(now.contact, now.time_to_event_s, 0.0))
-        cp = self.tracker.contact_points(q, n)
-        height = cp @ n
-        if self.reflex.params.anticipate_hind_m >= 0.0:  # (off by default)
-            held = held | self.reflex.riser_ahead(held, grounded, cp @ h)
+        held = self.reflex.held_back(t_s, rolling, base_v, grounded, force, h, n)
+        height = self.tracker.contact_points(q, n) @ n
         self.scheduler = self.reflex.schedule(self.scheduler, t_s, held,
                                               np.asarray(felt, dtype=bool), height, base_v)
         self._swing_state(t_s, grounded, height)

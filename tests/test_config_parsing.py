@@ -255,14 +255,14 @@ def test_step_reflex_and_loop_stall_params_come_from_the_mission() -> None:
     from mission.config import ControllerConfig, PlannerConfig
 
     pc = from_dict(PlannerConfig, {"step_reflex": True, "step_reflex_params": {
-        "pair_diagonal": True, "step_swing_s": 0.4, "stall": {"min_speed_mps": 0.3}}},
+        "high_apex_m": 0.3, "step_swing_s": 0.4, "stall": {"min_speed_mps": 0.3}}},
         "$.planner")
-    assert pc.step_reflex_params.pair_diagonal and pc.step_reflex_params.step_swing_s == 0.4
+    assert pc.step_reflex_params.high_apex_m == 0.3 and pc.step_reflex_params.step_swing_s == 0.4
     assert pc.step_reflex_params.stall.min_speed_mps == 0.3
-    assert not PlannerConfig().step_reflex_params.pair_diagonal  # off by default
+    assert not PlannerConfig().step_reflex  # off by default
     cc = from_dict(ControllerConfig, {"locomotion": {"stall": {"min_speed_mps": 0.3},
-                                                     "hold_creep_hind_mps": 0.1}}, "$.controller")
-    assert cc.locomotion.stall.min_speed_mps == 0.3 and cc.locomotion.hold_creep_hind_mps == 0.1
+                                                     "brake_hind_mps2": 3.0}}, "$.controller")
+    assert cc.locomotion.stall.min_speed_mps == 0.3 and cc.locomotion.brake_hind_mps2 == 3.0
     with pytest.raises(ConfigError, match="step_swing"):
         from_dict(PlannerConfig, {"step_reflex_params": {"step_swing": 0.4}}, "$.planner")
 

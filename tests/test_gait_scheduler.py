@@ -300,9 +300,3 @@ def test_single_step_arguments_are_checked(bad: dict) -> None:
     with pytest.raises(ConfigError):
         ContactScheduler(GAITS["drive"], 0.0).single_step(bad["leg"], 0.0, bad["swing_s"])
 
-
-def test_single_step_with_legs_swings_them_together_then_holds_all_down() -> None:
-    sched = ContactScheduler(GAITS["drive"], 0.0).single_step(0, 1.0, 0.4, with_legs=(3,))
-    assert sched.at(1.2).contact.tolist() == [False, True, True, False]
-    assert sched.at(1.45).contact.all()
-    assert sched.segments[-1].gait.name == "step_LF_RH"

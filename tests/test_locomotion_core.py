@@ -99,8 +99,6 @@ def test_bad_parameters_are_rejected_naming_the_key():
         LocomotionParams(gait="gallop")
     with pytest.raises(ConfigError, match="stand_s"):
         LocomotionParams(stand_s=-1.0)
-    with pytest.raises(ConfigError, match="hold_creep_mps"):
-        LocomotionParams(hold_creep_mps=-0.1)
 
 
 def _ref(base_x: float = 1.0, v: float = 1.0) -> WbcReference:
@@ -166,18 +164,6 @@ def test_the_base_waits_inside_the_triangle_of_the_three_legs_that_stay_down():
     assert np.allclose(_support_centre(0, cp, inside, 0.06), inside)
 
 
-def test_a_creeping_base_is_shifted_sideways_only_when_asked():
-    """With a lateral direction the support point lies on the line through the base
-    along it (a creeping base is not sent back), still inside the triangle."""
-    from controller.step_hold import _support_centre
-
-    cp = np.array([[0.4, 0.3, 0.0], [0.4, -0.3, 0.0], [-0.4, 0.3, 0.0], [-0.4, -0.3, 0.0]])
-    p = _support_centre(0, cp, np.array([0.0, 0.0]), 0.06, lateral_W=np.array([0.0, 1.0]))
-    assert p[0] == pytest.approx(0.0) and p[1] < 0.0  # away from LF, not back
-    q = _support_centre(0, cp, np.array([0.0, 0.0]), 0.06)
-    assert abs(p[1]) >= abs(q[1])
-
-
 def test_plans_without_a_swing_apex_leave_the_references_alone():
     """The stepping swing shapes only plans that carry an apex (a step reflex stepping)."""
     core = LocomotionCore(load_description(), ImpedanceGains())
@@ -212,7 +198,8 @@ def test_held_ground_legs_keep_their_own_wheel_reference_not_the_plans():
     n = np.array([0.0, 0.0, 1.0])
     plan = _ref(base_x=0.8)  # the plan's wheels 0.2 m behind the robot's
     planned = np.array([True, True, True, False])
-    out = core.step_hold.held(_ref(), plan, planned, qp, np.zeros(22), n, DT, None, 1.0)
+    out = core.step_hold.held(_ref(), plan, planned, qp, np.zeros(22), n, DT, None, 1.0,
+                              np.ones(4, bool))
     own = core._tracker.wheel_centres(qp)
     assert np.allclose(out.wheel_pos_W[:3], own[:3], atol=1e-3)
     assert np.allclose(out.wheel_pos_W[3], plan.wheel_pos_W[3])
@@ -228,13 +215,12 @@ def _standing_qp(core: LocomotionCore) -> np.ndarray:
     return qp
 
 
-@pytest.mark.parametrize("descend", [False, True])
-def test_a_leg_planned_down_but_not_yet_felt_keeps_coming_down_when_asked(descend: bool) -> None:
-    """hold_descend_unfelt: a leg planned on the ground again that has not been felt since
-    it lifted is held where its wheel now is (it reaches on down from there); without it,
-    where the plan's touch-down found it."""
+def test_a_leg_planned_down_but_not_yet_felt_keeps_coming_down() -> None:
+    """A leg planned on the ground again that has not been felt since it lifted is held
+    where its wheel now is (it reaches on down from there), not where the plan's
+    touch-down found it."""
     core = LocomotionCore(load_description(), ImpedanceGains(), params=LocomotionParams(
-        stall_brake=True, hold_own_reference=True, hold_descend_unfelt=descend))
+        stall_brake=True, hold_own_reference=True))
     core.use_plan(object())  # any plan: builds the tracker
     qp, n = _standing_qp(core), np.array([0.0, 0.0, 1.0])
     rh_up = np.array([True, True, True, False])
@@ -245,22 +231,42 @@ def test_a_leg_planned_down_but_not_yet_felt_keeps_coming_down_when_asked(descen
                               1.0 + DT, rh_up)
     now, then = core._tracker.wheel_centres(qp2)[3], core._tracker.wheel_centres(qp)[3]
     assert np.linalg.norm(now - then) > 0.02
-    assert np.allclose(out.wheel_pos_W[3], now if descend else then, atol=2e-3)
+    assert np.allclose(out.wheel_pos_W[3], now, atol=2e-3)
 
 
-def test_a_hind_stall_creeps_at_hold_creep_hind_mps() -> None:
-    """Creeping, the held base brakes to hold_creep_mps, or to hold_creep_hind_mps once a
-    hind wheel has stalled."""
-    for hind, want in ((False, 0.2), (True, 0.1)):
-        core = LocomotionCore(load_description(), ImpedanceGains(), params=LocomotionParams(
-            stall_brake=True, hold_own_reference=True, hold_creep_mps=0.2,
-            hold_creep_hind_mps=0.1, brake_mps2=4.0, brake_hind_mps2=4.0))
-        core.use_plan(object())
-        qp, vp, n = _standing_qp(core), np.zeros(22), np.array([0.0, 0.0, 1.0])
-        vp[0] = 1.0
-        core.step_hold._stalled_legs[3] = hind
-        plan = SimpleNamespace(contact=np.ones((25, 4), bool), t0_s=1.0, dt_s=0.04)  # no step
-        for k in range(150):
-            out = core.step_hold.held(_ref(), _ref(), np.ones(4, bool), qp, vp, n, DT, plan,
-                                      1.0 + k * DT)
-        assert out.base_linvel_W[0] == pytest.approx(want)
+@pytest.mark.parametrize("hind", [False, True])
+def test_the_held_base_brakes_to_a_stop_rolls_back_off_the_riser_and_waits(hind: bool) -> None:
+    """Held for a step at 1 m/s, the base reference brakes at brake_mps2 after a front
+    stall, at brake_hind_mps2 after a hind one, to a standstill; then it rolls
+    stall_retreat_m back at shift_speed_mps and waits there (no leg lifts in the plan)."""
+    p = LocomotionParams(stall_brake=True, hold_own_reference=True, brake_mps2=2.0,
+                         brake_hind_mps2=4.0)
+    core = LocomotionCore(load_description(), ImpedanceGains(), params=p)
+    core.use_plan(object())  # any plan: builds the tracker
+    qp, vp, n = _standing_qp(core), np.zeros(22), np.array([0.0, 0.0, 1.0])
+    vp[0] = 1.0
+    core.step_hold._stalled_legs[3] = hind
+    plan = SimpleNamespace(contact=np.ones((25, 4), bool), t0_s=1.0, dt_s=0.04)  # no step
+    a = p.brake_hind_mps2 if hind else p.brake_mps2
+    k = 0
+
+    def tick():  # noqa: ANN202
+        nonlocal k
+        k += 1
+        return core.step_hold.held(_ref(), _ref(), np.ones(4, bool), qp, vp, n, DT, plan,
+                                   1.0 + k * DT, np.ones(4, bool))
+
+    out = tick()
+    assert out.base_linvel_W[0] == pytest.approx(1.0 - a * DT)
+    assert out.base_linacc_W[0] == pytest.approx(-a)
+    for _ in range(int(1.0 / (a * DT)) + 2):
+        out = tick()
+    assert out.base_linacc_W[0] == 0.0
+    assert out.base_linvel_W[0] == pytest.approx(-p.shift_speed_mps)  # rolling back
+    assert out.base_pos_W[0] == pytest.approx(1.0 + 1.0 / (2 * a), abs=0.01)
+    for _ in range(int(p.stall_retreat_m / (p.shift_speed_mps * DT)) + 2):
+        out = tick()
+    assert np.allclose(out.base_linvel_W, 0.0)
+    assert out.base_pos_W[0] == pytest.approx(1.0 + 1.0 / (2 * a) - p.stall_retreat_m,
+                                              abs=0.01)
+    assert np.allclose(out.contact_vel_W, 0.0)

@@ -63,18 +63,19 @@ def test_what_is_not_a_stall(case: str) -> None:
     assert not _run(det, 0.5, rolling, base, f, grounded).any()
 
 
-def test_a_wheel_is_judged_only_after_settling_and_not_just_before_lift_off() -> None:
-    p = StallParams(stance_left_s=0.1)
+def test_a_wheel_is_judged_only_after_settling_on_the_ground() -> None:
+    """Touch-down transients: a wheel just down is not judged for settle_s; a moment in
+    the air starts that over."""
+    p = StallParams()
     det = StallDetector(p)
     f = UP.copy()
     f[0, 0] = -50.0
     stopped = np.array([0.0, 1.0, 1.0, 1.0])
     assert not _run(det, p.settle_s - DT, stopped, 1.0, f).any()  # just down
-    soon = np.array([0.05, np.inf, np.inf, np.inf])  # LF lifts off in 0.05 s anyway
-    for _ in range(40):
-        assert not det.update(DT, stopped, 1.0, ALL, f, H, N, soon).any()
-    assert not det.update(DT, stopped, 1.0, ALL, f, H, N, np.full(4, np.inf))[0]
-    assert _run(det, p.persist_s, stopped, 1.0, f)[0]
+    assert _run(det, p.persist_s + 2 * DT, stopped, 1.0, f)[0]  # settled, then stalled
+    air = np.array([False, True, True, True])
+    assert not _run(det, DT, stopped, 1.0, f, grounded=air).any()
+    assert not _run(det, p.settle_s - DT, stopped, 1.0, f).any()  # down again: settling
 
 
 @pytest.mark.parametrize("bad", [dict(ratio=0.0), dict(ratio=1.0), dict(push_back=-0.1),

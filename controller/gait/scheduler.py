@@ -311,29 +311,24 @@ class ContactScheduler:
         return self._with_segments((*kept, GaitSegment(t_sw, g, t_sw - s_new * g.cycle_s)))
 
 
-    def single_step(self, leg: int, t_s: float, swing_s: float,
-                    with_legs: tuple[int, ...] = ()) -> ContactScheduler:
+    def single_step(self, leg: int, t_s: float, swing_s: float) -> ContactScheduler:
         """One swing of ``leg`` alone, of ``swing_s`` [s], from the next safe instant at or
         after t_s [s] (:meth:`next_safe_switch_s`: no leg mid-swing); every other leg stays
         down, and after the swing all four stay down until the next switch (a blind step
         onto an obstacle: the other three wheels hold the robot while one steps).
-        ``with_legs``: legs that swing together with ``leg``, just as long (a diagonal
-        pair: the two others hold the robot, as in a trot).
 
         A switch not yet reached at t_s is superseded. ``self`` is unchanged.
         """
-        legs = (leg, *(j for j in with_legs if j != leg))
-        if not all(0 <= j < N_LEGS for j in legs):
-            raise ConfigError(f"legs={legs}: must lie in [0, {N_LEGS})")
+        if not 0 <= leg < N_LEGS:
+            raise ConfigError(f"leg={leg}: must lie in [0, {N_LEGS})")
         if not (math.isfinite(swing_s) and swing_s > 0.0):
             raise ConfigError(f"swing_s={swing_s!r}: must be finite and > 0")
         t_sw = self.next_safe_switch_s(t_s)
         duty = [1.0] * N_LEGS
         cycle = swing_s + SINGLE_STEP_HOLD_S
-        for j in legs:
-            duty[j] = SINGLE_STEP_HOLD_S / cycle
-        gait = Gait("step_" + "_".join(("LF", "RF", "LH", "RH")[j] for j in legs), cycle,
-                    (0.0, 0.0, 0.0, 0.0), tuple(duty))
+        duty[leg] = SINGLE_STEP_HOLD_S / cycle
+        gait = Gait("step_" + ("LF", "RF", "LH", "RH")[leg], cycle, (0.0, 0.0, 0.0, 0.0),
+                    tuple(duty))
         kept = self._segments[: self._index(t_s) + 1]
         if t_sw <= kept[-1].start_s:
             kept = kept[:-1]
