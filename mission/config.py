@@ -65,7 +65,7 @@ class PlannerConfig:
     sequence it plans with: a gait of the library (``trot`` ...) or ``generated``
     (online, from the kinematic leg utilities, thesis section 5.5.2). step_reflex:
     the blind step reflex of ``planner.step_reflex`` (used by ``step_up``, with the loop's
-    step hold: docs/step-up-findings.md); step_reflex_params: its parameters
+    step hold: docs/notes/blind-step-up.md); step_reflex_params: its parameters
     (``planner.step_reflex.StepReflexParams``). mpc: the MPC's own parameters
     (``planner.mpc.MpcParams``: horizon, swing apex, weights, solver settings).
     """

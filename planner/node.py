@@ -60,7 +60,7 @@ class PlannerCore:
         self._swing_error = None
         # While the base waits for a held-back wheel, its forward velocity is tracked
         # brake_weight_scale times stiffer (with the nominal weight the plan kept the
-        # measured 1 m/s over its first interval at every solve).
+        # 1 m/s it had over its first interval at every solve).
         self._brake_scale = np.ones(24)
         if self.reflex is not None:
             self._brake_scale[9] = self.reflex.params.brake_weight_scale

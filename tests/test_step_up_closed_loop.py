@@ -1,7 +1,8 @@
 """step_up closed loop in process, through the emulated drives on in-process CAN: the seeds
-whose launched runs fell before the step hold's fixes (seed 2: a bouncing ground leg sent
-to the plan's wheel place; seed 5: a held leg sent 0.25 m into flat ground) get up the
-step without a fall. The replica reproduces the launched runs (same drive noise)."""
+that load the step hold's held ground legs most (seed 2: a ground leg bouncing off the
+step, held at its own place, not the plan's; seed 5: a held leg unloaded in the roll-back,
+reaching only held_reach_depth_m) get up the step without a fall. The replica reproduces
+the launched runs (same drive noise)."""
 
 from __future__ import annotations
 
@@ -26,9 +27,9 @@ def test_step_up_through_can_gets_on_top_without_a_fall(seed: int) -> None:
 @pytest.mark.parametrize("height_m", [0.10, 0.125])
 def test_a_lower_step_than_the_swing_was_shaped_for_is_climbed_too(height_m: float) -> None:
     """The reflex is blind: the same mission with a 0.10 or 0.125 m riser (the swing's
-    apex and held places were measured on 0.20 m) gets all four wheels up without a fall.
-    Before hold_descend_unfelt the stepped front wheel stood 0.065 m over the step,
-    unloaded and unfelt, and the robot sat down on its hind legs and fell (7.2, 7.8 s)."""
+    apex and held places were measured on 0.20 m) gets all four wheels up without a fall:
+    the stepped front wheel, not yet felt down, keeps reaching down from where it is
+    (held where the plan's touch-down found it, it would stand unloaded over the step)."""
     terrain = ("plant.terrain=[{type: flat}, {type: step, start_x_m: 2.5, "
                f"height_m: {height_m}, length_m: 6.0, width_m: 3.0}}]")
     res = run(mission_dict("step_up", 0, [terrain]), until_s=12.5)

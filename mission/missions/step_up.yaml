@@ -4,7 +4,7 @@ description: >
   wheels together. The robot drives; a wheel stopped by the riser (felt from its
   encoders and contact force, no terrain map) makes the loop brake and the planner's
   step reflex step the legs over one at a time (front pair, then hind pair), then it
-  drives on at 1 m/s on top (docs/step-up-findings.md).
+  drives on at 1 m/s on top (docs/notes/blind-step-up.md).
 mode: lockstep
 seed: 0
 duration_s: 14.0
