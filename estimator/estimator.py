@@ -41,7 +41,7 @@ from .ekf import (
     NominalState,
     _kinematic_jacobian_world,
 )
-from .kinematics import LegKinematics
+from .kinematics import KinematicsResult, LegKinematics
 from .momentum_observer import MomentumObserver, leg_contact_forces
 from .params import EstimatorParams
 from .terrain_plane import (
@@ -233,29 +233,58 @@ class StateEstimator:
         """
         if self.ekf is None:
             raise RuntimeError("call initialize() before step()")
-        p = self.params
         dt = float(dt_s)
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt_s must be finite and > 0, got {dt_s!r}")
-        dt = min(dt, p.max_dt_s)
+        dt = min(dt, self.params.max_dt_s)
+        imu = self._accept_imu(accel, gyro)
+        (qj, dqj, tauj), joints_fresh = self._accept_joints(q, dq, tau)
+        kin, v_pin, n_W, n_B = self._leg_kinematics(imu, qj, dqj)
+        flags = self._contact_flags(kin, v_pin, tauj, n_W, dt)
+        self._detect_steps(time_s, dt, flags, kin)
+        used_l, touchdown = self._legs_used(kin, flags, n_B)
+        all_used = all(used_l)
+        used = _ALL_USED if all_used else np.array(used_l, dtype=bool)
+        update = joints_fresh and any(used_l)
+        if imu is not None:
+            self._predict(imu, kin, used, all_used, dqj, dt, symmetrize=not update)
+        if any(touchdown):
+            self._reset_touchdowns(touchdown, kin)
+        if update:
+            self._kinematic_update(kin, used, all_used)
+        self._track_contact_points(kin, used, all_used)
+        return self._output(time_s)
+
+    # ------------------------------------------------------------------ the tick's steps
+    def _accept_imu(self, accel: np.ndarray | None,
+                    gyro: np.ndarray | None) -> tuple[np.ndarray, np.ndarray] | None:
+        """The IMU sample (accel, gyro) if valid, else the last accepted one held (None
+        before the first)."""
         imu = _valid_imu(accel, gyro)
         if imu is None:
             self.rejected_imu += 1
-            imu = self._last_imu  # zero-order hold of the last accepted sample
-        else:
-            self._last_imu = imu
+            return self._last_imu  # zero-order hold of the last accepted sample
+        self._last_imu = imu
+        return imu
+
+    def _accept_joints(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray
+                       ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], bool]:
+        """The joint sample (q, dq, tau) if valid, else the last accepted one held; and
+        whether it is fresh (a held sample feeds no kinematic update)."""
         joints = _valid_joints(q, dq, tau)
         if joints is None:
             self.rejected_joints += 1
-            joints = (self._q_last, self._dq_last, self._tau_last)
-            joints_fresh = False
-        else:
-            self._q_last, self._dq_last, self._tau_last = joints
-            joints_fresh = True
-        qj, dqj, tauj = joints
+            return (self._q_last, self._dq_last, self._tau_last), False
+        self._q_last, self._dq_last, self._tau_last = joints
+        return joints, True
 
-        ekf = self.ekf
-        x = ekf.x
+    def _leg_kinematics(self, imu: tuple[np.ndarray, np.ndarray] | None, qj: np.ndarray,
+                        dqj: np.ndarray
+                        ) -> tuple[KinematicsResult, np.ndarray, np.ndarray, np.ndarray]:
+        """The legs' kinematics and dynamics at the predicted state: ``(kin, v_pin, n_W,
+        n_B)`` with the generalized velocity (22,) and the ground normal (3,) in W and B
+        (the step detector's while it holds one, else the terrain plane's)."""
+        x = self.ekf.x
         R = x.R
         omega_B = (imu[1] - x.b_g) if imu is not None else self._omega_B
         self._omega_B = omega_B
@@ -263,75 +292,94 @@ class StateEstimator:
         n_B = n_W @ R  # R^T n_W
         v_pin = np.concatenate([x.v @ R, omega_B, dqj])
         kin = self.kin.compute(qj, v_pin, self._minus_g * R[2], n_B)  # R^T g_W
+        return kin, v_pin, n_W, n_B
 
-        # Contact forces and flags from the momentum observer.
+    def _contact_flags(self, kin: KinematicsResult, v_pin: np.ndarray, tauj: np.ndarray,
+                       n_W: np.ndarray, dt: float) -> list[bool]:
+        """Contact forces (W) from the momentum observer and the contact flags (4 bools)
+        from their normal parts."""
         residual = self.observer.step(kin.M, kin.nle, v_pin, tauj, dt)
-        f_W = leg_contact_forces(residual, kin.contact_jac_B) @ R.T
         # tau_ext = J^T f_ext with f_ext the ground's force on the robot.
+        f_W = leg_contact_forces(residual, kin.contact_jac_B) @ self.ekf.x.R.T
         self._forces_W = f_W
-        if self._ticks * dt < p.momentum.settle_s:
+        if self._ticks * dt < self.params.momentum.settle_s:
             fn = [math.nan] * 4  # observer still converging: keep the flags
         else:
             fn = (f_W @ n_W).tolist()
         self._ticks += 1
-        flags = self.detector.update_list(fn)
-        self._steps.update(time_s, dt, flags, lambda: x.p + kin.contact_B @ R.T,
+        return self.detector.update_list(fn)
+
+    def _detect_steps(self, time_s: float, dt: float, flags: list[bool],
+                      kin: KinematicsResult) -> None:
+        """The step detector's tick, with the kinematic contact points at the predicted
+        state (taken only at a landing)."""
+        x = self.ekf.x
+        self._steps.update(time_s, dt, flags, lambda: x.p + kin.contact_B @ x.R.T,
                            self.terrain.plane)
-        # A slipping wheel's contact point does not follow the rolling model: the filter
-        # treats it like a leg in the air until it rolls again (then re-initializes it).
-        # Only the tangential part is slip: a wheel on the ground cannot move along the
-        # normal, so the normal part of J_c v is the estimate's own (mostly vertical base
-        # velocity) error, common to all legs; counting it would drop every leg at once.
+
+    def _legs_used(self, kin: KinematicsResult, flags: list[bool],
+                   n_B: np.ndarray) -> tuple[list[bool], list[bool]]:
+        """The legs the filter uses this tick (4 bools: in contact and not slipping) and
+        those that start to be used (touch-downs).
+
+        A slipping wheel's contact point does not follow the rolling model: the filter
+        treats it like a leg in the air until it rolls again (then re-initializes it).
+        Only the tangential part is slip: a wheel on the ground cannot move along the
+        normal, so the normal part of J_c v is the estimate's own (mostly vertical base
+        velocity) error, common to all legs; counting it would drop every leg at once."""
         slipping = self.slip.update_list(_tangential_speeds(kin.contact_vel_B, n_B), flags)
         used_l = [f and not s for f, s in zip(flags, slipping, strict=True)]
-        all_used = all(used_l)
         touchdown = [u and not was for u, was in zip(used_l, self._used, strict=True)]
         self._used = used_l
-        used = _ALL_USED if all_used else np.array(used_l, dtype=bool)
+        return used_l, touchdown
 
-        # Prediction.
-        update = joints_fresh and any(used_l)
-        if imu is not None:
-            # The rolling velocities at the rate estimate and their derivative in it (the
-            # filter propagates the contact points with gyro - b_g, ekf module doc).
-            if all_used:  # the common case: no masking needed
-                gmap, u_B = kin.rolling_gyro_map_B, kin.rolling_vel_B
-            else:
-                gmap = np.where(used[:, None, None], kin.rolling_gyro_map_B, 0.0)
-                u_B = np.where(used[:, None], kin.rolling_vel_B, 0.0)
-            Q = self._process_noise(dt, used, kin.rolling_dir_B @ R.T, dqj, all_used)
-            ekf.predict(imu[0], imu[1], u_B, dt, self.gravity_W, Q, gmap,
-                        symmetrize=not update)
+    def _predict(self, imu: tuple[np.ndarray, np.ndarray], kin: KinematicsResult, used: np.ndarray,
+                 all_used: bool, dqj: np.ndarray, dt: float, symmetrize: bool) -> None:
+        """The EKF prediction over dt with the IMU sample and the used legs' rolling."""
+        R = self.ekf.x.R
+        # The rolling velocities at the rate estimate and their derivative in it (the
+        # filter propagates the contact points with gyro - b_g, ekf module doc).
+        if all_used:  # the common case: no masking needed
+            gmap, u_B = kin.rolling_gyro_map_B, kin.rolling_vel_B
+        else:
+            gmap = np.where(used[:, None, None], kin.rolling_gyro_map_B, 0.0)
+            u_B = np.where(used[:, None], kin.rolling_vel_B, 0.0)
+        Q = self._process_noise(dt, used, kin.rolling_dir_B @ R.T, dqj, all_used)
+        self.ekf.predict(imu[0], imu[1], u_B, dt, self.gravity_W, Q, gmap,
+                         symmetrize=symmetrize)
 
-        # Touch-down: the contact point restarts at its kinematic position.
-        if any(touchdown):
-            x = ekf.x
-            kin_W = x.p + kin.contact_B @ x.R.T
-            for i in np.flatnonzero(touchdown).tolist():
-                ekf.reset_contact(i, kin_W[i], p.noise.touchdown_std_m)
+    def _reset_touchdowns(self, touchdown: list[bool], kin: KinematicsResult) -> None:
+        """A touch-down's contact point restarts at its kinematic position."""
+        x = self.ekf.x
+        kin_W = x.p + kin.contact_B @ x.R.T
+        for i in np.flatnonzero(touchdown).tolist():
+            self.ekf.reset_contact(i, kin_W[i], self.params.noise.touchdown_std_m)
 
-        # Kinematic update with the legs in contact.
+    def _kinematic_update(self, kin: KinematicsResult, used: np.ndarray, all_used: bool) -> None:
+        """The EKF update with the kinematic positions of the used legs' contact points."""
+        x = self.ekf.x
         legs = _ALL_LEGS if all_used else np.flatnonzero(used)
-        if update:
-            x = ekf.x
-            if all_used:  # no gather needed
-                w, s_kin = x.c - x.p, kin.contact_B
-            else:
-                w, s_kin = x.c[legs] - x.p, kin.contact_B[legs]
-            # measured - predicted R^T (c_i - p), rotated into W with its Jacobian (the
-            # same update for the isotropic noise r I, one product fewer).
-            res = (s_kin @ x.R.T - w).ravel()
-            H = _kinematic_jacobian_world(w, legs)
-            ekf.update(res, H, self.params.noise.kinematics_std_m ** 2)  # R = r I
+        if all_used:  # no gather needed
+            w, s_kin = x.c - x.p, kin.contact_B
+        else:
+            w, s_kin = x.c[legs] - x.p, kin.contact_B[legs]
+        # measured - predicted R^T (c_i - p), rotated into W with its Jacobian (the
+        # same update for the isotropic noise r I, one product fewer).
+        res = (s_kin @ x.R.T - w).ravel()
+        H = _kinematic_jacobian_world(w, legs)
+        self.ekf.update(res, H, self.params.noise.kinematics_std_m ** 2)  # R = r I
 
-        x = ekf.x
+    def _track_contact_points(self, kin: KinematicsResult, used: np.ndarray,
+                              all_used: bool) -> None:
+        """The contact points of the output (the filter's for the used legs, kinematic for
+        the others) and the terrain plane through the filter's."""
+        x = self.ekf.x
         if all_used:
             self._contact_pts = x.c
         else:
             kin_W = x.p + kin.contact_B @ x.R.T
             self._contact_pts = np.where(used[:, None], x.c, kin_W)
         self.terrain.update(x.c, used)
-        return self._output(time_s)
 
     # ------------------------------------------------------------------ helpers
     def _process_noise(self, dt: float, flags: np.ndarray, roll_dir_W: np.ndarray,
