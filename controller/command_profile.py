@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rwlink.config import positive_fields
 from rwlink.errors import ConfigError
 
 #: The thesis' top driving speed is 4 m/s; the wheels allow 5 m/s (25 % margin).
@@ -27,8 +28,7 @@ class Keyframe:
     yaw_rate_radps: float = 0.0
 
     def __post_init__(self) -> None:
-        if not self.t_s >= 0.0:
-            raise ConfigError(f"t_s={self.t_s!r}: must be >= 0")
+        positive_fields(self, "t_s", allow_zero=True)
         if not abs(self.forward_mps) <= MAX_FORWARD_MPS:
             raise ConfigError(f"forward_mps={self.forward_mps!r}: must be within "
                               f"+-{MAX_FORWARD_MPS} m/s")

@@ -27,7 +27,7 @@ from robot_sim.description import (
     wheel_contact_from_pose,
     wheel_site_name,
 )
-from rwlink.errors import ConfigError
+from rwlink.config import positive_fields
 
 N = 16
 G_MPS2 = 9.81
@@ -50,10 +50,8 @@ class ImpedanceGains:
     gravity_feedforward: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("kp_leg_nm_per_rad", "kd_leg_nms_per_rad", "kp_wheel_nm_per_rad",
-                     "kd_wheel_nms_per_rad"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"{name}={getattr(self, name)} must be >= 0")
+        positive_fields(self, "kp_leg_nm_per_rad", "kd_leg_nms_per_rad", "kp_wheel_nm_per_rad",
+                        "kd_wheel_nms_per_rad", allow_zero=True)
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """kp, kd (16,) in joint order."""

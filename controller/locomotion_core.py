@@ -44,6 +44,7 @@ from controller.wbc.references import WbcReference
 from estimator import EstimatorOutput, StateEstimator
 from estimator.params import EstimatorParams
 from robot_sim.description import RobotDescription, pin_model, rot_from_wxyz
+from rwlink.config import positive_fields
 from rwlink.errors import ConfigError
 
 #: WBC statuses whose torques may be sent (see WbcCommand): "infeasible" torques are
@@ -154,12 +155,7 @@ class LocomotionParams:
     stall: StallParams = field(default_factory=StallParams)
 
     def __post_init__(self) -> None:
-        if not self.stand_s >= 0.0:
-            raise ConfigError(f"stand_s={self.stand_s!r}: must be >= 0")
-        if not (math.isfinite(self.terrain_tau_s) and self.terrain_tau_s >= 0.0):
-            raise ConfigError(f"terrain_tau_s={self.terrain_tau_s!r}: must be >= 0")
-        if not (math.isfinite(self.hold_creep_mps) and self.hold_creep_mps >= 0.0):
-            raise ConfigError(f"hold_creep_mps={self.hold_creep_mps!r}: must be >= 0")
+        positive_fields(self, "stand_s", "terrain_tau_s", "hold_creep_mps", allow_zero=True)
         if not self.max_consecutive_failures >= 1:
             raise ConfigError("max_consecutive_failures: must be >= 1")
         gait_by_name(self.gait)  # raises naming the valid choices

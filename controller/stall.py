@@ -17,11 +17,11 @@ time comes in with the inputs.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from rwlink.config import positive_fields
 from rwlink.errors import ConfigError
 
 
@@ -62,10 +62,8 @@ class StallParams:
     def __post_init__(self) -> None:
         if not 0.0 < self.ratio < 1.0:
             raise ConfigError(f"StallParams.ratio={self.ratio!r}: must lie in (0, 1)")
-        for name in ("push_back", "min_speed_mps", "settle_s", "persist_s", "stance_left_s"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0.0):
-                raise ConfigError(f"StallParams.{name}={v!r}: must be finite and >= 0")
+        positive_fields(self, "push_back", "min_speed_mps", "settle_s", "persist_s", "stance_left_s",
+                        allow_zero=True)
 
 
 class StallDetector:

@@ -15,15 +15,10 @@ import math
 from dataclasses import dataclass, field
 
 from robot_sim.sensors import ImuParams
+from rwlink.config import positive, positive_fields
 from rwlink.errors import ConfigError
 
 G_MPS2 = 9.81
-
-
-def _positive(owner: str, **values: float) -> None:
-    for name, v in values.items():
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
-            raise ConfigError(f"{owner}.{name}={v!r} must be a finite number > 0")
 
 
 @dataclass(frozen=True)
@@ -69,11 +64,9 @@ class EkfNoise:
     touchdown_std_m: float = 0.05
 
     def __post_init__(self) -> None:
-        _positive("ekf_noise", **{k: getattr(self, k) for k in self.__dataclass_fields__
-                                  if k != "accel_motion_noise"})
-        if not (math.isfinite(self.accel_motion_noise) and self.accel_motion_noise >= 0.0):
-            raise ConfigError(f"ekf_noise.accel_motion_noise={self.accel_motion_noise!r} "
-                              "must be a finite number >= 0")
+        positive_fields(self, *(k for k in self.__dataclass_fields__ if k != "accel_motion_noise"),
+                        owner="ekf_noise")
+        positive("ekf_noise", "accel_motion_noise", self.accel_motion_noise, allow_zero=True)
 
 
 @dataclass(frozen=True)
@@ -94,7 +87,7 @@ class InitialStd:
     contact_m: float = 0.01
 
     def __post_init__(self) -> None:
-        _positive("initial_std", **{k: getattr(self, k) for k in self.__dataclass_fields__})
+        positive_fields(self, *self.__dataclass_fields__, owner="initial_std")
 
 
 @dataclass(frozen=True)
@@ -114,7 +107,7 @@ class MomentumObserverParams:
     settle_s: float = 0.08
 
     def __post_init__(self) -> None:
-        _positive("momentum_observer", gain_1ps=self.gain_1ps, settle_s=self.settle_s)
+        positive_fields(self, "gain_1ps", "settle_s", owner="momentum_observer")
 
 
 @dataclass(frozen=True)
@@ -130,8 +123,7 @@ class ContactDetectionParams:
     off_threshold_n: float = 12.0
 
     def __post_init__(self) -> None:
-        _positive("contact", on_threshold_n=self.on_threshold_n,
-                  off_threshold_n=self.off_threshold_n)
+        positive_fields(self, "on_threshold_n", "off_threshold_n", owner="contact")
         if self.off_threshold_n >= self.on_threshold_n:
             raise ConfigError(
                 f"contact.off_threshold_n={self.off_threshold_n} must be below "
@@ -150,7 +142,7 @@ class SlipDetectionParams:
     off_mps: float = 0.06
 
     def __post_init__(self) -> None:
-        _positive("slip", on_mps=self.on_mps, off_mps=self.off_mps)
+        positive_fields(self, "on_mps", "off_mps", owner="slip")
         if self.off_mps >= self.on_mps:
             raise ConfigError(f"slip.off_mps={self.off_mps} must be below on_mps={self.on_mps}")
 
@@ -185,9 +177,8 @@ class TerrainParams:
         if not (isinstance(self.push_every_ticks, int) and self.push_every_ticks >= 1):
             raise ConfigError(
                 f"terrain.push_every_ticks={self.push_every_ticks!r} must be an int >= 1")
-        _positive("terrain", min_spread_m=self.min_spread_m, step_detect_m=self.step_detect_m,
-                  step_flight_s=self.step_flight_s, step_settle_s=self.step_settle_s,
-                  step_timeout_s=self.step_timeout_s)
+        positive_fields(self, "min_spread_m", "step_detect_m", "step_flight_s", "step_settle_s",
+                        "step_timeout_s", owner="terrain")
 
 
 @dataclass(frozen=True)
@@ -210,8 +201,7 @@ class EstimatorParams:
     gravity_mps2: float = G_MPS2
 
     def __post_init__(self) -> None:
-        _positive("estimator", dt_s=self.dt_s, max_dt_s=self.max_dt_s,
-                  gravity_mps2=self.gravity_mps2)
+        positive_fields(self, "dt_s", "max_dt_s", "gravity_mps2", owner="estimator")
         if self.momentum.gain_1ps * self.dt_s >= 1.0:
             raise ConfigError(
                 f"momentum_observer.gain_1ps={self.momentum.gain_1ps} times "

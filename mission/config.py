@@ -21,7 +21,7 @@ from planner.mpc.params import MpcParams
 from planner.step_reflex import StepReflexParams
 from robot_sim.config import PlantConfig
 from rwlink.clock import Mode
-from rwlink.config import from_dict, to_dict
+from rwlink.config import from_dict, positive_fields, to_dict
 from rwlink.errors import ConfigError
 
 Actuators = Literal["emulated", "ideal"]
@@ -51,8 +51,7 @@ class ControllerConfig:
     def __post_init__(self) -> None:
         if not 1 <= self.state_every_ticks <= 400:
             raise ConfigError(f"state_every_ticks={self.state_every_ticks}: must lie in [1, 400]")
-        if not self.teleop_timeout_s > 0:
-            raise ConfigError(f"teleop_timeout_s={self.teleop_timeout_s}: must be > 0")
+        positive_fields(self, "teleop_timeout_s")
 
 
 @dataclass(frozen=True)
@@ -114,8 +113,8 @@ class SupervisionConfig:
     def __post_init__(self) -> None:
         if not 0.1 <= self.stale_after_s <= 10.0:
             raise ConfigError(f"stale_after_s={self.stale_after_s} must lie in [0.1, 10] s")
-        if self.startup_timeout_s <= 0 or self.max_restarts < 0:
-            raise ConfigError("startup_timeout_s must be > 0 and max_restarts >= 0")
+        positive_fields(self, "startup_timeout_s")
+        positive_fields(self, "max_restarts", allow_zero=True)
 
 
 @dataclass(frozen=True)
@@ -181,8 +180,7 @@ class MissionConfig:
             raise ConfigError(f"name={self.name!r}: use letters, digits, '_' and '-'")
         if not 0.0 < self.duration_s <= 3600.0:
             raise ConfigError(f"duration_s={self.duration_s} must lie in (0, 3600] s")
-        if self.rtf_target <= 0:
-            raise ConfigError(f"rtf_target={self.rtf_target} must be > 0")
+        positive_fields(self, "rtf_target")
         if not 0 <= self.idle_participants <= 32:
             raise ConfigError(f"idle_participants={self.idle_participants} must lie in [0, 32]")
         if not 0.0 <= self.idle_work_ms <= 100.0:

@@ -70,6 +70,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.gait import gait_by_name
+from rwlink.config import positive, positive_fields
 from rwlink.errors import ConfigError
 
 LEGS: tuple[str, ...] = ("LF", "RF", "LH", "RH")
@@ -120,10 +121,8 @@ def kinematic_utility(
     Returns:
         Utilities in [0, 1], shape (...,).
     """
-    if not (half_axis_along_m > 0 and half_axis_lateral_m > 0):
-        raise ConfigError(
-            f"half axes must be > 0, got along={half_axis_along_m}, lateral={half_axis_lateral_m}"
-        )
+    positive("kinematic_utility", "half_axis_along_m", half_axis_along_m)
+    positive("kinematic_utility", "half_axis_lateral_m", half_axis_lateral_m)
     e = np.asarray(error_P, dtype=float)[..., :2]
     d = np.asarray(rolling_dir_P, dtype=float)
     d = d / np.linalg.norm(d, axis=-1, keepdims=True)
@@ -163,15 +162,11 @@ class GaitGenerationParams:
         def bad(key: str, value: object, rule: str) -> ConfigError:
             return ConfigError(f"GaitGenerationParams.{key}={value!r} {rule}")
 
-        for key in ("half_axis_along_m", "half_axis_lateral_m", "swing_duration_s", "dt_s"):
-            v = getattr(self, key)
-            if not (math.isfinite(v) and v > 0):
-                raise bad(key, v, "must be finite and > 0")
+        positive_fields(self, "half_axis_along_m", "half_axis_lateral_m", "swing_duration_s", "dt_s")
         u = self.utility_threshold
         if not (math.isfinite(u) and 0.0 < u < 1.0):
             raise bad("utility_threshold", u, "must lie in (0, 1)")
-        if not (math.isfinite(self.settle_s) and self.settle_s >= 0):
-            raise bad("settle_s", self.settle_s, "must be finite and >= 0")
+        positive_fields(self, "settle_s", allow_zero=True)
         if not (math.isfinite(self.horizon_s) and self.horizon_s >= self.dt_s):
             raise bad("horizon_s", self.horizon_s, f"must be finite and >= dt_s={self.dt_s}")
         nom = np.asarray(self.nominal_offsets_P, dtype=float)

@@ -17,6 +17,7 @@ import threading
 from dataclasses import dataclass
 from typing import Generic, Literal, TypeVar
 
+from rwlink.config import positive_fields
 from rwlink.errors import ConfigError
 
 Mode = Literal["lockstep", "realtime"]
@@ -34,8 +35,7 @@ class Schedule:
     def __post_init__(self) -> None:
         if self.period_ticks < 1:
             raise ConfigError(f"period_ticks={self.period_ticks} must be >= 1")
-        if self.latency_ticks < 0:
-            raise ConfigError(f"latency_ticks={self.latency_ticks} must be >= 0")
+        positive_fields(self, "latency_ticks", allow_zero=True)
 
     def triggers(self, tick: int) -> bool:
         """True if the node computes at ``tick``."""

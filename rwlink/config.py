@@ -4,12 +4,16 @@ Every unknown key, wrong type or out-of-set value is rejected with a
 ConfigError naming the key path and, where there is a closed set, the valid
 choices. A field may carry ``metadata={"parse": fn}`` to take over its own
 parsing (``fn(value, path)``), e.g. the terrain element list.
+
+:func:`positive` is the one rule for a parameter that must be > 0 (or >= 0): every
+parameter record checks its positive fields with it.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import types
 import typing
 from typing import Any, Literal, TypeVar, get_args, get_origin
@@ -126,3 +130,36 @@ def to_dict(obj: Any) -> Any:
     if isinstance(obj, (list, tuple)):
         return [to_dict(v) for v in obj]
     return obj
+
+
+def positive(owner: str, field: str, value: Any, *, allow_zero: bool = False) -> float:
+    """``value`` as a float if it is a finite number > 0 (``allow_zero``: >= 0).
+
+    Otherwise a :class:`ConfigError` naming the field, the value and the rule, e.g.
+    ``WbcParams.dt_s=-0.0025: must be a finite number > 0``. A bool is not a number
+    here (``true`` in a mission file is a typo, not 1). ``owner`` is the record (or
+    section) the field belongs to; empty for a bare argument.
+    """
+    # a Python or numpy number, or a 0-d array of one; never a bool
+    ok = (isinstance(value, numbers.Real) or getattr(value, "shape", None) == ()) \
+        and not isinstance(value, bool) and getattr(getattr(value, "dtype", None), "kind", "") != "b"
+    out = math.nan
+    if ok:
+        try:
+            out = float(value)
+        except (OverflowError, TypeError, ValueError):  # beyond the float range; not a number
+            ok = False
+        else:
+            ok = math.isfinite(out) and (out >= 0.0 if allow_zero else out > 0.0)
+    if not ok:
+        where = f"{owner}.{field}" if owner else field
+        raise ConfigError(f"{where}={value!r}: must be a finite number {'>= 0' if allow_zero else '> 0'}")
+    return out
+
+
+def positive_fields(record: Any, *names: str, allow_zero: bool = False,
+                    owner: str | None = None) -> None:
+    """:func:`positive` on each named field of ``record`` (owner: its class name)."""
+    owner = type(record).__name__ if owner is None else owner
+    for name in names:
+        positive(owner, name, getattr(record, name), allow_zero=allow_zero)

@@ -7,12 +7,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Optional
 
+import numpy as np
 import pytest
 import yaml
 
 from mission.config import MissionConfig, builtin_missions, load_mission
 from rwlink.clock import Schedule
-from rwlink.config import from_dict, to_dict
+from rwlink.config import from_dict, positive, positive_fields, to_dict
 from rwlink.errors import ConfigError
 
 
@@ -286,3 +287,63 @@ def test_mpc_params_come_from_the_mission_and_reach_the_planner() -> None:
         from_dict(PlannerConfig, {"mpc": {"integrator": "rk4"}}, "$.planner")
     with pytest.raises(ConfigError, match="swing_apex_m=-0.1"):
         from_dict(PlannerConfig, {"mpc": {"swing_apex_m": -0.1}}, "$.planner")
+
+
+@pytest.mark.parametrize("value", [1, 0.25, np.float64(2.0), np.array(3.0), np.int64(4), 1e300])
+def test_positive_takes_finite_numbers_above_zero(value: Any) -> None:
+    out = positive("Rec", "gain", value)
+    assert isinstance(out, float) and out == float(value)
+
+
+@pytest.mark.parametrize("value", [0, 0.0, -1e-12, -3, float("nan"), float("inf"), -float("inf"),
+                                   10**400, True, np.bool_(True), "1", None, (1.0,),
+                                   np.array([1.0])])
+def test_positive_rejects_naming_field_value_and_rule(value: Any) -> None:
+    with pytest.raises(ConfigError) as err:
+        positive("Rec", "gain", value)
+    assert str(err.value) == f"Rec.gain={value!r}: must be a finite number > 0"
+
+
+def test_positive_allow_zero_takes_zero_only_as_the_bound() -> None:
+    assert positive("Rec", "gain", 0, allow_zero=True) == 0.0
+    with pytest.raises(ConfigError, match=r"^Rec\.gain=-0\.5: must be a finite number >= 0$"):
+        positive("Rec", "gain", -0.5, allow_zero=True)
+    with pytest.raises(ConfigError, match=r"^tau_s=-1: must be a finite number > 0$"):
+        positive("", "tau_s", -1)  # a bare argument: no owner
+
+
+def test_positive_fields_names_the_record() -> None:
+    @dataclass(frozen=True)
+    class Rec:
+        a: float = 1.0
+        b: float = -2.0
+
+    positive_fields(Rec(), "a")
+    with pytest.raises(ConfigError, match=r"^Rec\.b=-2\.0: must be a finite number > 0$"):
+        positive_fields(Rec(), "a", "b")
+    with pytest.raises(ConfigError, match=r"^section\.b=-2\.0"):
+        positive_fields(Rec(), "b", owner="section")
+
+
+def _records() -> list[tuple[Any, str, str]]:
+    from actuator_emulator.drives.params import FirmwareParams, SeaParams
+    from controller.wbc.params import TaskGains, WbcParams
+    from estimator.params import SlipDetectionParams
+    from planner.gait_generation import GaitGenerationParams
+    from planner.mpc.params import MpcParams
+    from robot_sim.description import WheelParams
+    from robot_sim.sensors import ImuParams
+
+    return [(WbcParams, "dt_s", "WbcParams"), (TaskGains, "swing_kp", "TaskGains"),
+            (SeaParams, "gear_ratio", "SeaParams"), (FirmwareParams, "command_timeout_s", "FirmwareParams"),
+            (SlipDetectionParams, "on_mps", "slip"), (MpcParams, "horizon_s", "MpcParams"),
+            (GaitGenerationParams, "dt_s", "GaitGenerationParams"), (WheelParams, "radius_m", "WheelParams"),
+            (ImuParams, "rate_hz", "imu"), (Schedule, "latency_ticks", "Schedule")]
+
+
+@pytest.mark.parametrize("cls,name,owner", _records())
+def test_parameter_records_check_positive_fields_with_the_one_rule(cls: Any, name: str,
+                                                                    owner: str) -> None:
+    """Parameter records of every layer reject a negative field with the same message."""
+    with pytest.raises(ConfigError, match=rf"^{owner}\.{name}=-7: must be a finite number >=? 0$"):
+        cls(**{name: -7})

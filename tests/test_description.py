@@ -31,7 +31,7 @@ from robot_sim.description import (
 )
 from robot_sim.description import source as source_mod
 from robot_sim.description.pinocchio_model import joint_axis_local
-from rwlink.errors import ModelError
+from rwlink.errors import ConfigError, ModelError
 
 log = logging.getLogger(__name__)
 
@@ -171,7 +171,7 @@ def test_wheel_geometry(models):
         if lk.find("inertial") is not None
     )
     assert desc.total_mass_kg == pytest.approx(src_mass + 4 * w.mass_kg, abs=1e-9)
-    with pytest.raises(ValueError):
+    with pytest.raises(ConfigError, match="radius_m=0.0"):
         WheelParams(radius_m=0.0)
 
 

@@ -255,7 +255,7 @@ def test_missing_key_and_missing_type():
     [
         ({"type": "flat", "friction": "high"}, "flat.friction must be a number, got 'high'"),
         ({"type": "flat", "friction": True}, "flat.friction must be a number"),
-        ({"type": "flat", "friction": -1.0}, "flat.friction must be > 0, got -1.0"),
+        ({"type": "flat", "friction": -1.0}, "flat.friction=-1.0: must be a finite number > 0"),
         ({"type": "flat", "friction": float("nan")}, "flat.friction must be finite"),
         ({"type": "stairs", "start_x_m": 0, "rise_m": 0.1, "run_m": 0.3, "count": 2.5,
           "width_m": 1}, "stairs.count must be an integer, got 2.5"),

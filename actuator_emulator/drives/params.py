@@ -20,21 +20,8 @@ import math
 from dataclasses import dataclass, fields
 from enum import Enum
 
+from rwlink.config import positive_fields
 from rwlink.errors import ConfigError
-
-
-def _positive(rec: object, *names: str) -> None:
-    for n in names:
-        v = getattr(rec, n)
-        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-            raise ConfigError(f"{type(rec).__name__}.{n}={v!r} must be a finite number > 0")
-
-
-def _non_negative(rec: object, *names: str) -> None:
-    for n in names:
-        v = getattr(rec, n)
-        if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-            raise ConfigError(f"{type(rec).__name__}.{n}={v!r} must be a finite number >= 0")
 
 
 def _bandwidth_over_natural(zeta: float) -> float:
@@ -59,7 +46,7 @@ class ThermalParams:
     reset_temperature_c: float = 90.0
 
     def __post_init__(self) -> None:
-        _positive(self, "winding_resistance_ohm", "thermal_resistance_k_per_w",
+        positive_fields(self, "winding_resistance_ohm", "thermal_resistance_k_per_w",
                   "thermal_capacitance_j_per_k")
         for n in ("ambient_c", "temperature_limit_c", "reset_temperature_c"):
             if not math.isfinite(getattr(self, n)):
@@ -131,11 +118,11 @@ class SeaParams(_GearedMotor):
     thermal: ThermalParams = ThermalParams()
 
     def __post_init__(self) -> None:
-        _positive(self, *(f.name for f in fields(self) if f.name not in (
+        positive_fields(self, *(f.name for f in fields(self) if f.name not in (
             "coulomb_friction_nm", "viscous_friction_nms_per_rad", "spring_damping_nms_per_rad",
             "thermal")))
-        _non_negative(self, "coulomb_friction_nm", "viscous_friction_nms_per_rad",
-                      "spring_damping_nms_per_rad")
+        positive_fields(self, "coulomb_friction_nm", "viscous_friction_nms_per_rad",
+                        "spring_damping_nms_per_rad", allow_zero=True)
         if self.torque_loop_rate_hz < 2500.0:
             raise ConfigError(f"SeaParams.torque_loop_rate_hz={self.torque_loop_rate_hz} "
                               "must be >= 2500 Hz")
@@ -199,9 +186,9 @@ class WheelDriveParams(_GearedMotor):
     thermal: ThermalParams = ThermalParams(winding_resistance_ohm=0.1)
 
     def __post_init__(self) -> None:
-        _positive(self, *(f.name for f in fields(self) if f.name not in (
+        positive_fields(self, *(f.name for f in fields(self) if f.name not in (
             "coulomb_friction_nm", "viscous_friction_nms_per_rad", "thermal")))
-        _non_negative(self, "coulomb_friction_nm", "viscous_friction_nms_per_rad")
+        positive_fields(self, "coulomb_friction_nm", "viscous_friction_nms_per_rad", allow_zero=True)
         if self.torque_loop_rate_hz < 2500.0:
             raise ConfigError("WheelDriveParams.torque_loop_rate_hz must be >= 2500 Hz")
         if self.motor_peak_torque_nm < self.torque_limit_nm:
@@ -236,9 +223,9 @@ class FirmwareParams:
     damping_kd_nms_per_rad: float = 4.0
 
     def __post_init__(self) -> None:
-        _positive(self, "command_timeout_s", "over_current_time_s")
-        _non_negative(self, "freeze_kp_nm_per_rad", "freeze_kd_nms_per_rad",
-                      "damping_kd_nms_per_rad")
+        positive_fields(self, "command_timeout_s", "over_current_time_s")
+        positive_fields(self, "freeze_kp_nm_per_rad", "freeze_kd_nms_per_rad",
+                        "damping_kd_nms_per_rad", allow_zero=True)
         if not isinstance(self.safe_reaction, SafeReaction):
             raise ConfigError(f"FirmwareParams.safe_reaction={self.safe_reaction!r}; valid: "
                               f"{[r.value for r in SafeReaction]}")

@@ -18,13 +18,13 @@ marked as assumptions.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
 
 import numpy as np
 
+from rwlink.config import positive
 from rwlink.errors import ConfigError
 
 LEGS: tuple[str, ...] = ("LF", "RF", "LH", "RH")
@@ -68,8 +68,7 @@ class Gait:
     def __post_init__(self) -> None:
         if not self.name:
             raise ConfigError("Gait.name must be a non-empty string")
-        if not (math.isfinite(self.cycle_s) and self.cycle_s > 0):
-            raise ConfigError(f"Gait {self.name!r}: cycle_s={self.cycle_s} must be finite and > 0")
+        positive(f"Gait {self.name!r}", "cycle_s", self.cycle_s)
         for field, lo_ok in (("phase_offset", lambda v: 0.0 <= v < 1.0),
                              ("duty_factor", lambda v: 0.0 < v <= 1.0)):
             vals = tuple(float(v) for v in getattr(self, field))

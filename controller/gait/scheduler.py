@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rwlink.config import positive
 from rwlink.errors import ConfigError
 
 from .library import N_LEGS, PHASE_EPS, Gait, wrap_phase
@@ -101,8 +102,7 @@ class ContactScheduler:
     __slots__ = ("_segments", "_starts", "_swing_fractions", "min_stance_s")
 
     def __init__(self, gait: Gait, t0_s: float = 0.0, *, min_stance_s: float = DEFAULT_MIN_STANCE_S) -> None:
-        if not (math.isfinite(min_stance_s) and min_stance_s >= 0):
-            raise ConfigError(f"min_stance_s={min_stance_s} must be finite and >= 0")
+        positive("ContactScheduler", "min_stance_s", min_stance_s, allow_zero=True)
         self.min_stance_s = float(min_stance_s)
         self._set_segments((GaitSegment(float(t0_s), gait, float(t0_s)),))
 
@@ -207,10 +207,8 @@ class ContactScheduler:
             (N, 4) bool at times ``t_s + k dt_s``, k = 0..N-1, N = floor(duration_s / dt_s)
             (the sample at ``t_s + duration_s`` itself is excluded).
         """
-        if not dt_s > 0:
-            raise ConfigError(f"dt_s={dt_s} must be > 0")
-        if not duration_s >= 0:
-            raise ConfigError(f"duration_s={duration_s} must be >= 0")
+        positive("ContactScheduler.horizon", "dt_s", dt_s)
+        positive("ContactScheduler.horizon", "duration_s", duration_s, allow_zero=True)
         n = int(math.floor(duration_s / dt_s + 1e-9))
         times = t_s + dt_s * np.arange(n)
         out = np.ones((n, N_LEGS), dtype=bool)
@@ -325,8 +323,7 @@ class ContactScheduler:
         legs = (leg, *(j for j in with_legs if j != leg))
         if not all(0 <= j < N_LEGS for j in legs):
             raise ConfigError(f"legs={legs}: must lie in [0, {N_LEGS})")
-        if not (math.isfinite(swing_s) and swing_s > 0.0):
-            raise ConfigError(f"swing_s={swing_s!r}: must be finite and > 0")
+        positive("ContactScheduler", "swing_s", swing_s)
         t_sw = self.next_safe_switch_s(t_s)
         duty = [1.0] * N_LEGS
         cycle = swing_s + SINGLE_STEP_HOLD_S

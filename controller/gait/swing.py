@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rwlink.errors import ConfigError
+from rwlink.config import positive, positive_fields
 
 G_MPS2 = 9.81
 DEFAULT_APEX_HEIGHT_M = 0.1
@@ -60,10 +60,8 @@ def swing_height(phase: np.ndarray | float, swing_duration_s: float,
     Returns:
         SwingSample with arrays of the phase's shape.
     """
-    if not (math.isfinite(swing_duration_s) and swing_duration_s > 0):
-        raise ConfigError(f"swing_duration_s={swing_duration_s} must be finite and > 0")
-    if not (math.isfinite(apex_height_m) and apex_height_m >= 0):
-        raise ConfigError(f"apex_height_m={apex_height_m} must be finite and >= 0")
+    positive("", "swing_duration_s", swing_duration_s)
+    positive("", "apex_height_m", apex_height_m, allow_zero=True)
     # Clamping is enough outside the swing: z and both derivatives vanish at p = 0 and p = 1.
     p = np.clip(np.asarray(phase, dtype=float), 0.0, 1.0)
     q = 1.0 - p
@@ -86,8 +84,7 @@ class FootholdGains:
     k_feedback: float = 0.3
 
     def __post_init__(self) -> None:
-        if not self.k_feedback >= 0:
-            raise ConfigError(f"k_feedback={self.k_feedback} must be >= 0")
+        positive_fields(self, "k_feedback", allow_zero=True)
 
 
 def hip_velocity_xy(v_base_xy_mps: np.ndarray, yaw_rate_radps: float,
@@ -131,8 +128,7 @@ def raibert_foothold(hip_xy_m: np.ndarray, v_hip_xy_mps: np.ndarray, v_ref_xy_mp
     k >= 0, the direction that stabilises (a base faster than commanded steps further
     ahead and is slowed down).
     """
-    if not hip_height_m > 0:
-        raise ConfigError(f"hip_height_m={hip_height_m} must be > 0")
+    positive("", "hip_height_m", hip_height_m)
     v = np.asarray(v_hip_xy_mps, dtype=float)
     t_st = np.asarray(stance_duration_s, dtype=float)[..., None]
     feedforward = 0.5 * v * t_st

@@ -8,13 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from rwlink.config import positive_fields
 from rwlink.errors import ConfigError
-
-
-def _positive(owner: str, name: str, value: float, allow_zero: bool = True) -> None:
-    if not (value >= 0.0 if allow_zero else value > 0.0):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ConfigError(f"{owner}.{name}={value} must be {bound}")
 
 
 @dataclass(frozen=True)
@@ -46,8 +41,7 @@ class TaskGains:
     max_rot_error_rad: float = 0.3
 
     def __post_init__(self) -> None:
-        for name, value in self.__dict__.items():
-            _positive("TaskGains", name, value)
+        positive_fields(self, *self.__dict__, allow_zero=True)
 
 
 @dataclass(frozen=True)
@@ -63,8 +57,7 @@ class JointGains:
     kd_wheel_nms_per_rad: float = 0.3
 
     def __post_init__(self) -> None:
-        for name, value in self.__dict__.items():
-            _positive("JointGains", name, value)
+        positive_fields(self, *self.__dict__, allow_zero=True)
 
 
 @dataclass(frozen=True)
@@ -112,16 +105,9 @@ class WbcParams:
     joint_gains: JointGains = JointGains()
 
     def __post_init__(self) -> None:
-        _positive("WbcParams", "dt_s", self.dt_s, allow_zero=False)
-        _positive("WbcParams", "friction_mu", self.friction_mu, allow_zero=False)
-        _positive("WbcParams", "min_normal_force_n", self.min_normal_force_n)
-        _positive("WbcParams", "force_weight", self.force_weight, allow_zero=False)
-        _positive("WbcParams", "ground_weight", self.ground_weight, allow_zero=False)
-        _positive("WbcParams", "rank_tol", self.rank_tol, allow_zero=False)
-        _positive("WbcParams", "knee_min_bend_rad", self.knee_min_bend_rad)
-        _positive("WbcParams", "knee_horizon_s", self.knee_horizon_s, allow_zero=False)
-        _positive("WbcParams", "joint_speed_max_radps", self.joint_speed_max_radps)
-        _positive("WbcParams", "joint_speed_horizon_s", self.joint_speed_horizon_s,
-                  allow_zero=False)
+        positive_fields(self, "dt_s", "friction_mu", "force_weight", "ground_weight", "rank_tol",
+                        "knee_horizon_s", "joint_speed_horizon_s")
+        positive_fields(self, "min_normal_force_n", "knee_min_bend_rad", "joint_speed_max_radps",
+                        allow_zero=True)
         if not 0.0 < self.torque_margin <= 1.0:
             raise ConfigError(f"WbcParams.torque_margin={self.torque_margin} must be in (0, 1]")

@@ -6,25 +6,14 @@ Units are in the field names or docstrings. Variants are made with
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+from rwlink.config import positive, positive_fields
 from rwlink.errors import ConfigError
 
 Integrator = Literal["euler", "rk2"]
 INTEGRATORS: tuple[str, ...] = ("euler", "rk2")
-
-
-def _positive(name: str, value: float) -> None:
-    if not (math.isfinite(value) and value > 0):
-        raise ConfigError(f"{name}={value} must be finite and > 0")
-
-
-def _nonneg(name: str, values: tuple[float, ...]) -> None:
-    bad = [v for v in values if not (math.isfinite(v) and v >= 0)]
-    if bad:
-        raise ConfigError(f"{name}={values}: every weight must be finite and >= 0 (bad: {bad})")
 
 
 @dataclass(frozen=True)
@@ -52,11 +41,11 @@ class CostWeights:
             vals = tuple(float(v) for v in getattr(self, name))
             if len(vals) != 3:
                 raise ConfigError(f"CostWeights.{name} needs 3 values (x, y, z), got {len(vals)}")
-            _nonneg(f"CostWeights.{name}", vals)
-        _nonneg("CostWeights.joint_position/terminal_scale", (self.joint_position, self.terminal_scale))
+            for i, v in enumerate(vals):
+                positive("CostWeights", f"{name}[{i}]", v, allow_zero=True)
+        positive_fields(self, "joint_position", "terminal_scale", allow_zero=True)
         # R must be positive definite (eq 5.3), or the QP loses strict convexity in u.
-        _positive("CostWeights.force", self.force)
-        _positive("CostWeights.joint_velocity", self.joint_velocity)
+        positive_fields(self, "force", "joint_velocity")
 
 
 #: piqp's sparse KKT backends (piqp.KKTSolver members).
@@ -98,13 +87,11 @@ class SolverSettings:
     defect_iterations: int = 0
 
     def __post_init__(self) -> None:
-        if self.defect_iterations < 0:
-            raise ConfigError(f"defect_iterations={self.defect_iterations} must be >= 0")
+        positive_fields(self, "defect_iterations", allow_zero=True)
         if self.rti_iterations < 1 or self.qp_max_iter < 1:
             raise ConfigError(f"rti_iterations={self.rti_iterations} and qp_max_iter={self.qp_max_iter} "
                               "must be >= 1")
-        for name in ("qp_eps_abs", "qp_eps_rel", "max_state_step", "max_defect", "step_tol"):
-            _positive(f"SolverSettings.{name}", getattr(self, name))
+        positive_fields(self, "qp_eps_abs", "qp_eps_rel", "max_state_step", "max_defect", "step_tol")
         if self.qp_kkt_solver not in KKT_SOLVERS:
             raise ConfigError(f"SolverSettings.qp_kkt_solver={self.qp_kkt_solver!r}; valid: "
                               f"{', '.join(KKT_SOLVERS)}")
@@ -138,16 +125,14 @@ class MpcParams:
     solver: SolverSettings = field(default_factory=SolverSettings)
 
     def __post_init__(self) -> None:
-        for name in ("dt_s", "horizon_s", "friction_coeff", "max_normal_force_n", "nominal_swing_s",
-                     "joint_velocity_limit_radps"):
-            _positive(f"MpcParams.{name}", getattr(self, name))
+        positive_fields(self, "dt_s", "horizon_s", "friction_coeff", "max_normal_force_n",
+                        "nominal_swing_s", "joint_velocity_limit_radps")
         if self.integrator not in INTEGRATORS:
             raise ConfigError(f"MpcParams.integrator={self.integrator!r}; valid: {', '.join(INTEGRATORS)}")
         if not 0 <= self.min_normal_force_n < self.max_normal_force_n:
             raise ConfigError(f"normal force bounds [{self.min_normal_force_n}, {self.max_normal_force_n}] N "
                               "need 0 <= min < max")
-        if not (math.isfinite(self.swing_apex_m) and self.swing_apex_m >= 0):
-            raise ConfigError(f"MpcParams.swing_apex_m={self.swing_apex_m} must be finite and >= 0")
+        positive_fields(self, "swing_apex_m", allow_zero=True)
         if self.n_intervals < 1:
             raise ConfigError(f"horizon_s={self.horizon_s} < dt_s={self.dt_s}: empty horizon")
 

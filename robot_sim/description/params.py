@@ -9,6 +9,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from rwlink.config import positive_fields
+from rwlink.errors import ConfigError
+
 LEGS: tuple[str, ...] = ("LF", "RF", "LH", "RH")
 LEG_JOINTS: tuple[str, ...] = ("HAA", "HFE", "KFE", "WHEEL")
 JOINT_NAMES: tuple[str, ...] = tuple(f"{leg}_{j}" for leg in LEGS for j in LEG_JOINTS)
@@ -73,11 +76,9 @@ class WheelParams:
     speed_margin: float = 1.25
 
     def __post_init__(self) -> None:
-        for name in ("radius_m", "width_m", "mass_kg", "effort_limit_nm", "max_speed_mps"):
-            if not getattr(self, name) > 0.0:
-                raise ValueError(f"WheelParams.{name} must be > 0, got {getattr(self, name)!r}")
+        positive_fields(self, "radius_m", "width_m", "mass_kg", "effort_limit_nm", "max_speed_mps")
         if not self.speed_margin >= 1.0:
-            raise ValueError(f"WheelParams.speed_margin must be >= 1, got {self.speed_margin!r}")
+            raise ConfigError(f"WheelParams.speed_margin must be >= 1, got {self.speed_margin!r}")
 
     @property
     def inertia_axis_kgm2(self) -> float:

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rwlink.config import positive
 from rwlink.errors import ConfigError
 
 from . import _common as c
@@ -73,8 +74,8 @@ class ImuParams:
             "initial_accel_bias_std",
             "initial_gyro_bias_std",
         ):
-            object.__setattr__(self, name, c.non_negative("imu", name, getattr(self, name)))
-        object.__setattr__(self, "rate_hz", c.positive("imu", "rate_hz", self.rate_hz))
+            object.__setattr__(self, name, positive("imu", name, getattr(self, name), allow_zero=True))
+        object.__setattr__(self, "rate_hz", positive("imu", "rate_hz", self.rate_hz))
 
     @classmethod
     def ideal(cls, rate_hz: float = 400.0) -> ImuParams:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from rwlink import config
 from rwlink.errors import ConfigError
 
 # Magnitude bounds (in the field's unit): keep derived geometry (sums, tangents) finite and
@@ -40,18 +41,18 @@ def number(owner: str, field: str, value: Any) -> float:
 
 
 def positive(owner: str, field: str, value: Any) -> float:
+    """A finite number > 0 (:func:`rwlink.config.positive`) within the bounds above."""
     out = number(owner, field, value)
-    if out <= 0.0:
-        raise ConfigError(f"{_where(owner, field)} must be > 0, got {value!r}")
+    config.positive(owner, field, out)
     if out < MIN_POSITIVE:
         raise ConfigError(f"{_where(owner, field)} must be >= {MIN_POSITIVE:g}, got {value!r}")
     return out
 
 
 def non_negative(owner: str, field: str, value: Any) -> float:
+    """A finite number >= 0 (:func:`rwlink.config.positive`) within the bounds above."""
     out = number(owner, field, value)
-    if out < 0.0:
-        raise ConfigError(f"{_where(owner, field)} must be >= 0, got {value!r}")
+    config.positive(owner, field, out, allow_zero=True)
     return out
 
 
