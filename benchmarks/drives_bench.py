@@ -5,16 +5,18 @@ loop) and ``WheelDriveBank(1)``, each with a fresh command. Two cases: "hold" (J
 holding a standing posture, joint q/dq near rest; the wheel in VELOCITY at ~0) and
 "torque" (TORQUE setpoints). Prints the median (and p90) microseconds per tick.
 
-    .venv/bin/python benchmarks/drives_bench.py [--ticks N] [--baseline DIR]
+    .venv/bin/python benchmarks/drives_bench.py [--ticks N] [--baseline DIR] [--json]
 
 ``--baseline DIR``: also time a copy of the drives package found in DIR as package
 ``orig_drives`` (e.g. a pre-optimization copy with its imports renamed), side by side.
+``--json``: print the figures of this tree as one JSON object instead (``make bench``).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import sys
 import time
 
@@ -80,8 +82,16 @@ def main() -> None:
     ap.add_argument("--ticks", type=int, default=4000)
     ap.add_argument("--baseline", default=None,
                     help="directory holding a copy of the drives package as 'orig_drives'")
+    ap.add_argument("--json", action="store_true", help="print this tree's figures as JSON")
     a = ap.parse_args()
     mods = {"current": importlib.import_module("actuator_emulator.drives")}
+    if a.json:
+        out = {}
+        for case in ("hold", "torque"):
+            run(mods["current"], case, 200)  # warm-up
+            out[f"{case}_us"] = run(mods["current"], case, a.ticks)
+        print(json.dumps(out))
+        return
     if a.baseline:
         sys.path.insert(0, a.baseline)
         mods = {"baseline": importlib.import_module("orig_drives"), **mods}

@@ -7,7 +7,9 @@
 - CAN: frames per second per bus, CPU per frame (send, receive, encode, decode);
 - the ``stand`` mission side by side: ideal actuators vs the drive emulators on CAN,
   each with and without the dashboard; the emulated tick broken down into plant
-  step, drive step and the locomotion loop's cycle (SYNC -> STATE -> COMMAND).
+  step, drive step and the locomotion loop's cycle (SYNC -> STATE -> COMMAND);
+- the drive emulator cores' cost per tick (one bus: three SEA drives and a wheel);
+- how long the supervisor takes to see a crashed or a hung locomotion process.
 
 Results are printed and written to ``runs/bench-<stamp>.json``.
 """
@@ -66,12 +68,12 @@ def zenoh_rtt(n: int = 3000) -> dict[str, float]:
             "samples": int(us.size), "lost": lost}
 
 
-def fresh_process(module: str) -> dict:
+def fresh_process(module: str, *args: str) -> dict:
     """A component benchmark run as ``python -m module`` (it prints its figures as JSON).
     Run in this process after the launches, the estimator's and the WBC's step times
     were about twice those of a fresh process (estimator p50 0.28 vs 0.15 ms, WBC
     1.16 vs 0.57 ms); what in this process causes it was not pinned down."""
-    out = subprocess.run([sys.executable, "-m", module], capture_output=True, text=True,
+    out = subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True,
                          check=True, timeout=900)
     return json.loads(out.stdout)
 
@@ -130,6 +132,48 @@ def launch_figures(idle: int, duration_s: float, actuators: str = "ideal",
         sim = rep["sim_time_s"] or 1.0
         out["can_frames_per_s_per_bus"] = {b: c["frames"] / sim for b, c in rep["can"].items()}
     return out
+
+
+def fault_detection(how: str, stale_after_s: float = 0.3) -> dict[str, object]:
+    """Wall time [s] from killing (``crash``) or stopping (``hang``) the locomotion process
+    of a running ``stand`` mission (ideal actuators) to the supervisor's fault record."""
+    import os
+    import signal
+
+    import psutil
+
+    from mission.config import SupervisionConfig, load_mission, replace
+    from mission.launcher import Launcher
+    from mission.progress import Progress
+
+    cfg = replace(load_mission("stand"), duration_s=60.0, actuators="ideal", dashboard=False,
+                  supervision=SupervisionConfig(policy="abort", stale_after_s=stale_after_s))
+    injected: dict[str, float] = {}
+
+    def inject(tmp: Path) -> None:
+        deadline = time.monotonic() + 120.0
+        while time.monotonic() < deadline:  # the plant past start-up, into the ticks
+            logs = list(tmp.glob("*/logs/world-plant.log"))
+            if logs and "robot description" in logs[0].read_text():
+                break
+            time.sleep(0.1)
+        time.sleep(1.5)
+        for p in psutil.Process().children(recursive=True):
+            if p.cmdline()[-1:] == ["lpc-locomotion"]:
+                injected["wall_unix"] = time.time()
+                os.kill(p.pid, signal.SIGKILL if how == "crash" else signal.SIGSTOP)
+                return
+
+    with tempfile.TemporaryDirectory() as tmp:
+        th = threading.Thread(target=inject, args=(Path(tmp),), name="fault-injector")
+        th.start()
+        rep, _ = Launcher(cfg, Path(tmp), Progress("bench", 60.0, enabled=False)).run()
+        th.join()
+    faults = rep["faults"]
+    if not faults or "wall_unix" not in injected:
+        return {"detected": False}
+    return {"detected": True, "reaction": faults[0]["reaction"],
+            "latency_s": faults[0]["detected_wall_unix"] - injected["wall_unix"]}
 
 
 def can_costs(n: int = 2000) -> dict[str, float]:
@@ -219,6 +263,14 @@ def main() -> None:
             on["loop_wall_time_s"] / off["loop_wall_time_s"] - 1.0)  # type: ignore[index,operator]
     results["rtf_emulated_over_ideal_drive_flat"] = (
         drive["emulated"]["rtf"] / drive["ideal"]["rtf"])  # type: ignore[index,operator]
+    print("Drive emulator cores per tick (one bus, fresh process) ...", flush=True)
+    results["drives"] = fresh_process("benchmarks.drives_bench", "--json")
+    print("  ", results["drives"])
+    for how in ("crash", "hang"):
+        print(f"Fault detection, a {how} of the locomotion process (stale_after_s 0.3) ...",
+              flush=True)
+        results[f"fault_detection_{how}"] = fault_detection(how)
+        print("  ", results[f"fault_detection_{how}"])
     print("MPC real-time iteration (in-process, hybrid trot, fresh process) ...", flush=True)
     results["mpc"] = fresh_process("benchmarks.mpc_bench")
     print("  ", results["mpc"])

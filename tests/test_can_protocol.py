@@ -506,25 +506,40 @@ def test_multiplexer_wakes_on_the_last_bus_and_drains_every_bus():
         frame = _frames_for_test()[0]
         time.sleep(0.2)  # a socket that has just joined its group can miss the first datagram
 
+        # The owner waits far longer than the sender's hang guard: the sender sees the poll
+        # return before it, i.e. woken by RH (not by its timeout), and what it returns
+        # holds the frames sent after the delivery (not woken by the delivery).
+        returned = threading.Event()
+        seen: dict[str, bool] = {}
+
         def later() -> None:  # while the owner waits: a Zenoh delivery, then the frames
             time.sleep(0.05)
             mux.post("imu")
             time.sleep(0.05)
+            seen["returned_before_frames"] = returned.is_set()
             for b in buses:
                 tx[b].send(frame)
+            seen["returned_after_frames"] = returned.wait(20.0)
 
         sender = threading.Thread(target=later)
-        t0 = time.monotonic()
         sender.start()
-        got = list(mux.poll(1.0, wake_on_can=False, wake_on="RH", wake_on_posted=False))
-        dt = time.monotonic() - t0
+        got = list(mux.poll(60.0, wake_on_can=False, wake_on="RH", wake_on_posted=False))
+        returned.set()
         sender.join()
-        assert 0.09 < dt < 0.5  # woken by RH, not by the delivery
+        assert seen == {"returned_before_frames": False, "returned_after_frames": True}, seen
         assert sorted(e[1] for e in got if e[0] == "can") == ["LF", "RH"]
         assert [e[1] for e in got if e[0] == "msg"] == ["imu"]
-        # Only the first bus's frame: no wake-up until the timeout, the frame drained then.
+        # The first bus's frame alone does not end the wait: a poll that already has it
+        # returns with RH's frame, sent after the poll began.
         tx["LF"].send(frame)
-        t0 = time.monotonic()
+        time.sleep(0.2)  # the LF frame is in the socket before the poll starts
+        sender = threading.Thread(target=lambda: (time.sleep(0.1), tx["RH"].send(frame)))
+        sender.start()
+        got = list(mux.poll(60.0, wake_on_can=False, wake_on="RH", wake_on_posted=False))
+        sender.join()
+        assert sorted(e[1] for e in got if e[0] == "can") == ["LF", "RH"]
+        # At the timeout, what the other buses hold is drained all the same.
+        tx["LF"].send(frame)
+        time.sleep(0.2)
         got = list(mux.poll(0.1, wake_on_can=False, wake_on="RH", wake_on_posted=False))
-        assert time.monotonic() - t0 >= 0.09
         assert [(e[0], e[1]) for e in got] == [("can", "LF")]

@@ -103,37 +103,35 @@ def test_gate_take_exact_tick() -> None:
 def test_gate_wait_times_out() -> None:
     g: DueGate[int] = DueGate()
     g.put(1, 1)
-    t0 = time.monotonic()
-    assert g.wait(2, timeout_s=0.1) is False
-    dt = time.monotonic() - t0
-    assert 0.09 <= dt < 1.0, dt
-    t0 = time.monotonic()
-    assert g.wait(1, timeout_s=5.0) is True  # already there: no wait
-    assert time.monotonic() - t0 < 0.05
+    assert g.wait(2, timeout_s=0.1) is False  # never put: the wait ends with False
+    assert g.wait(1, timeout_s=0.0) is True  # already there: no wait needed
 
 
 def test_gate_wait_wakes_on_put_from_another_thread() -> None:
+    """The waiter returns when the output it waits for is put (not at an other tick's put,
+    not at its own timeout): the producer sees it return before its hang guard, which is
+    far below the waiter's timeout."""
     g: DueGate[str] = DueGate()
-    started = threading.Event()
-    put_at: list[float] = []
+    started, returned = threading.Event(), threading.Event()
+    seen: dict[str, bool] = {}
 
     def producer() -> None:
-        started.wait(2.0)
+        started.wait(10.0)
         time.sleep(0.05)
         g.put(6, "wrong tick")  # wakes the waiter, which must keep waiting
         time.sleep(0.05)
-        put_at.append(time.monotonic())
+        seen["returned_before_7"] = returned.is_set()
         g.put(7, "ok")
+        seen["returned_after_7"] = returned.wait(20.0)  # hang guard
 
     th = threading.Thread(target=producer, name="gate-producer")
     th.start()
     try:
         started.set()
-        t0 = time.monotonic()
-        assert g.wait(7, timeout_s=5.0) is True
-        woke = time.monotonic()
-        assert woke - t0 < 2.0
-        assert put_at and woke - put_at[0] < 0.2, woke - put_at[0]
+        assert g.wait(7, timeout_s=60.0) is True
+        returned.set()
+        th.join(60.0)
+        assert seen == {"returned_before_7": False, "returned_after_7": True}, seen
         assert g.take_latest(7) == "ok"
     finally:
         th.join(5.0)

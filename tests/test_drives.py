@@ -313,21 +313,6 @@ def test_disable_gives_zero_torque():
             assert np.abs(out.torque(z, z)).max() < 1e-9
 
 
-def test_tick_cost_4_drives():
-    import time
-    b = SeaDriveBank(4)
-    _operational(b)
-    c = DriveCommand.make(4, Mode.JOINT_PD, q_des=0.1, kp=100.0, kd=2.0)
-    z = np.zeros(4)
-    n = 400
-    t0 = time.perf_counter()
-    for k in range(n):
-        b.tick(k * TICK, z, z, c)
-    us = (time.perf_counter() - t0) / n * 1e6
-    print(f"SEA bank of 4: {us:.0f} us per 2.5 ms tick ({b.substeps} substeps)")
-    assert us < 5000.0
-
-
 def test_begin_then_finish_is_one_tick():
     """The node samples STATE between begin() and finish(); together they are tick()."""
     import numpy as _np

@@ -21,10 +21,12 @@ from rwlink.session import NodeIO, ZenohSettings, free_loopback_endpoint, open_s
 
 pytestmark = pytest.mark.timeout(60)
 
-DISCOVERY_S = 3.0
+#: How long a wait may take before the test calls it hung: a guard, not a speed figure
+#: (far above any discovery or delivery time on a loaded machine, below the test timeout).
+HANG_GUARD_S = 20.0
 
 
-def wait_for(cond: Callable[[], Any], timeout_s: float = DISCOVERY_S, poll_s: float = 0.01,
+def wait_for(cond: Callable[[], Any], timeout_s: float = HANG_GUARD_S, poll_s: float = 0.01,
              what: str = "condition") -> Any:
     deadline = time.monotonic() + timeout_s
     while True:
@@ -32,7 +34,7 @@ def wait_for(cond: Callable[[], Any], timeout_s: float = DISCOVERY_S, poll_s: fl
         if v:
             return v
         if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+            raise AssertionError(f"{what} did not happen within the hang guard ({timeout_s} s)")
         time.sleep(poll_s)
 
 
@@ -357,7 +359,7 @@ def test_clocked_node_lockstep() -> None:
             # Stop from the operator ends the loop.
             ck = key(run, "operator", "mission", "control")
             hub.put(ck, encode(Control("stop", "test done")))
-            th.join(DISCOVERY_S)
+            th.join(HANG_GUARD_S)
             assert not th.is_alive(), "ClockedNode.run did not return after stop"
             assert io.stop_reason == "test done"
         finally:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -82,9 +81,8 @@ def test_lockstep_waits_for_the_plan_due_and_republishes_its_state(plan):
     inbox.sent_state(_state(0))
     threading.Timer(0.2, deliver, (to_message(plan, 8, 0, 1.0),)).start()
     beats = []
-    t0 = time.monotonic()
     got = inbox.plan_for(8, lambda: False, beats.append)
-    assert time.monotonic() - t0 >= 0.15 and got is not None
+    assert got is not None and inbox.waits > 0  # it waited for the plan, which then came
     assert republished and republished[0].tick == 0  # the planner's input, sent again
     assert beats and all(b == 8 for b in beats)  # the loop stays visibly alive
     assert inbox.plan_for(9, lambda: False, lambda k: None) is got  # held between plans
@@ -97,9 +95,9 @@ def test_lockstep_wait_ends_when_stopping():
 
 def test_realtime_takes_the_newest_plan_without_waiting(plan):
     inbox, deliver = _inbox(False, [])
-    t0 = time.monotonic()
-    assert inbox.plan_for(8, lambda: False, lambda k: None) is None
-    assert time.monotonic() - t0 < 0.05
+    beats = []
+    assert inbox.plan_for(8, lambda: False, beats.append) is None
+    assert inbox.waits == 0 and beats == []  # nothing there: no wait
     deliver(to_message(plan, 24, 16, 1.0))
     deliver(to_message(plan, 16, 8, 1.0))  # late and older: not taken over the newer
     assert inbox.plan_for(9, lambda: False, lambda k: None) is not None
