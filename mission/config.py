@@ -7,6 +7,7 @@ the README for the format. Built-in missions live in ``mission/missions``.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -209,8 +210,13 @@ def builtin_missions() -> dict[str, Path]:
     return {Path(str(p)).stem: Path(str(p)) for p in root.iterdir() if str(p).endswith(".yaml")}
 
 
-def load_mission(name_or_path: str, **overrides: Any) -> MissionConfig:
-    """Load, override (CLI options; None means keep) and validate a mission."""
+def load_mission(name_or_path: str | Path, sets: Sequence[str] = (), **overrides: Any) -> MissionConfig:
+    """Load, override (CLI options; None means keep) and validate a mission.
+
+    ``sets``: dotted keys of the file set to a YAML value, applied after ``overrides``,
+    e.g. ``"planner.mpc.swing_apex_m=0.1"`` or ``"plant.terrain=[{type: flat}]"``.
+    """
+    name_or_path = str(name_or_path)
     missions = builtin_missions()
     path = Path(name_or_path)
     if name_or_path in missions:
@@ -229,10 +235,30 @@ def load_mission(name_or_path: str, **overrides: Any) -> MissionConfig:
     for k, v in overrides.items():
         if v is not None:
             data[k] = v
+    for item in sets:
+        _set_dotted(data, item)
     try:
         return from_dict(MissionConfig, data, "$")
     except ConfigError as e:
         raise ConfigError(f"{path}: {e}") from None
+
+
+def _set_dotted(data: dict[str, Any], item: str) -> None:
+    """``"a.b.c=value"``: data["a"]["b"]["c"] = the YAML value (missing levels created)."""
+    key, sep, text = item.partition("=")
+    if not sep or not key.strip():
+        raise ConfigError(f"set {item!r}: expected dotted.key=value")
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise ConfigError(f"set {item!r}: the value is not valid YAML: {e}") from None
+    *path, last = key.strip().split(".")
+    node = data
+    for i, p in enumerate(path):
+        node = node.setdefault(p, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"set {item!r}: {'.'.join(path[:i + 1])} is not a mapping")
+    node[last] = value
 
 
 def replace(cfg: MissionConfig, **changes: Any) -> MissionConfig:

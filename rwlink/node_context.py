@@ -47,5 +47,12 @@ class NodeContext:
 
     def rng(self, stream: int = 0) -> np.random.Generator:
         """A generator of its own for this node (and stream), derived from the run seed."""
-        salt = int.from_bytes(self.node.encode()[:8].ljust(8, b"\0"), "little")
-        return np.random.default_rng([self.seed, salt, stream])
+        return node_rng(self.seed, self.node, stream)
+
+
+def node_rng(seed: int, node: str, stream: int = 0) -> np.random.Generator:
+    """The generator node ``node`` (and stream) of a run with ``seed`` gets: the first 8
+    bytes of the node's name salt the seed, so that every node draws its own numbers
+    (and an in-process run draws the same ones as a launched run)."""
+    salt = int.from_bytes(node.encode()[:8].ljust(8, b"\0"), "little")
+    return np.random.default_rng([seed, salt, stream])

@@ -1,8 +1,9 @@
 """Closed-loop tests of the state estimator on the MuJoCo plant (tests may read truth).
 
-The harness drives the plant with a joint impedance that holds the stance (the
-whole-body controller does not exist yet) plus, for driving, a wheel velocity PD
-(``tau = kd (omega_ref - omega)``); the estimator only ever sees ``plant.sense()``.
+The loop (mission.harness, ideal actuators applying the command over its own tick)
+drives the plant with a joint impedance that holds the stance plus, for driving, a wheel
+velocity PD (``tau = kd (omega_ref - omega)``); the estimator runs on the same sensor
+sample of each tick and only ever sees ``plant.sense()``.
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ import pytest
 
 from controller.impedance import ImpedanceController, ImpedanceGains
 from estimator import EstimatorOutput, StateEstimator, accuracy
-from robot_sim.config import PlantConfig
+from mission.config import MissionConfig
+from mission.harness import ClosedLoop, HarnessConfig, LoopInput
 from robot_sim.description import load_description
 from robot_sim.plant import JointTargets, Plant, Truth
 from robot_sim.terrain import Flat, Mud
@@ -27,10 +29,9 @@ RADIUS_M = DESC.wheel.radius_m
 
 @dataclass
 class Run:
-    est: list[EstimatorOutput]
-    truth: list[Truth]
+    est: list[EstimatorOutput]  # one per tick, of the tick's sample
+    truth: list[Truth]  # at the same instants
     plant: Plant
-    bias0: tuple[np.ndarray, np.ndarray]
 
     def arrays(self, name: str) -> np.ndarray:
         return np.array([getattr(e, name) for e in self.est])
@@ -47,26 +48,42 @@ class Run:
 Command = Callable[[float, JointTargets], JointTargets]
 
 
+class StanceWithEstimator:
+    """The stance impedance modified by ``command``; the estimator beside it on the same
+    sample (initialized from the first)."""
+
+    def __init__(self, command: Command, gains: ImpedanceGains | None) -> None:
+        self.ctl = ImpedanceController(DESC, gains or ImpedanceGains())
+        self.est = StateEstimator()
+        self.command = command
+        self.outs: list[EstimatorOutput] = []
+        self.truths: list[Truth] = []
+
+    def step(self, inp: LoopInput) -> JointTargets:
+        s = inp.sensing
+        if inp.k == 0:
+            out = self.est.initialize(s.joint_pos_rad, s.imu_accel_mps2)
+        else:
+            out = self.est.step(inp.t_s, inp.dt_s, s.imu_accel_mps2, s.imu_gyro_radps,
+                                s.joint_pos_rad, s.joint_vel_radps, s.joint_tau_nm)
+        self.outs.append(out)
+        self.truths.append(inp.truth)
+        c = self.ctl.step(s.joint_pos_rad)
+        u = JointTargets(c.q_des.copy(), c.dq_des.copy(), c.tau_ff.copy(), c.kp.copy(),
+                         c.kd.copy())
+        return self.command(inp.t_s, u)
+
+
 def run(ticks: int, command: Command, seed: int, terrain=(Flat(),),
         gains: ImpedanceGains | None = None) -> Run:
     """Run the plant for ``ticks`` with the stance impedance modified by ``command``."""
-    plant = Plant(PlantConfig(terrain=terrain), np.random.default_rng(seed))
-    ctl = ImpedanceController(DESC, gains or ImpedanceGains())
-    est = StateEstimator()
-    s = plant.sense()
-    est.initialize(s.joint_pos_rad, s.imu_accel_mps2)
-    bias0 = (plant.imu.accel_bias, plant.imu.gyro_bias)
-    outs, truths = [], []
-    for k in range(ticks):
-        c = ctl.step(plant.sense().joint_pos_rad)
-        u = JointTargets(c.q_des.copy(), c.dq_des.copy(), c.tau_ff.copy(), c.kp.copy(),
-                         c.kd.copy())
-        plant.step(command(k * TICK_S, u))
-        s = plant.sense()
-        outs.append(est.step(plant.sim_time_s, TICK_S, s.imu_accel_mps2, s.imu_gyro_radps,
-                             s.joint_pos_rad, s.joint_vel_radps, s.joint_tau_nm))
-        truths.append(plant.truth())
-    return Run(outs, truths, plant, bias0)
+    onboard = StanceWithEstimator(command, gains)
+    cfg = HarnessConfig(MissionConfig("estimator_sim", seed=seed, duration_s=ticks * TICK_S),
+                        terrain=tuple(terrain), actuators="ideal", command_latency_ticks=0,
+                        stop_after_fall_s=None)
+    loop = ClosedLoop(cfg, onboard=onboard, plant_rng=np.random.default_rng(seed))
+    loop.run()
+    return Run(onboard.outs, onboard.truths, loop.plant)
 
 
 def stand(t: float, u: JointTargets) -> JointTargets:

@@ -1,10 +1,10 @@
 """The locomotion loop (EKF -> WBC) through the emulated series-elastic drives, in process.
 
 The drive_flat mission's command (accelerate to 4 m/s at 1.5 m/s^2, hold, brake to a
-stop) runs through :class:`tests.emulated_harness.InProcessDrives`: plant, the four
-buses' drive emulators and the drive master exchanging encoded CAN frames. The loop
-sees only the IMU sample and the drives' STATE frames; the test compares its estimate
-with ground truth.
+stop) runs in :class:`mission.harness.ClosedLoop` with emulated actuators: plant, the
+four buses' drive emulators and the drive master exchanging encoded CAN frames. The
+loop sees only the IMU sample and the drives' STATE frames; the test compares its
+estimate with ground truth.
 
 Why this is a test of the estimator: under the series-elastic drives the plant's base
 acceleration varies within each tick (the coupled spring torque follows the joint
@@ -21,15 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from emulated_harness import InProcessDrives
 
-from controller.locomotion_core import LocomotionCore
-from mission.config import load_mission
-from robot_sim.config import PlantConfig
-from robot_sim.description import load_description
-from robot_sim.plant import Plant
+from mission.harness import ClosedLoop, HarnessConfig, Tick, resolve_mission
 
-pytestmark = pytest.mark.timeout(240)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]
 
 END_S = 10.0  # the brake ends at 9.7 s
 STAND_S = 0.5
@@ -52,28 +47,26 @@ class Run:
 
 @pytest.fixture(scope="module")
 def drive_flat() -> Run:
-    mission = load_mission("drive_flat")
-    plant = Plant(PlantConfig(), np.random.default_rng(mission.seed))
-    drives = InProcessDrives(plant, np.random.default_rng(1))
-    drives.bring_up()
-    ctl = mission.controller
-    core = LocomotionCore(load_description(), ctl.gains, ctl.command, params=ctl.locomotion)
-    tick_s = plant.cfg.tick_s
+    cfg = HarnessConfig("drive_flat", actuators="emulated", duration_s=END_S,
+                        stop_after_fall_s=None)
+    # The plant's generator from the mission seed, the four buses' spawned from one.
+    loop = ClosedLoop(cfg, plant_rng=np.random.default_rng(resolve_mission(cfg).seed),
+                      drive_rngs=np.random.default_rng(1).spawn(4))
     rows, slips, modes = [], [], []
 
-    def loop(k, t, sensing, q, dq, tau):
-        out = core.step(t, tick_s, sensing.imu_accel_mps2, sensing.imu_gyro_radps, q, dq, tau)
-        truth, est = plant.truth(), out.estimate
-        rows.append((t, *(truth.base_linvel_mps - est.base_linvel_mps),
+    def on_tick(tick: Tick) -> bool:
+        truth, out = tick.input.truth, tick.output  # the estimate of the tick's instant
+        est = out.estimate
+        rows.append((tick.input.t_s, *(truth.base_linvel_mps - est.base_linvel_mps),
                      truth.base_pos_m[2] - est.base_pos_m[2], truth.base_linvel_mps[0]))
         slips.append(est.slipping.copy())
         modes.append(out.mode)
-        return out.q_des, out.dq_des, out.tau_ff, out.kp, out.kd
+        return tick.fallen
 
-    planned = int(round(END_S / tick_s))
-    ticks = drives.run(planned, loop, lambda k, truth: plant.fallen(truth))
+    traj = loop.run(on_tick)
     a = np.array(rows)
-    return Run(a[:, 0], a[:, 1:4], a[:, 4], a[:, 5], np.array(slips), modes, ticks, planned)
+    return Run(a[:, 0], a[:, 1:4], a[:, 4], a[:, 5], np.array(slips), modes, traj.ticks,
+               loop.ticks)
 
 
 def test_drives_the_mission_without_falling(drive_flat: Run) -> None:

@@ -1,11 +1,13 @@
 """Whole-body MPC and WBC in closed loop (thesis section 6.5.2) on the in-process plant.
 
-Plant (ideal actuators) + LocomotionCore (EKF in the loop, never ground truth) at
-400 Hz; the WholeBodyMpc runs every 8 ticks (50 Hz) from the core's estimate and its
-plan reaches ``core.use_plan`` 8 ticks (20 ms) later (modeled latency). The MPC's
-reference comes from the same velocity command (the core's plan frame, anchored to
-the ground under the estimated wheels); its contact sequence from a ContactScheduler
-or from the online gait generator (planner.gait_generation).
+mission.harness with ideal actuators applying the command over its own tick: the
+mission's LocomotionCore (EKF in the loop, never ground truth) at 400 Hz; a
+WholeBodyMpc runs every 8 ticks (50 Hz) from the core's estimate and its plan is handed
+to the core after the core's step 8 ticks (20 ms) later (modeled latency), i.e. the core
+tracks it from the 9th tick on. The MPC's reference comes from the same velocity command
+(the core's plan frame, anchored to the ground under the estimated wheels); its contact
+sequence from a ContactScheduler or from the online gait generator
+(planner.gait_generation).
 
 Prediction error (thesis eq 5.8): for each plan, |predicted_com(plan, 0.8 s) - CoM|
 with the CoM measured on the plant after the tick at t0 + 0.8 s as MuJoCo's
@@ -17,7 +19,6 @@ Bounds are what this loop reaches (see each test); numbers measured on this mach
 from __future__ import annotations
 
 import dataclasses
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,19 +26,17 @@ import pytest
 
 from controller.command_profile import CommandProfile, Keyframe
 from controller.gait import ContactScheduler, gait_by_name
-from controller.impedance import ImpedanceGains
-from controller.locomotion_core import LocomotionCore, LocomotionParams, pin_state
+from controller.locomotion_core import LocomotionCore, pin_state
 from controller.plan_tracking import anchored_plan_frame
 from controller.wbc import VelocityCommand
+from mission.config import ControllerConfig, MissionConfig
+from mission.harness import ClosedLoop, HarnessConfig, Tick
 from planner.gait_generation import GaitGenerationParams, GaitGenerator, plan_frame_offsets
 from planner.mpc import MpcParams, WholeBodyMpc, predicted_com, reference_from_command
-from robot_sim.config import PlantConfig
-from robot_sim.description import load_description
-from robot_sim.plant import JointTargets, Plant
 
 #: Closed loops of 5-9 s sim at 400 Hz with an MPC at 50 Hz: up to ~90 s wall on a busy
 #: 2-core machine.
-pytestmark = pytest.mark.timeout(300)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
 
 DT = 0.0025
 MPC_EVERY = 8  # ticks between MPC solves (50 Hz)
@@ -54,7 +53,7 @@ TROT = dataclasses.replace(gait_by_name("trot"), duty_factor=(0.6, 0.6, 0.6, 0.6
 
 @dataclass
 class LoopRun:
-    """What one closed-loop run did (sim time; wall time of the solvers)."""
+    """What one closed-loop run did (sim time)."""
 
     t_end_s: float
     fell: bool
@@ -64,8 +63,6 @@ class LoopRun:
     stale_ticks: int
     vel_err: np.ndarray  # (k,) |v_ref - v_true| in the plane [m/s], WBC ticks after T_GO
     pred_err: np.ndarray  # (plans,) eq 5.8 errors [m]
-    wbc_ms: np.ndarray  # (ticks,) core.step wall time [ms]
-    mpc_ms: np.ndarray  # (solves,) [ms]
     lift_offs: int  # planned lift-offs the core tracked (contact True -> False)
     stale_down: np.ndarray  # (stale ticks,) bool: all four wheels touch the ground (truth)
     yaw_end_rad: float
@@ -88,105 +85,111 @@ class LoopRun:
                 f"tracked={self.plans_tracked} stale={self.stale_ticks} vel_rmse={self.vel_rmse:.3f} "
                 f"est_vel_rmse={self.est_vel_rmse:.3f} "
                 f"pred={np.mean(self.pred_err):.3f}+-{np.std(self.pred_err):.3f}m "
-                f"wbc_ms p50={np.percentile(self.wbc_ms, 50):.2f} p99={np.percentile(self.wbc_ms, 99):.2f} "
-                f"mpc_ms p50={np.median(self.mpc_ms):.1f} lift_offs={self.lift_offs} "
-                f"yaw={self.yaw_end_rad:.2f}")
+                f"lift_offs={self.lift_offs} yaw={self.yaw_end_rad:.2f}")
 
 
-def run_loop(contacts: str, speed_mps: float, hold_s: float, yaw_rate_radps: float = 0.0,
-             withhold: tuple[float, float] | None = None, seed: int = 0) -> LoopRun:
-    """Ramp to (speed, yaw rate) at 1 m/s^2 from T_GO, hold for hold_s.
+class LoopMpc:
+    """The MPC on the core's estimate in WBC mode, every MPC_EVERY ticks.
 
     contacts: "drive", "trot" (TROT on a scheduler) or "generator" (gait generation).
-    withhold: (start, end) [s]: plans computed then are not handed to the core.
+    withhold: (start, end) [s]: plans that reach the core then are solved (and scored)
+    but not handed over.
     """
-    desc = load_description()
-    plant = Plant(PlantConfig(), np.random.default_rng(seed))
-    ramp_s = max(speed_mps, abs(yaw_rate_radps), 1e-3)
-    t_end = T_GO + ramp_s + hold_s
-    prof = CommandProfile((Keyframe(T_GO), Keyframe(T_GO + ramp_s, speed_mps, yaw_rate_radps),
-                           Keyframe(t_end, speed_mps, yaw_rate_radps)))
-    core = LocomotionCore(desc, ImpedanceGains(), prof, params=LocomotionParams())
-    mpc = WholeBodyMpc(MpcParams())
-    p, const = mpc.params, mpc.model.const
-    gen_params = GaitGenerationParams(dt_s=p.dt_s, horizon_s=p.horizon_s - p.dt_s)
-    generator = GaitGenerator(gen_params) if contacts == "generator" else None
-    sched = None
-    pending: list = []
-    preds: list = []
-    com_at: dict[int, np.ndarray] = {}
-    wbc_ms, mpc_ms, vel_err, est_err = [], [], [], []
-    statuses: dict[str, int] = {}
-    lift_offs, last_contact, stale_down, stale_before = 0, np.ones(4, bool), [], 0
-    fell = False
-    K = int(round(t_end / DT))
-    t = 0.0
-    for k in range(K):
-        t = k * DT
-        s = plant.sense()
-        c0 = time.perf_counter()
-        o = core.step(t, DT, s.imu_accel_mps2, s.imu_gyro_radps, s.joint_pos_rad,
-                      s.joint_vel_radps, s.joint_tau_nm)
-        wbc_ms.append((time.perf_counter() - c0) * 1e3)
-        plant.step(JointTargets(o.q_des, o.dq_des, o.tau_ff, o.kp, o.kd))
-        truth = plant.truth()
-        com_at[k] = plant.data.subtree_com[0].copy()
-        if plant.fallen(truth):
-            fell = True
-            break
-        withheld = withhold is not None and withhold[0] <= t < withhold[1]
-        if core.stale_plan_ticks > stale_before:  # this tick fell back: are the wheels down?
-            stale_down.append(bool(np.all(truth.wheel_contact)))
-        stale_before = core.stale_plan_ticks
-        lift_offs += int(np.sum(last_contact & ~o.contact_plan))
-        last_contact = o.contact_plan
-        while pending and pending[0][0] <= k:
-            plan = pending.pop(0)[1]
-            if not withheld:
-                core.use_plan(plan)
-        if o.reference is not None and t >= T_GO:
-            vel_err.append(np.linalg.norm(o.reference.base_linvel_W[:2] - truth.base_linvel_mps[:2]))
-            est_err.append(truth.base_linvel_mps - o.estimate.base_linvel_mps)
-        if o.mode != "wbc" or k % MPC_EVERY:
-            continue
+
+    period_ticks = MPC_EVERY
+    latency_ticks = LATENCY + 1  # handed over after the core's step at k + LATENCY
+
+    def __init__(self, contacts: str, withhold: tuple[float, float] | None) -> None:
+        self.mpc = WholeBodyMpc(MpcParams())
+        p = self.mpc.params
+        self.gen_params = GaitGenerationParams(dt_s=p.dt_s, horizon_s=p.horizon_s - p.dt_s)
+        self.generator = GaitGenerator(self.gen_params) if contacts == "generator" else None
+        self.contacts, self.withhold = contacts, withhold
+        self.sched = None
+        self.statuses: dict[str, int] = {}
+        self.solves = 0
+        self.preds: list[tuple[int, np.ndarray]] = []  # (tick of the CoM, predicted CoM)
+
+    def plan(self, tick: Tick, core: LocomotionCore):
+        o, k, t = tick.output, tick.input.k, tick.input.t_s
+        if o.mode != "wbc":
+            return None
+        mpc, p, const = self.mpc, self.mpc.params, self.mpc.model.const
         est, normal = o.estimate, o.estimate.terrain_normal
-        q, v = pin_state(est, s.joint_pos_rad, s.joint_vel_radps)
+        q, v = pin_state(est, tick.input.joint_pos_rad, tick.input.joint_vel_radps)
         x0 = mpc.model.state_from_pin(q, v)
         tracker = core._tracker
         frame = core.plan if tracker is None else anchored_plan_frame(tracker, core.plan, q,
                                                                        est.contact, normal)
         ref = reference_from_command(frame, VelocityCommand(*o.command), const, mpc.N, p.dt_s, t,
                                      normal, core.params.limits)
-        if generator is not None:
+        if self.generator is not None:
             contact_pts = tracker.contact_points(q, normal) if tracker is not None else None
             if contact_pts is None:
-                offsets = gen_params.nominal_P
+                offsets = self.gen_params.nominal_P
             else:
                 yaw = float(np.arctan2(2 * (est.base_quat_wxyz[0] * est.base_quat_wxyz[3]
                                             + est.base_quat_wxyz[1] * est.base_quat_wxyz[2]),
                                        1 - 2 * (est.base_quat_wxyz[2] ** 2 + est.base_quat_wxyz[3] ** 2)))
                 offsets = plan_frame_offsets(contact_pts, q[:3], yaw)
             cmd = o.command
-            d = generator.step(t, offsets, np.array([cmd[0], 0.0, cmd[1]]))
+            d = self.generator.step(t, offsets, np.array([cmd[0], 0.0, cmd[1]]))
             contact = d.sequence.contact
         else:
-            if sched is None:
-                sched = ContactScheduler(gait_by_name("drive") if contacts == "drive" else TROT, t)
-            contact = sched.horizon(t, p.horizon_s, p.dt_s)
-        c0 = time.perf_counter()
+            if self.sched is None:
+                self.sched = ContactScheduler(gait_by_name("drive") if self.contacts == "drive"
+                                              else TROT, t)
+            contact = self.sched.horizon(t, p.horizon_s, p.dt_s)
         plan = mpc.solve(x0, t, ref, contact, normal)
-        mpc_ms.append((time.perf_counter() - c0) * 1e3)
-        statuses[plan.status] = statuses.get(plan.status, 0) + 1
-        pending.append((k + LATENCY, plan))
-        preds.append((k + int(round(PREDICT_S / DT)), predicted_com(plan, PREDICT_S)))
-    pred_err = np.array([np.linalg.norm(c - com_at[kk]) for kk, c in preds if kk in com_at])
-    tr = plant.truth()
-    w, x, y, z = tr.base_quat_wxyz
+        self.solves += 1
+        self.statuses[plan.status] = self.statuses.get(plan.status, 0) + 1
+        self.preds.append((k + int(round(PREDICT_S / DT)), predicted_com(plan, PREDICT_S)))
+        handed_at = (k + LATENCY) * DT
+        if self.withhold is not None and self.withhold[0] <= handed_at < self.withhold[1]:
+            return None
+        return plan
+
+
+def run_loop(contacts: str, speed_mps: float, hold_s: float, yaw_rate_radps: float = 0.0,
+             withhold: tuple[float, float] | None = None, seed: int = 0) -> LoopRun:
+    """Ramp to (speed, yaw rate) at 1 m/s^2 from T_GO, hold for hold_s (see LoopMpc)."""
+    ramp_s = max(speed_mps, abs(yaw_rate_radps), 1e-3)
+    t_end = T_GO + ramp_s + hold_s
+    prof = CommandProfile((Keyframe(T_GO), Keyframe(T_GO + ramp_s, speed_mps, yaw_rate_radps),
+                           Keyframe(t_end, speed_mps, yaw_rate_radps)))
+    mission = MissionConfig("mpc_closed_loop", seed=seed, duration_s=t_end, actuators="ideal",
+                            controller=ControllerConfig(type="wbc", command=prof))
+    mpc = LoopMpc(contacts, withhold)
+    loop = ClosedLoop(HarnessConfig(mission, command_latency_ticks=0, stop_after_fall_s=None),
+                      planner=mpc, plant_rng=np.random.default_rng(seed))
+    core = loop.core
+    com_at: dict[int, np.ndarray] = {}
+    vel_err, est_err, stale_down = [], [], []
+    seen = dict(lift_offs=0, last_contact=np.ones(4, bool), stale_before=0)
+
+    def on_tick(tick: Tick) -> bool:
+        k, t, o, truth = tick.input.k, tick.input.t_s, tick.output, tick.truth
+        com_at[k] = loop.plant.data.subtree_com[0].copy()
+        if tick.fallen:
+            return True
+        if core.stale_plan_ticks > seen["stale_before"]:  # this tick fell back: wheels down?
+            stale_down.append(bool(np.all(truth.wheel_contact)))
+        seen["stale_before"] = core.stale_plan_ticks
+        seen["lift_offs"] += int(np.sum(seen["last_contact"] & ~o.contact_plan))
+        seen["last_contact"] = o.contact_plan
+        if o.reference is not None and t >= T_GO:
+            vel_err.append(np.linalg.norm(o.reference.base_linvel_W[:2] - truth.base_linvel_mps[:2]))
+            est_err.append(truth.base_linvel_mps - o.estimate.base_linvel_mps)
+        return False
+
+    traj = loop.run(on_tick)
+    pred_err = np.array([np.linalg.norm(c - com_at[kk]) for kk, c in mpc.preds if kk in com_at])
+    w, x, y, z = traj.base_quat_wxyz[-1]
     yaw = float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
-    return LoopRun(t, fell, len(mpc_ms), statuses, core.plans_tracked, core.stale_plan_ticks,
-                   np.array(vel_err), pred_err, np.array(wbc_ms), np.array(mpc_ms), lift_offs,
-                   np.array(stale_down, bool), yaw, np.array(est_err).reshape(-1, 3),
-                   core.unusable_steps)
+    return LoopRun(float(traj.t_s[-1]), bool(traj.fallen[-1]), mpc.solves, mpc.statuses,
+                   core.plans_tracked, core.stale_plan_ticks, np.array(vel_err), pred_err,
+                   seen["lift_offs"], np.array(stale_down, bool), yaw,
+                   np.array(est_err).reshape(-1, 3), core.unusable_steps)
 
 
 def test_drive_tracks_mpc_plans():

@@ -1,13 +1,17 @@
-"""step_up closed loop in process, through the emulated drives on in-process CAN: the seeds
-whose launched runs fell before the step hold's fixes (seed 2: a bouncing ground leg sent
-to the plan's wheel place; seed 5: a held leg sent 0.25 m into flat ground) get up the
-step without a fall. The replica reproduces the launched runs (same drive noise)."""
+"""step_up closed loop in process (mission.harness), through the emulated drives on
+in-process CAN: the seeds whose launched runs fell before the step hold's fixes (seed 2:
+a bouncing ground leg sent to the plan's wheel place; seed 5: a held leg sent 0.25 m
+into flat ground) get up the step without a fall. The harness reproduces the launched
+runs (the launched nodes' generators: the same drive noise)."""
 
 from __future__ import annotations
 
 import pytest
 
-from benchmarks.step_up_replica import mission_dict, run
+from mission.harness import ClosedLoop, HarnessConfig
+from robot_sim.terrain import Flat, Step
+
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
 
 STEP_EDGE_X_M = 2.5  # step_up.yaml
 # base height 1 s after all four wheels are up, less the riser [m]; measured 0.595-0.599
@@ -17,10 +21,11 @@ STAND_Z_M = 0.6
 
 @pytest.mark.parametrize("seed", [2, 5])
 def test_step_up_through_can_gets_on_top_without_a_fall(seed: int) -> None:
-    res = run(mission_dict("step_up", seed), can=True)
-    assert res["falls"] == 0 and res["fall_t"] is None
-    assert res["x_end"] > STEP_EDGE_X_M + 2.0  # the whole robot beyond the edge, driving on
-    assert set(res["statuses"]) == {"solved"}
+    loop = ClosedLoop(HarnessConfig("step_up", seed=seed, actuators="emulated"))
+    traj = loop.run()
+    assert traj.falls == 0 and traj.first_fall_s is None
+    assert traj.base_pos_m[-1, 0] > STEP_EDGE_X_M + 2.0  # the whole robot beyond the edge, driving on
+    assert set(traj.planner_statuses) == {"solved"}
 
 
 @pytest.mark.parametrize("height_m", [0.10, 0.125])
@@ -29,10 +34,14 @@ def test_a_lower_step_than_the_swing_was_shaped_for_is_climbed_too(height_m: flo
     apex and held places were measured on 0.20 m) gets all four wheels up without a fall.
     Before hold_descend_unfelt the stepped front wheel stood 0.065 m over the step,
     unloaded and unfelt, and the robot sat down on its hind legs and fell (7.2, 7.8 s)."""
-    terrain = ("plant.terrain=[{type: flat}, {type: step, start_x_m: 2.5, "
-               f"height_m: {height_m}, length_m: 6.0, width_m: 3.0}}]")
-    res = run(mission_dict("step_up", 0, [terrain]), until_s=12.5)
-    assert res["falls"] == 0 and res["fall_t"] is None
-    # all four wheels up for 1 s (z_up is the base height then): on top, standing
-    assert res["z_up"] == pytest.approx(STAND_Z_M + height_m, abs=0.03)
-    assert res["x_end"] > STEP_EDGE_X_M + 0.5  # the base over the step, driving on
+    terrain = (Flat(), Step(start_x_m=STEP_EDGE_X_M, height_m=height_m, length_m=6.0, width_m=3.0))
+    loop = ClosedLoop(HarnessConfig("step_up", terrain=terrain, seed=0, actuators="ideal",
+                                    duration_s=12.5))
+    traj = loop.run()
+    assert traj.falls == 0 and traj.first_fall_s is None
+    (crossing,) = traj.step_crossings
+    assert crossing["crossed"], crossing
+    # all four wheels up for 1 s (the base height then): on top, standing
+    z_up = traj.base_pos_m[traj.row_at(crossing["all_up_s"] + 1.0), 2]
+    assert z_up == pytest.approx(STAND_Z_M + height_m, abs=0.03)
+    assert traj.base_pos_m[-1, 0] > STEP_EDGE_X_M + 0.5  # the base over the step, driving on

@@ -1,5 +1,6 @@
-"""The WBC in closed loop with the in-process MuJoCo plant (ground-truth state, ideal
-actuators, feed-forward torque with the WBC's low joint gains).
+"""The WBC in closed loop with the in-process MuJoCo plant (mission.harness: ground-truth
+state, ideal actuators applying the command over its own tick, feed-forward torque with
+the WBC's low joint gains).
 
 Bounds: standing base height error < 1 cm; driving at 2 and 4 m/s on flat ground
 without falling, base velocity RMSE on each plateau < 0.1 m/s, mean lateral slip of
@@ -27,9 +28,10 @@ from controller.wbc import (
     WholeBodyController,
     drive_reference,
 )
-from robot_sim.config import PlantConfig
+from mission.config import MissionConfig
+from mission.harness import ClosedLoop, HarnessConfig, LoopInput, Tick
 from robot_sim.description import load_description, pin_model, q_pin_from_mj, v_pin_from_mj
-from robot_sim.plant import JointTargets, Plant
+from robot_sim.plant import Plant
 
 DT = 0.0025
 UP = np.array([0.0, 0.0, 1.0])
@@ -74,36 +76,53 @@ def lateral_slip(plant: Plant) -> float:
     return float(np.mean(slips)) if slips else 0.0
 
 
+class WbcOnTruth:
+    """The WBC on the plant's ground truth, all wheels in contact on flat ground, its
+    reference integrated from ``command(t)`` by the drive reference."""
+
+    def __init__(self, command, params: WbcParams, limits: DriveLimits) -> None:
+        desc = load_description()
+        self.command, self.limits = command, limits
+        self.wbc = WholeBodyController(params, desc)
+        self.geo = StanceGeometry.from_description(desc, pin_model())
+        self.plan: PlanState | None = None
+        self.ref = None
+        self.not_ok = 0
+
+    def step(self, inp: LoopInput):
+        if self.plan is None:  # under the base as it starts, on flat ground at z = 0
+            q, _ = truth_state(inp.truth)
+            plan = PlanState.from_base(q, self.geo.base_height_m)
+            self.plan = PlanState(np.array([q[0], q[1], 0.0]), plan.yaw_rad)
+        self.plan, self.ref = drive_reference(self.plan, self.command(inp.t_s), self.limits,
+                                              self.geo, inp.dt_s)
+        q, v = truth_state(inp.truth)
+        cmd = self.wbc.step(WbcInput(q, v, np.ones(4, bool), UP, self.ref))
+        self.not_ok += not cmd.ok
+        assert cmd.status not in ("failed", "invalid_input"), cmd.message
+        return cmd
+
+
 def simulate(duration_s, command, params=WbcParams(), limits=DriveLimits(max_accel_mps2=1.5),
              seed=0) -> Run:
-    desc = load_description()
-    plant = Plant(PlantConfig(), np.random.default_rng(seed))
-    wbc = WholeBodyController(params, desc)
-    geo = StanceGeometry.from_description(desc, pin_model())
-    q, _ = truth_state(plant.truth())
-    plan = PlanState.from_base(q, geo.base_height_m)
-    plan = PlanState(np.array([q[0], q[1], 0.0]), plan.yaw_rad)  # flat ground at z = 0
-    rows, fell, not_ok = [], False, 0
-    for k in range(int(round(duration_s / DT))):
-        t = k * DT
-        plan, ref = drive_reference(plan, command(t), limits, geo, DT)
-        tr = plant.truth()
-        q, v = truth_state(tr)
-        cmd = wbc.step(WbcInput(q, v, np.ones(4, bool), UP, ref))
-        not_ok += not cmd.ok
-        assert cmd.status not in ("failed", "invalid_input"), cmd.message
-        plant.step(JointTargets(cmd.q_des, cmd.dq_des, cmd.tau_ff, cmd.kp, cmd.kd))
-        tr = plant.truth()
+    wbc = WbcOnTruth(command, params, limits)
+    cfg = HarnessConfig(MissionConfig("wbc_closed_loop", seed=seed, duration_s=duration_s),
+                        actuators="ideal", command_latency_ticks=0, stop_after_fall_s=None)
+    loop = ClosedLoop(cfg, onboard=wbc, plant_rng=np.random.default_rng(seed))
+    rows = []
+
+    def on_tick(tick: Tick) -> bool:
+        tr, ref = tick.truth, wbc.ref
         w, x, y, z = tr.base_quat_wxyz
         yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-        rows.append((t + DT, *tr.base_pos_m, *tr.base_linvel_mps, yaw, *ref.base_pos_W,
-                     *ref.base_linvel_W, lateral_slip(plant)))
-        if plant.fallen(tr):
-            fell = True
-            break
+        rows.append((tick.input.t_s + DT, *tr.base_pos_m, *tr.base_linvel_mps, yaw,
+                     *ref.base_pos_W, *ref.base_linvel_W, lateral_slip(loop.plant)))
+        return tick.fallen
+
+    traj = loop.run(on_tick)
     a = np.array(rows)
     return Run(a[:, 0], a[:, 1:4], a[:, 4:7], np.unwrap(a[:, 7]), a[:, 8:11], a[:, 11:14],
-               a[:, 14], fell, not_ok)
+               a[:, 14], bool(traj.fallen[-1]), wbc.not_ok)
 
 
 def window(run: Run, t0, t1):
