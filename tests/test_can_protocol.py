@@ -402,6 +402,7 @@ def _log_some(run_dir: Path) -> dict[str, list[can.Message]]:
     return written
 
 
+@pytest.mark.slow  # python-can's player and cantools' CLI as child processes
 def test_log_round_trip_player_and_cantools(tmp_path: Path):
     written = _log_some(tmp_path)
     for bus, frames in written.items():

@@ -35,6 +35,7 @@ def _dispatchers():
     return found
 
 
+@pytest.mark.slow  # a fresh interpreter, as a child process
 def test_kernels_exist_and_are_compiled_on_import():
     """In a fresh interpreter (in this one, an earlier test may have called a kernel)."""
     code = ("import json, tests.test_compiled_eagerly as t; "

@@ -22,7 +22,7 @@ from runs_helpers import (
     wait_running,
 )
 
-pytestmark = pytest.mark.timeout(240)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]  # launched runs
 IDEAL = ("--actuators", "ideal")
 
 CONTRACT = ("mission", "mode", "seed", "ok", "failure_reason", "sim_time_s", "wall_time_s", "rtf",

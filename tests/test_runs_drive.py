@@ -10,6 +10,7 @@ from runs_helpers import finish, launch, report, wait_running
 
 from mission.teleop import drive
 
+pytestmark = pytest.mark.slow  # launched runs
 IDEAL = ("--actuators", "ideal", "--no-dashboard")
 
 

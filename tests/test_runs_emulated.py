@@ -15,7 +15,7 @@ from runs_helpers import finish, launch, report, run_dir, wait_running
 from actuator_emulator.protocol.buses import open_run_bus
 from actuator_emulator.protocol.codec import BUS_NAMES
 
-pytestmark = pytest.mark.timeout(300)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]  # launched runs
 DBC = Path(__file__).resolve().parents[1] / "actuator_emulator" / "protocol" / "rollerwalk.dbc"
 
 
