@@ -19,8 +19,9 @@ One tick k, sim time t_k = k * tick_s:
 7. at k % period == 0 the planner plans from the loop's output of tick k; its plan is
    due at k + latency.
 
-A run whose generators are the launched nodes' (the default: :func:`node_rng` of the
-``plant`` and ``drives`` nodes) replays a launched lockstep run's ground truth.
+With the launched nodes' generators (the default: :func:`node_rng` of the ``plant``
+and ``drives`` nodes) a run draws the numbers a launched lockstep run draws, in its
+tick order, so that its ground truth follows the launched run's.
 Ground truth is for the caller (evaluation, tests, diagnosis): the mission's loop and
 planner only see what they see on the robot.
 """
