@@ -347,3 +347,15 @@ def test_parameter_records_check_positive_fields_with_the_one_rule(cls: Any, nam
     """Parameter records of every layer reject a negative field with the same message."""
     with pytest.raises(ConfigError, match=rf"^{owner}\.{name}=-7: must be a finite number >=? 0$"):
         cls(**{name: -7})
+
+
+def test_load_mission_sets_dotted_keys_to_yaml_values() -> None:
+    m = load_mission("stand", sets=("plant.start.x_m=1.5", "controller.type=wbc",
+                                    "plant.terrain=[{type: flat, friction: 0.5}]"))
+    assert m.plant.start.x_m == 1.5 and m.controller.type == "wbc"
+    assert m.plant.terrain[0].friction == 0.5
+    for bad, fragment in (("seed", "expected dotted.key=value"), ("=1", "expected dotted"),
+                          ("seed=[1", "not valid YAML"), ("seed.x=1", "seed is not a mapping"),
+                          ("plant.stat.x_m=1", r"plant\.stat: unknown key")):
+        with pytest.raises(ConfigError, match=fragment):
+            load_mission("stand", sets=(bad,))
