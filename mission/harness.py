@@ -300,8 +300,9 @@ class Trajectory:
     """Ground truth of the ticks run, one row per tick: at the end of tick k, i.e. at sim
     time ``t_s[k] + tick_s`` (``t_s``: the ticks' start times [s]). Positions (n, 3) W
     [m], quaternions (n, 4) wxyz, linear velocities (n, 3) W [m/s], angular velocities
-    (n, 3) B [rad/s], wheel contacts (n, 4). ``step_crossings``: each step up ahead of
-    the start, as report.json's ``step_crossings`` (robot_sim.step_crossing)."""
+    (n, 3) B [rad/s], wheel contacts (n, 4), ``fallen`` (n,): a fall at the row's
+    instant. ``step_crossings``: each step up ahead of the start, as report.json's
+    ``step_crossings`` (robot_sim.step_crossing)."""
 
     tick_s: float
     t_s: np.ndarray
