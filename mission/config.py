@@ -7,6 +7,7 @@ the README for the format. Built-in missions live in ``mission/missions``.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -21,7 +22,7 @@ from planner.mpc.params import MpcParams
 from planner.step_reflex import StepReflexParams
 from robot_sim.config import PlantConfig
 from rwlink.clock import Mode
-from rwlink.config import from_dict, to_dict
+from rwlink.config import from_dict, positive_fields, to_dict
 from rwlink.errors import ConfigError
 
 Actuators = Literal["emulated", "ideal"]
@@ -51,8 +52,7 @@ class ControllerConfig:
     def __post_init__(self) -> None:
         if not 1 <= self.state_every_ticks <= 400:
             raise ConfigError(f"state_every_ticks={self.state_every_ticks}: must lie in [1, 400]")
-        if not self.teleop_timeout_s > 0:
-            raise ConfigError(f"teleop_timeout_s={self.teleop_timeout_s}: must be > 0")
+        positive_fields(self, "teleop_timeout_s")
 
 
 @dataclass(frozen=True)
@@ -114,8 +114,8 @@ class SupervisionConfig:
     def __post_init__(self) -> None:
         if not 0.1 <= self.stale_after_s <= 10.0:
             raise ConfigError(f"stale_after_s={self.stale_after_s} must lie in [0.1, 10] s")
-        if self.startup_timeout_s <= 0 or self.max_restarts < 0:
-            raise ConfigError("startup_timeout_s must be > 0 and max_restarts >= 0")
+        positive_fields(self, "startup_timeout_s")
+        positive_fields(self, "max_restarts", allow_zero=True)
 
 
 @dataclass(frozen=True)
@@ -181,8 +181,7 @@ class MissionConfig:
             raise ConfigError(f"name={self.name!r}: use letters, digits, '_' and '-'")
         if not 0.0 < self.duration_s <= 3600.0:
             raise ConfigError(f"duration_s={self.duration_s} must lie in (0, 3600] s")
-        if self.rtf_target <= 0:
-            raise ConfigError(f"rtf_target={self.rtf_target} must be > 0")
+        positive_fields(self, "rtf_target")
         if not 0 <= self.idle_participants <= 32:
             raise ConfigError(f"idle_participants={self.idle_participants} must lie in [0, 32]")
         if not 0.0 <= self.idle_work_ms <= 100.0:
@@ -211,8 +210,13 @@ def builtin_missions() -> dict[str, Path]:
     return {Path(str(p)).stem: Path(str(p)) for p in root.iterdir() if str(p).endswith(".yaml")}
 
 
-def load_mission(name_or_path: str, **overrides: Any) -> MissionConfig:
-    """Load, override (CLI options; None means keep) and validate a mission."""
+def load_mission(name_or_path: str | Path, sets: Sequence[str] = (), **overrides: Any) -> MissionConfig:
+    """Load, override (CLI options; None means keep) and validate a mission.
+
+    ``sets``: dotted keys of the file set to a YAML value, applied after ``overrides``,
+    e.g. ``"planner.mpc.swing_apex_m=0.1"`` or ``"plant.terrain=[{type: flat}]"``.
+    """
+    name_or_path = str(name_or_path)
     missions = builtin_missions()
     path = Path(name_or_path)
     if name_or_path in missions:
@@ -231,10 +235,30 @@ def load_mission(name_or_path: str, **overrides: Any) -> MissionConfig:
     for k, v in overrides.items():
         if v is not None:
             data[k] = v
+    for item in sets:
+        _set_dotted(data, item)
     try:
         return from_dict(MissionConfig, data, "$")
     except ConfigError as e:
         raise ConfigError(f"{path}: {e}") from None
+
+
+def _set_dotted(data: dict[str, Any], item: str) -> None:
+    """``"a.b.c=value"``: data["a"]["b"]["c"] = the YAML value (missing levels created)."""
+    key, sep, text = item.partition("=")
+    if not sep or not key.strip():
+        raise ConfigError(f"set {item!r}: expected dotted.key=value")
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise ConfigError(f"set {item!r}: the value is not valid YAML: {e}") from None
+    *path, last = key.strip().split(".")
+    node = data
+    for i, p in enumerate(path):
+        node = node.setdefault(p, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"set {item!r}: {'.'.join(path[:i + 1])} is not a mapping")
+    node[last] = value
 
 
 def replace(cfg: MissionConfig, **changes: Any) -> MissionConfig:
