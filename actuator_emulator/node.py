@@ -38,7 +38,7 @@ from actuator_emulator.protocol.busload import frame_time_s
 from actuator_emulator.protocol.canlog import CanRunLog
 from actuator_emulator.protocol.codec import BUS_NAMES, CanCodec, FrameKind
 from actuator_emulator.protocol.multiplex import Multiplexer
-from robot_sim.description import load_description
+from robot_model.robot import load_description
 from rwlink.keys import key
 from rwlink.messages import JointCommand, JointState
 from rwlink.node_context import NodeContext

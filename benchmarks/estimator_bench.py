@@ -15,8 +15,8 @@ def bench(steps: int = 2000, seed: int = 0) -> dict:
     """Returns {"steps", "update_ms_p50", "update_ms_p99", "update_ms_max"}."""
     from controller.impedance import ImpedanceController, ImpedanceGains
     from estimator import StateEstimator
+    from robot_model.robot import load_description
     from robot_sim.config import PlantConfig
-    from robot_sim.description import load_description
     from robot_sim.plant import JointTargets, Plant
 
     desc = load_description()

@@ -20,13 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from robot_sim.description import (
-    LEGS,
-    RobotDescription,
-    pin_model,
-    wheel_contact_from_pose,
-    wheel_site_name,
-)
+from robot_model import LEGS, wheel_contact_from_pose, wheel_site_name
+from robot_model.robot import RobotDescription, pin_model
 from rwlink.errors import ConfigError
 
 N = 16

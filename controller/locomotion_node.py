@@ -35,7 +35,7 @@ from controller.loop_shell import (
     core_from_mission,
     state_message,
 )
-from robot_sim.description import load_description
+from robot_model.robot import load_description
 from rwlink.keys import key
 from rwlink.messages import ImuSample
 from rwlink.node_context import NodeContext

@@ -15,7 +15,7 @@ from typing import Any
 
 from controller.locomotion_core import LocomotionCore, LocomotionOutput, StartPose2D
 from mission.config import ControllerConfig
-from robot_sim.description import load_description
+from robot_model.robot import load_description
 from rwlink.config import from_dict
 from rwlink.keys import key
 from rwlink.messages import LocomotionState, MpcPlanMsg, VelocityCommand

@@ -26,7 +26,8 @@ import pinocchio as pin
 
 from controller.wbc.references import PlanState, WbcReference, quat_xyzw_from_matrix  # noqa: F401
 from planner.mpc import MpcPlan, sample_plan
-from robot_sim.description import RobotDescription, wheel_contact_point, wheel_site_name
+from robot_model import wheel_contact_point, wheel_site_name
+from robot_model.robot import RobotDescription
 
 
 class PlanTracker:

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_sim.description import RobotDescription, load_description, pin_model
+from robot_model.robot import RobotDescription, load_description, pin_model
 
 from . import so3
 from .contact import ContactDetector, SlipDetector

@@ -30,7 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from robot_sim.description import LEGS, RobotDescription, wheel_site_name
+from robot_model import LEGS, wheel_site_name
+from robot_model.robot import RobotDescription
 
 N_JOINTS = 16
 _ONES3 = np.ones(3)

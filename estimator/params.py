@@ -2,7 +2,7 @@
 
 Noise values are continuous-time densities; the filter discretizes them with the tick
 ``dt`` (variance ``sigma**2 * dt`` per step for a random walk driven by white noise).
-IMU densities default to the plant's :class:`~robot_sim.sensors.ImuParams` (the Xsens
+IMU densities default to the IMU's datasheet record :class:`~robot_model.imu.ImuParams` (the Xsens
 MTi-100 class datasheet values) times an inflation factor: the filter's linearization,
 the rigid-body assumption and the 400 Hz Euler integration add error the datasheet does
 not know about. Use :meth:`EstimatorParams.from_imu` to derive them from another IMU
@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from robot_sim.sensors import ImuParams
+from robot_model.imu import ImuParams
 from rwlink.errors import ConfigError
 
 G_MPS2 = 9.81

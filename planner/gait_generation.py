@@ -458,7 +458,7 @@ def nominal_offsets_from_description(desc=None) -> np.ndarray:
     """(4, 2) stance contact points relative to the base [m] (level base, yaw 0)."""
     import pinocchio as pin
 
-    from robot_sim.description import load_description, pin_model, wheel_contacts_pin
+    from robot_model.robot import load_description, pin_model, wheel_contacts_pin
 
     desc = desc if desc is not None else load_description()
     model = pin_model(desc.wheel)
@@ -489,7 +489,8 @@ def derive_leg_reach(desc=None, knee_margin_rad: float = KNEE_MARGIN_RAD, step_m
     """
     import pinocchio as pin
 
-    from robot_sim.description import load_description, pin_model, wheel_contact_from_pose
+    from robot_model import wheel_contact_from_pose
+    from robot_model.robot import load_description, pin_model
 
     desc = desc if desc is not None else load_description()
     model = pin_model(desc.wheel)

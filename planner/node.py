@@ -25,8 +25,8 @@ from planner.mpc import WholeBodyMpc, reference_from_command
 from planner.mpc.plan import OK_STATUSES
 from planner.plan_message import to_message
 from planner.step_reflex import StepReflex
-from robot_sim.description import load_description, pin_model, rot_from_wxyz
-from robot_sim.description.conventions import rot_from_q_pin
+from robot_model.conventions import rot_from_q_pin, rot_from_wxyz
+from robot_model.robot import load_description, pin_model
 from rwlink.clock import Schedule
 from rwlink.config import from_dict
 from rwlink.keys import key
@@ -192,7 +192,7 @@ class GeneratedContacts:
 
     def __init__(self, desc) -> None:  # noqa: ANN001
         from planner.gait_generation import GaitGenerator
-        from robot_sim.description import pin_model
+        from robot_model.robot import pin_model
 
         self.desc = desc
         self.gen = GaitGenerator()
@@ -203,7 +203,7 @@ class GeneratedContacts:
                  dt_s: float) -> np.ndarray:
         import pinocchio as pin
 
-        from robot_sim.description import wheel_contacts_pin
+        from robot_model.robot import wheel_contacts_pin
 
         pin.framesForwardKinematics(self.model, self.data, q)
         R = rot_from_q_pin(q)

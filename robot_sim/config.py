@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from robot_sim.sensors import EncoderParams, ImuParams
+from robot_model.imu import ImuParams
+from robot_sim.sensors import EncoderParams
 from robot_sim.terrain import Element, Flat, terrain_from_config
 from rwlink.errors import ConfigError
 

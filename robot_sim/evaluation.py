@@ -18,9 +18,9 @@ import numpy as np
 
 from estimator.accuracy import accuracy
 from planner.mpc.plan import OK_STATUSES
+from robot_model.conventions import rot_from_wxyz
 from rwlink.messages import LocomotionState, MpcPlanMsg
 
-from .description import rot_from_wxyz
 from .gait_stats import GaitTally
 from .plant import Truth
 

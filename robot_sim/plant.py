@@ -16,15 +16,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from robot_model import JOINT_NAMES, LEGS, wheel_geom_name
+from robot_model.robot import load_description
 from robot_sim.config import PlantConfig
-from robot_sim.description import (
-    JOINT_NAMES,
-    LEGS,
-    build_mjspec,
-    load_description,
-    wheel_contacts_mj,
-    wheel_geom_name,
-)
+from robot_sim.description import build_mjspec, wheel_contacts_mj
 from robot_sim.joint_law import apply_joint_law
 from robot_sim.nan_guard import NanGuard
 from robot_sim.sensors import EncoderModel, ImuModel

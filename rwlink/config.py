@@ -117,6 +117,27 @@ def from_dict(cls: type[T], data: Any, path: str = "$") -> T:
         raise ConfigError(f"{path}: {e}") from None
 
 
+def non_negative(owner: str, field: str, value: Any) -> float:
+    """``value`` as a finite float >= 0, else :class:`ConfigError` naming ``owner.field``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{owner}.{field} must be a number, got {value!r}")
+    try:
+        out = float(value)
+    except OverflowError:  # an int beyond float range
+        out = math.inf
+    if not (math.isfinite(out) and out >= 0.0):
+        raise ConfigError(f"{owner}.{field} must be finite and >= 0, got {value!r}")
+    return out
+
+
+def positive(owner: str, field: str, value: Any) -> float:
+    """``value`` as a finite float > 0, else :class:`ConfigError` naming ``owner.field``."""
+    out = non_negative(owner, field, value)
+    if out == 0.0:
+        raise ConfigError(f"{owner}.{field} must be > 0, got {value!r}")
+    return out
+
+
 def to_dict(obj: Any) -> Any:
     """The inverse of from_dict for writing resolved configs (tuples become lists)."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):

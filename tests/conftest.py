@@ -46,7 +46,7 @@ def solved_plan():  # noqa: ANN201 - planner.mpc.MpcPlan
     from controller.gait import ContactScheduler, gait_by_name
     from controller.wbc import PlanState, VelocityCommand
     from planner.mpc import MpcParams, WholeBodyMpc, reference_from_command
-    from robot_sim.description import load_description
+    from robot_model.robot import load_description
 
     desc = load_description()
     mpc = WholeBodyMpc(MpcParams())

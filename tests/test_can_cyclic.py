@@ -15,7 +15,7 @@ from actuator_emulator.bus_core import BusEmulator
 from actuator_emulator.protocol import BUS_NAMES, CanCodec, EncodeError, FrameKind
 from actuator_emulator.protocol.cyclic import CyclicCodec
 from controller.drive_master import DriveMaster
-from robot_sim.description import load_description
+from robot_model.robot import load_description
 from robot_sim.sensors import EncoderModel, EncoderParams
 from rwlink.errors import DecodeError
 

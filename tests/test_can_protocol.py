@@ -87,7 +87,7 @@ def test_id_map_covers_4_buses_x_4_drives_without_collision():
             seen[key] = (kind, "")
     assert len(seen) == 4 * (3 + 4 * 4)
     assert CODEC.frame_ids == frozenset(i for _, i in seen)
-    from robot_sim.description.params import JOINT_NAMES
+    from robot_model.params import JOINT_NAMES
 
     for bus in BUS_NAMES:
         for drive in DRIVE_NAMES:

@@ -30,7 +30,8 @@ from mission.dashboard.terrain import elements_from_mission, terrain_shapes
 from mission.view import recording_path, viewer_command
 from planner.mpc.plan import STATUSES, MpcPlan
 from planner.plan_message import to_message
-from robot_sim.description import LEGS, load_description, pin_model, wheel_link_name
+from robot_model import LEGS, wheel_link_name
+from robot_model.robot import load_description, pin_model
 from rwlink.codec import encode
 from rwlink.keys import key, truth_key
 from rwlink.messages import (

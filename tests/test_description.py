@@ -11,26 +11,22 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from robot_sim.description import (
+from robot_model import (
     JOINT_NAMES,
     LEGS,
     WheelParams,
-    build_mjspec,
     find_anymal_urdf,
     find_inertia_defects,
     inertia_defect,
-    load_description,
     load_source_urdf,
-    mj_model,
-    pin_model,
     wheel_contact_point,
-    wheel_contacts_mj,
-    wheel_contacts_pin,
     wheel_geom_name,
     wheel_site_name,
 )
-from robot_sim.description import source as source_mod
-from robot_sim.description.pinocchio_model import joint_axis_local
+from robot_model import source as source_mod
+from robot_model.pinocchio_model import joint_axis_local
+from robot_model.robot import load_description, pin_model, wheel_contacts_pin
+from robot_sim.description import build_mjspec, mj_model, wheel_contacts_mj
 from rwlink.errors import ModelError
 
 log = logging.getLogger(__name__)

@@ -14,7 +14,7 @@ from actuator_emulator.bus_core import BusEmulator, DriveGroup
 from actuator_emulator.drives import DriveState, ErrorCode
 from actuator_emulator.protocol.codec import BUS_NAMES, CanCodec
 from controller.drive_master import DriveMaster
-from robot_sim.description import load_description
+from robot_model.robot import load_description
 
 CODEC = CanCodec()
 TICK = 0.0025

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from actuator_emulator.bus_core import BusEmulator, wrap_pi
 from actuator_emulator.protocol.codec import BUS_NAMES, CanCodec
 from controller.drive_master import DriveMaster
-from robot_sim.description import load_description
+from robot_model.robot import load_description
 
 CODEC = CanCodec()
 Z = np.zeros(16)

@@ -15,8 +15,8 @@ import pytest
 
 from controller.impedance import ImpedanceController, ImpedanceGains
 from estimator import EstimatorOutput, StateEstimator, accuracy
+from robot_model.robot import load_description
 from robot_sim.config import PlantConfig
-from robot_sim.description import load_description
 from robot_sim.plant import JointTargets, Plant, Truth
 from robot_sim.terrain import Flat, Mud
 

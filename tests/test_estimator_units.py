@@ -27,7 +27,7 @@ from estimator.terrain_plane import (
     control_frame,
     fit_plane,
 )
-from robot_sim.description import load_description, pin_model
+from robot_model.robot import load_description, pin_model
 from rwlink.errors import ConfigError
 
 DESC = load_description()

@@ -110,6 +110,6 @@ def test_gait_is_frozen() -> None:
 
 
 def test_leg_order_matches_robot_description() -> None:
-    from robot_sim.description.params import LEGS as DESCRIPTION_LEGS
+    from robot_model.params import LEGS as DESCRIPTION_LEGS
 
     assert LEGS == DESCRIPTION_LEGS

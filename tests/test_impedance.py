@@ -9,10 +9,12 @@ import pinocchio as pin
 import pytest
 
 from controller.impedance import G_MPS2, ImpedanceController, ImpedanceGains
+from robot_model import LEGS, wheel_contact_from_pose
+from robot_model.imu import ImuParams
+from robot_model.robot import load_description
 from robot_sim.config import PlantConfig
-from robot_sim.description import LEGS, load_description, wheel_contact_from_pose
 from robot_sim.plant import JointTargets, Plant
-from robot_sim.sensors import EncoderParams, ImuParams
+from robot_sim.sensors import EncoderParams
 from rwlink.errors import ConfigError
 
 

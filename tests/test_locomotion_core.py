@@ -12,8 +12,8 @@ from controller.command_profile import CommandProfile, Keyframe
 from controller.impedance import ImpedanceGains
 from controller.locomotion_core import LocomotionCore, LocomotionParams, pin_state
 from controller.wbc.references import WbcReference
+from robot_model.robot import load_description
 from robot_sim.config import PlantConfig
-from robot_sim.description import load_description
 from robot_sim.plant import JointTargets, Plant
 from rwlink.errors import ConfigError
 

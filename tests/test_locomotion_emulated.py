@@ -25,8 +25,8 @@ from emulated_harness import InProcessDrives
 
 from controller.locomotion_core import LocomotionCore
 from mission.config import load_mission
+from robot_model.robot import load_description
 from robot_sim.config import PlantConfig
-from robot_sim.description import load_description
 from robot_sim.plant import Plant
 
 pytestmark = pytest.mark.timeout(240)

@@ -12,20 +12,17 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from robot_sim.description import (
+from robot_model import (
     LEGS,
     T,
-    load_description,
-    mj_model,
-    pin_model,
     q_pin_from_mj,
     qpos_mj_from_pin,
     qvel_mj_from_pin,
     v_pin_from_mj,
-    wheel_contacts_mj,
-    wheel_contacts_pin,
     wheel_site_name,
 )
+from robot_model.robot import load_description, pin_model, wheel_contacts_pin
+from robot_sim.description import mj_model, wheel_contacts_mj
 
 RTOL = 1e-6
 N_CONFIGS = 25

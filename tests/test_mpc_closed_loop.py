@@ -31,8 +31,8 @@ from controller.plan_tracking import anchored_plan_frame
 from controller.wbc import VelocityCommand
 from planner.gait_generation import GaitGenerationParams, GaitGenerator, plan_frame_offsets
 from planner.mpc import MpcParams, WholeBodyMpc, predicted_com, reference_from_command
+from robot_model.robot import load_description
 from robot_sim.config import PlantConfig
-from robot_sim.description import load_description
 from robot_sim.plant import JointTargets, Plant
 
 #: Closed loops of 5-9 s sim at 400 Hz with an MPC at 50 Hz: up to ~90 s wall on a busy

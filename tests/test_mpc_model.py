@@ -77,7 +77,7 @@ def test_contact_point_matches_description(model):
     """The model's rim point equals robot_sim's wheel_contacts_pin at the stance."""
     import pinocchio as pin
 
-    from robot_sim.description import wheel_contacts_pin
+    from robot_model.robot import wheel_contacts_pin
 
     q = model.desc.q_stand_pin()
     data = model.pin.createData()

@@ -11,7 +11,7 @@ import pytest
 from controller.loop_shell import PlanInbox
 from mission.config import load_mission, replace
 from planner.plan_message import from_message, to_message
-from robot_sim.description import load_description
+from robot_model.robot import load_description
 from rwlink.codec import Codec, encode
 from rwlink.errors import ConfigError, DecodeError
 from rwlink.messages import LocomotionState, MpcPlanMsg

@@ -11,10 +11,13 @@ import numpy as np
 import pytest
 
 from controller.impedance import ImpedanceController, ImpedanceGains
+from robot_model import LEGS, wheel_site_name
+from robot_model.imu import ImuParams
+from robot_model.robot import load_description
 from robot_sim.config import PlantConfig, StartPose
-from robot_sim.description import LEGS, load_description, wheel_contacts_mj, wheel_site_name
+from robot_sim.description import wheel_contacts_mj
 from robot_sim.plant import DROP_CLEARANCE_M, JointTargets, Plant, tilt_rad
-from robot_sim.sensors import EncoderParams, ImuParams
+from robot_sim.sensors import EncoderParams
 from robot_sim.terrain import Flat, Incline, Mud, Step
 from rwlink.errors import ConfigError, SimulationError
 

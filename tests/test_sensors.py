@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from robot_sim.sensors import EncoderModel, EncoderParams, ImuModel, ImuParams
+from robot_model.imu import ImuParams
+from robot_sim.sensors import EncoderModel, EncoderParams, ImuModel
 from rwlink.errors import ConfigError
 
 DT = 1.0 / 400.0

@@ -27,8 +27,9 @@ from controller.wbc import (
     WholeBodyController,
     drive_reference,
 )
+from robot_model import q_pin_from_mj, v_pin_from_mj
+from robot_model.robot import load_description, pin_model
 from robot_sim.config import PlantConfig
-from robot_sim.description import load_description, pin_model, q_pin_from_mj, v_pin_from_mj
 from robot_sim.plant import JointTargets, Plant
 
 DT = 0.0025

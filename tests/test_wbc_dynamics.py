@@ -12,13 +12,8 @@ import pinocchio as pin
 import pytest
 
 from controller.wbc.dynamics import DynamicsModel
-from robot_sim.description import (
-    LEGS,
-    load_description,
-    pin_model,
-    wheel_contact_point,
-    wheel_site_name,
-)
+from robot_model import LEGS, wheel_contact_point, wheel_site_name
+from robot_model.robot import load_description, pin_model
 
 H = 1e-4
 TOL = 1e-5

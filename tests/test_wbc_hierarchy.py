@@ -24,7 +24,7 @@ from controller.wbc import (
     drive_reference,
 )
 from controller.wbc.tasks import NX, EqualityTask, InequalityTask, joint_torques
-from robot_sim.description import load_description, pin_model
+from robot_model.robot import load_description, pin_model
 
 TOL = 1e-6
 

@@ -16,7 +16,7 @@ from controller.wbc.dynamics import (
     contact_geometry,
     cross_rows,
 )
-from robot_sim.description import load_description, pin_model
+from robot_model.robot import load_description, pin_model
 
 
 def numpy_wheel_terms(c, R, J6, acc, v, axes_local, n, r):

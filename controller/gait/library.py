@@ -8,7 +8,7 @@ stride, so ``phase_offset[i]`` is the cycle phase of its lift-off and
 ``duty_factor[i]`` the fraction of the stride it spends in contact. Driving is
 the pattern with duty factor 1: no lift-off is ever scheduled (thesis, 3.4.1).
 
-Leg order everywhere: LF, RF, LH, RH (as ``robot_sim.description.LEGS``).
+Leg order everywhere: LF, RF, LH, RH (as ``robot_model.LEGS``).
 
 Stride durations are the time horizons ``t_f`` of Bjelonic (2021), Table 4.1,
 which chapter 4 sets to one stride. Duty factors and phase offsets are not

@@ -15,7 +15,7 @@ from typing import Literal
 
 import numpy as np
 
-from robot_sim.description import RobotDescription, load_description, pin_model
+from robot_model.robot import RobotDescription, load_description, pin_model
 
 from . import tasks as T
 from .dynamics import NV, Dynamics, DynamicsModel

@@ -38,7 +38,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from robot_sim.description import LEGS, RobotDescription, wheel_site_name
+from robot_model import LEGS, wheel_site_name
+from robot_model.robot import RobotDescription
 
 from . import kernels as K
 
@@ -161,7 +162,7 @@ class DynamicsModel:
     """Pinocchio model + data reused across steps; :meth:`compute` is the only entry.
 
     Args:
-        model: the Pinocchio model (``robot_sim.description.pin_model()``).
+        model: the Pinocchio model (``robot_model.robot.pin_model()``).
         desc: the robot description (wheel radius, wheel axes).
     """
 

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from robot_sim.description import RobotDescription, wheel_contacts_pin, wheel_site_name
+from robot_model import wheel_site_name
+from robot_model.robot import RobotDescription, wheel_contacts_pin
 
 
 def quat_xyzw_from_matrix(R: np.ndarray) -> np.ndarray:

@@ -1,6 +1,6 @@
 """The robot's visual meshes, loaded once, and their poses by Pinocchio forward kinematics.
 
-The wheeled URDF (``robot_sim.description``) names its visuals as
+The wheeled URDF (``robot_model``) names its visuals as
 ``package://example-robot-data/.../meshes/*.dae``; each is read with trimesh (pycollada
 backend), its texture sampled into vertex colours, and its vertices expressed in the frame
 of the *moving body* it rides on (the child link of one of the 17 joints: ``base``,
@@ -23,14 +23,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from robot_sim.description import (
-    LEGS,
-    find_anymal_urdf,
-    load_description,
-    pin_model,
-    wheel_contact_point,
-    wheel_link_name,
-)
+from robot_model import LEGS, find_anymal_urdf, wheel_contact_point, wheel_link_name
+from robot_model.robot import load_description, pin_model
 
 log = logging.getLogger(__name__)
 

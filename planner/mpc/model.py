@@ -37,7 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from robot_sim.description import RobotDescription, load_description, pin_model, wheel_site_name
+from robot_model import wheel_site_name
+from robot_model.robot import RobotDescription, load_description, pin_model
 from rwlink.errors import ModelError
 
 from .leg_chain import LegChain

@@ -34,10 +34,8 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from rwlink.errors import ModelError
-
-from .geometry import fmt, parse_origin
-from .params import (
+from robot_model.geometry import fmt, parse_origin
+from robot_model.params import (
     BASE_LINK,
     IMU_SITE,
     JOINT_NAMES,
@@ -47,7 +45,8 @@ from .params import (
     wheel_joint_name,
     wheel_site_name,
 )
-from .pinocchio_model import joint_axis_local
+from robot_model.pinocchio_model import joint_axis_local
+from rwlink.errors import ModelError
 
 log = logging.getLogger(__name__)
 

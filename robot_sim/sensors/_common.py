@@ -1,4 +1,4 @@
-"""Helpers shared by the sensor models (validation, generator snapshots)."""
+"""Helpers shared by the sensor models (argument checks, generator snapshots)."""
 
 from __future__ import annotations
 
@@ -7,28 +7,6 @@ import math
 from typing import Any
 
 import numpy as np
-
-from rwlink.errors import ConfigError
-
-
-def non_negative(owner: str, field: str, value: Any) -> float:
-    """``value`` as a finite float >= 0, else :class:`ConfigError` naming the field."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{owner}.{field} must be a number, got {value!r}")
-    try:
-        out = float(value)
-    except OverflowError:  # an int beyond float range
-        out = math.inf
-    if not (math.isfinite(out) and out >= 0.0):
-        raise ConfigError(f"{owner}.{field} must be finite and >= 0, got {value!r}")
-    return out
-
-
-def positive(owner: str, field: str, value: Any) -> float:
-    out = non_negative(owner, field, value)
-    if out == 0.0:
-        raise ConfigError(f"{owner}.{field} must be > 0, got {value!r}")
-    return out
 
 
 def vector(name: str, value: Any, shape: tuple[int, ...] | None = None) -> np.ndarray:

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rwlink.config import non_negative
+
 from . import _common as c
 
 
@@ -34,7 +36,7 @@ class EncoderParams:
     def __post_init__(self) -> None:
         for name in ("position_resolution_rad", "position_noise_std_rad",
                      "velocity_noise_std_radps"):
-            object.__setattr__(self, name, c.non_negative("encoder", name, getattr(self, name)))
+            object.__setattr__(self, name, non_negative("encoder", name, getattr(self, name)))
 
     @classmethod
     def ideal(cls) -> EncoderParams:

@@ -1,11 +1,12 @@
-"""The robot description record and the model factories (the public entry points).
+"""The robot description record and the Pinocchio model (the public entry points).
 
 Pipeline (one source feeds both libraries)::
 
     installed ANYmal C URDF --parse--> XML --fix_inertias--> --add_wheels--> wheeled URDF string
         wheeled URDF string --pin.buildModelFromXML + reorder--> Pinocchio model
-        Pinocchio model + URDF collisions --mjcf_from_pin--> MJCF --> MjSpec --> MjModel
 
+The plant's MuJoCo model is generated from this Pinocchio model and the same URDF by
+``robot_sim.description`` (the MJCF builder), which this package never imports.
 Everything is cached per :class:`WheelParams`; model factories return fresh copies.
 """
 
@@ -16,7 +17,6 @@ import logging
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 import pinocchio as pin
 
@@ -25,13 +25,6 @@ from rwlink.errors import ModelError
 from .contact import wheel_contact_from_pose
 from .conventions import qpos_mj_from_pin
 from .inertia_fix import InertiaFix, fix_inertias
-from .mjcf import (
-    DEFAULT_TIMESTEP_S,
-    compile_mjspec,
-    mjcf_from_pin,
-    mjspec_from_xml,
-    urdf_collisions,
-)
 from .params import DEFAULT_WHEEL, JOINT_NAMES, LEGS, WheelParams, wheel_site_name
 from .pinocchio_model import build_pin_model, joint_axis_local
 from .source import load_source_urdf
@@ -75,7 +68,6 @@ class RobotDescription:
             ``q_stand_joints`` with the base level.
         inertia_fixes: what :func:`fix_inertias` changed on the source description.
         urdf_xml: the fixed wheeled URDF (the one source of both models).
-        mjcf_xml: the generated MJCF (default timestep, with IMU sensors).
     """
 
     joint_names: tuple[str, ...]
@@ -93,7 +85,6 @@ class RobotDescription:
     stand_base_height_m: float
     inertia_fixes: tuple[InertiaFix, ...]
     urdf_xml: str
-    mjcf_xml: str
 
     def q_stand_pin(self) -> np.ndarray:
         """Pinocchio configuration (23,) of the nominal stance: base level at stand height."""
@@ -113,8 +104,6 @@ class _Built:
     urdf_xml: str
     fixes: tuple[InertiaFix, ...]
     pin_model: pin.Model
-    collisions: tuple
-    joint_child_link: dict
     axes: dict
 
 
@@ -124,51 +113,17 @@ def _build(wheel: WheelParams) -> _Built:
     fixes = fix_inertias(robot)
     axes = add_wheels(robot, wheel)
     urdf_xml = ET.tostring(robot, encoding="unicode")
-    model = build_pin_model(urdf_xml)
-    child = {j.get("name"): j.find("child").get("link") for j in robot.findall("joint")}
-    return _Built(urdf_xml, tuple(fixes), model, tuple(urdf_collisions(robot)), child, axes)
+    return _Built(urdf_xml, tuple(fixes), build_pin_model(urdf_xml), axes)
+
+
+def wheeled_urdf_xml(wheel: WheelParams = DEFAULT_WHEEL) -> str:
+    """The fixed, wheeled URDF (string) both models are built from."""
+    return _build(wheel).urdf_xml
 
 
 def pin_model(wheel: WheelParams = DEFAULT_WHEEL) -> pin.Model:
     """A fresh copy of the Pinocchio model (free-flyer root, nq 23, nv 22)."""
     return pin.Model(_build(wheel).pin_model)
-
-
-def mjcf_xml(
-    wheel: WheelParams = DEFAULT_WHEEL,
-    timestep_s: float = DEFAULT_TIMESTEP_S,
-    imu_sensors: bool = True,
-) -> str:
-    """The generated MJCF (robot only, no ground) as an XML string."""
-    b = _build(wheel)
-    return mjcf_from_pin(
-        b.pin_model, b.joint_child_link, list(b.collisions),
-        timestep_s=timestep_s, imu_sensors=imu_sensors,
-    )  # fmt: skip
-
-
-def build_mjspec(
-    wheel: WheelParams = DEFAULT_WHEEL,
-    timestep_s: float = DEFAULT_TIMESTEP_S,
-    imu_sensors: bool = True,
-) -> mujoco.MjSpec:
-    """Editable MuJoCo spec of the robot, no ground: the plant adds terrain (and more sensors).
-
-    Args:
-        wheel: wheel parameters.
-        timestep_s: MuJoCo timestep [s].
-        imu_sensors: include ``imu_acc`` (accelerometer) and ``imu_gyro`` on site ``imu``.
-    """
-    return mjspec_from_xml(mjcf_xml(wheel, timestep_s, imu_sensors))
-
-
-def mj_model(
-    wheel: WheelParams = DEFAULT_WHEEL,
-    timestep_s: float = DEFAULT_TIMESTEP_S,
-    imu_sensors: bool = True,
-) -> mujoco.MjModel:
-    """Compiled MuJoCo model of the robot alone (no ground), a fresh object per call."""
-    return compile_mjspec(build_mjspec(wheel, timestep_s, imu_sensors))
 
 
 def wheel_contacts_pin(
@@ -183,19 +138,6 @@ def wheel_contacts_pin(
         m = data.oMf[model.getFrameId(wheel_site_name(leg))]
         out[i] = wheel_contact_from_pose(
             m.translation, m.rotation, desc.wheel_axes_local[i], desc.wheel.radius_m, normal
-        )
-    return out
-
-
-def wheel_contacts_mj(
-    model: mujoco.MjModel, data: mujoco.MjData, desc: RobotDescription, normal=(0, 0, 1)
-) -> np.ndarray:
-    """Wheel contact points (4, 3) [m] in LEGS order from MuJoCo sites (after mj_kinematics)."""
-    out = np.empty((len(LEGS), 3))
-    for i, leg in enumerate(LEGS):
-        s = data.site(wheel_site_name(leg))
-        out[i] = wheel_contact_from_pose(
-            s.xpos, s.xmat.reshape(3, 3), desc.wheel_axes_local[i], desc.wheel.radius_m, normal
         )
     return out
 
@@ -258,7 +200,6 @@ def load_description(wheel: WheelParams = DEFAULT_WHEEL) -> RobotDescription:
         stand_base_height_m=height,
         inertia_fixes=b.fixes,
         urdf_xml=b.urdf_xml,
-        mjcf_xml=mjcf_xml(wheel),
     )
     log.info(
         "robot description: mass %.3f kg, stand height %.4f m, %d inertia fixes",
