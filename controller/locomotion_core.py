@@ -43,8 +43,8 @@ from controller.wbc.dynamics import cross_rows
 from controller.wbc.references import WbcReference
 from estimator import EstimatorOutput, StateEstimator
 from estimator.params import EstimatorParams
-from robot_model.conventions import rot_from_wxyz
 from robot_model.robot import RobotDescription, pin_model
+from robot_model.so3 import rot_from_wxyz
 from rwlink.errors import ConfigError
 
 #: WBC statuses whose torques may be sent (see WbcCommand): "infeasible" torques are

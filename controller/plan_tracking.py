@@ -24,10 +24,11 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 
-from controller.wbc.references import PlanState, WbcReference, quat_xyzw_from_matrix  # noqa: F401
+from controller.wbc.references import PlanState, WbcReference
 from planner.mpc import MpcPlan, sample_plan
 from robot_model import wheel_contact_point, wheel_site_name
 from robot_model.robot import RobotDescription
+from robot_model.so3 import rot_from_xyzw
 
 
 class PlanTracker:
@@ -91,7 +92,7 @@ class PlanTracker:
         s_next = sample_plan(plan, t_s - plan.t0_s + plan.dt_s)
         acc = (s_next.base_linvel_W - s.base_linvel_W) / plan.dt_s
         alpha = (s_next.base_angvel_W - s.base_angvel_W) / plan.dt_s
-        R = pin.Quaternion(s.base_quat_xyzw[3], *s.base_quat_xyzw[:3]).toRotationMatrix()
+        R = rot_from_xyzw(s.base_quat_xyzw, normalize=False)  # unit: sample_plan normalized it
         q = np.concatenate([s.base_pos_W, s.base_quat_xyzw, s.joint_pos])
         v = np.concatenate([R.T @ s.base_linvel_W, R.T @ s.base_angvel_W, s.joint_vel])
         m, d = self.model, self.data

@@ -26,7 +26,7 @@ from controller.stall import StallDetector, wheel_rolling_speed
 from controller.wbc import StanceGeometry
 from controller.wbc.references import WbcReference
 from estimator import EstimatorOutput
-from robot_model.conventions import rot_from_wxyz
+from robot_model.so3 import rot_from_wxyz
 
 if TYPE_CHECKING:
     from controller.locomotion_core import LocomotionParams

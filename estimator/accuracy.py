@@ -14,24 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def _rot_batch(q: np.ndarray) -> np.ndarray:
-    q = q / np.linalg.norm(q, axis=1, keepdims=True)
-    w, x, y, z = q.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], axis=1)
-
-
-def _log_batch(R: np.ndarray) -> np.ndarray:
-    c = np.clip(0.5 * (np.trace(R, axis1=1, axis2=2) - 1.0), -1.0, 1.0)
-    th = np.arccos(c)
-    v = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], -1)
-    s = np.sin(th)
-    scale = np.where(s > 1e-9, th / np.maximum(2.0 * s, 1e-300), 0.5)
-    return v * scale[:, None]
+from robot_model.so3 import log_batch, rot_from_wxyz_batch
 
 
 def accuracy(est_pos: np.ndarray, est_quat_wxyz: np.ndarray, est_vel: np.ndarray,
@@ -62,8 +45,8 @@ def accuracy(est_pos: np.ndarray, est_quat_wxyz: np.ndarray, est_vel: np.ndarray
     path = float(np.sum(np.linalg.norm(np.diff(tp, axis=0), axis=1)))
     e_p = ep - tp
     drift = float(np.linalg.norm(e_p[-1] - e_p[0]) / path * 100.0) if path > 1e-6 else float("nan")
-    Re, Rt = _rot_batch(eq), _rot_batch(tq)
-    err = _log_batch(Re @ np.transpose(Rt, (0, 2, 1)))
+    Re, Rt = rot_from_wxyz_batch(eq), rot_from_wxyz_batch(tq)
+    err = log_batch(Re @ np.transpose(Rt, (0, 2, 1)))
     rp = float(np.degrees(np.sqrt(np.mean(err[:, 0] ** 2 + err[:, 1] ** 2))))
     yaw_e = np.arctan2(Re[:, 1, 0], Re[:, 0, 0]) - np.arctan2(Rt[:, 1, 0], Rt[:, 0, 0])
     d_yaw = (yaw_e[-1] - yaw_e[0] + np.pi) % (2.0 * np.pi) - np.pi

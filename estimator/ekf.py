@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg.lapack import dposv
 
-from . import so3
+from robot_model import so3
 
 N_LEGS = 4
 DIM = 15 + 3 * N_LEGS  # 27

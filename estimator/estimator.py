@@ -26,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robot_model import so3
 from robot_model.robot import RobotDescription, load_description, pin_model
 
-from . import so3
 from .contact import ContactDetector, SlipDetector
 from .ekf import (
     BA_,

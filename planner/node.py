@@ -25,8 +25,9 @@ from planner.mpc import WholeBodyMpc, reference_from_command
 from planner.mpc.plan import OK_STATUSES
 from planner.plan_message import to_message
 from planner.step_reflex import StepReflex
-from robot_model.conventions import rot_from_q_pin, rot_from_wxyz
+from robot_model.conventions import rot_from_q_pin
 from robot_model.robot import load_description, pin_model
+from robot_model.so3 import rot_from_wxyz
 from rwlink.clock import Schedule
 from rwlink.config import from_dict
 from rwlink.keys import key

@@ -10,43 +10,26 @@ Pinocchio free-flyer: ``q = [p_W (3), quat_xyzw (4), joints]``,
 Hence ``v_mj = T(q) v_pin`` with ``T = blockdiag(R_WB, I_3, I_n)``; mass matrices and
 Jacobians convert as ``M_pin = T^T M_mj T``, ``J_pin = J_mj T``, generalized forces as
 ``tau_pin = T^T tau_mj``. Joint parts are identical in both (same order, same signs).
-Quaternions are normalized before use in rotations; their sign is kept.
+Quaternions are normalized before use in rotations; their sign is kept (rotations:
+:mod:`robot_model.so3`).
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-
-def _rot_from_wxyz(qw: float, qx: float, qy: float, qz: float) -> np.ndarray:
-    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)  # scalars: no numpy per call
-    w, x, y, z = qw / n, qx / n, qy / n, qz / n
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def rot_from_wxyz(quat_wxyz) -> np.ndarray:  # noqa: ANN001 - any 4-sequence
-    """Rotation (3, 3) of a quaternion wxyz (4,) (normalized first)."""
-    w, x, y, z = (float(c) for c in quat_wxyz)
-    return _rot_from_wxyz(w, x, y, z)
+from .so3 import rot_from_wxyz
 
 
 def rot_from_q_pin(q: np.ndarray) -> np.ndarray:
     """Base orientation R_WB (3, 3) from a Pinocchio configuration (nq,) (quat xyzw at 3:7)."""
     x, y, z, w = q[3:7]
-    return _rot_from_wxyz(w, x, y, z)
+    return rot_from_wxyz((w, x, y, z))
 
 
 def rot_from_qpos_mj(qpos: np.ndarray) -> np.ndarray:
     """Base orientation R_WB (3, 3) from a MuJoCo qpos (nq,) (quat wxyz at 3:7)."""
-    return _rot_from_wxyz(*qpos[3:7])
+    return rot_from_wxyz(qpos[3:7])
 
 
 def q_pin_from_mj(qpos: np.ndarray) -> np.ndarray:

@@ -18,7 +18,7 @@ import numpy as np
 
 from estimator.accuracy import accuracy
 from planner.mpc.plan import OK_STATUSES
-from robot_model.conventions import rot_from_wxyz
+from robot_model.so3 import rot_from_wxyz, yaw_from_wxyz
 from rwlink.messages import LocomotionState, MpcPlanMsg
 
 from .gait_stats import GaitTally
@@ -26,11 +26,6 @@ from .plant import Truth
 
 #: Below this driven distance position drift is reported in m only, not in %.
 MIN_DRIFT_DISTANCE_M = 1.0
-
-
-def _yaw(w: float, x: float, y: float, z: float) -> float:
-    """Yaw [rad] of a unit quaternion (heading of the body x axis about world z)."""
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def _yaw_rate_W(quat_wxyz: np.ndarray, angvel_B: np.ndarray) -> float:
@@ -81,7 +76,7 @@ class LocomotionEvaluation:
         w = s - k
         d_plan = (1.0 - w) * com[k] + w * com[k + 1] - com[0]
         x, y, z, qw = msg.base_quat_xyzw[:4]
-        yaw_plan = _yaw(qw, x, y, z)
+        yaw_plan = yaw_from_wxyz(qw, x, y, z)
         start = int(round(msg.t0_s / tick_s))
         with self._lock:
             self.plans += 1
@@ -89,7 +84,7 @@ class LocomotionEvaluation:
             if at_start is None:  # started before the history kept: not scored
                 return
             c0, quat0 = at_start
-            dy = _yaw(*quat0) - yaw_plan
+            dy = yaw_from_wxyz(*quat0) - yaw_plan
             cy, sy = math.cos(dy), math.sin(dy)
             d = np.array([cy * d_plan[0] - sy * d_plan[1], sy * d_plan[0] + cy * d_plan[1],
                           d_plan[2]])

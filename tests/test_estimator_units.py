@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from estimator import EstimatorParams, StateEstimator, accuracy, so3
+from estimator import EstimatorParams, StateEstimator, accuracy
 from estimator.contact import ContactDetector
 from estimator.ekf import (
     DIM,
@@ -27,6 +27,7 @@ from estimator.terrain_plane import (
     control_frame,
     fit_plane,
 )
+from robot_model import so3
 from robot_model.robot import load_description, pin_model
 from rwlink.errors import ConfigError
 
@@ -128,7 +129,7 @@ def test_so3_round_trips() -> None:
         R = so3.exp(phi)
         np.testing.assert_allclose(so3.log(R), phi, atol=1e-9)
         q = so3.quat_wxyz_from_rot(R)
-        np.testing.assert_allclose(so3.rot_from_quat_wxyz(q), R, atol=1e-12)
+        np.testing.assert_allclose(so3.rot_from_wxyz(q), R, atol=1e-12)
         d = 1e-6 * rng.normal(size=3)
         np.testing.assert_allclose(so3.exp(phi + d),
                                    R @ so3.exp(so3.right_jacobian(phi) @ d), atol=1e-11)
@@ -298,7 +299,7 @@ def test_initialize_rest_pose_from_tilted_accel() -> None:
     R_true = so3.exp(np.array([0.05, -0.03, 0.0]))
     out = est.initialize(q, R_true.T @ np.array([0.0, 0.0, 9.81]), yaw_rad=0.4,
                          position_xy=(1.0, 2.0), ground_height_m=0.5)
-    R = so3.rot_from_quat_wxyz(out.base_quat_wxyz)
+    R = so3.rot_from_wxyz(out.base_quat_wxyz)
     np.testing.assert_allclose(R.T @ [0, 0, 1], R_true.T @ [0, 0, 1], atol=1e-12)
     assert so3.yaw_of(R) == pytest.approx(0.4, abs=1e-9)
     np.testing.assert_allclose(out.base_pos_m[:2], [1.0, 2.0])

@@ -16,12 +16,13 @@ from typing import Literal
 import numpy as np
 
 from robot_model.robot import RobotDescription, load_description, pin_model
+from robot_model.so3 import rot_from_xyzw
 
 from . import tasks as T
 from .dynamics import NV, Dynamics, DynamicsModel
 from .hierarchy import HierarchicalSolver, HierarchySolution, Level
 from .params import WbcParams
-from .references import WbcReference, matrix_from_quat_xyzw
+from .references import WbcReference
 
 log = logging.getLogger(__name__)
 
@@ -90,7 +91,7 @@ def build_levels(dyn: Dynamics, contact: np.ndarray, ref: WbcReference,
     """
     g = params.gains
     contact = np.asarray(contact, dtype=bool)
-    R_des = matrix_from_quat_xyzw(ref.base_quat_xyzw)
+    R_des = rot_from_xyzw(ref.base_quat_xyzw)
     p1_eq = [T.floating_base_eom(dyn), T.rolling_constraint(dyn, contact)]
     p2 = [T.base_motion(dyn, ref.base_pos_W, R_des, ref.base_linvel_W, ref.base_angvel_W,
                         ref.base_linacc_W, ref.base_angacc_W, g)]

@@ -16,18 +16,7 @@ import pinocchio as pin
 
 from robot_model import wheel_site_name
 from robot_model.robot import RobotDescription, wheel_contacts_pin
-
-
-def quat_xyzw_from_matrix(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (4,) xyzw of a rotation matrix (3, 3)."""
-    return pin.Quaternion(np.asarray(R, dtype=float)).coeffs().copy()
-
-
-def matrix_from_quat_xyzw(quat: np.ndarray) -> np.ndarray:
-    """Rotation matrix (3, 3) of a quaternion (4,) xyzw (normalised first)."""
-    x, y, z, w = np.asarray(quat, dtype=float).tolist()
-    s = math.sqrt(x * x + y * y + z * z + w * w)
-    return pin.Quaternion(w / s, x / s, y / s, z / s).toRotationMatrix()
+from robot_model.so3 import quat_xyzw_from_rot, rot_from_xyzw
 
 
 def _unit3(v: np.ndarray) -> tuple[float, float, float]:
@@ -128,7 +117,7 @@ class PlanState:
     @staticmethod
     def from_base(q: np.ndarray, base_height_m: float) -> PlanState:
         """Plan frame under the base pose of q (23,) (Pinocchio), at rest."""
-        R = matrix_from_quat_xyzw(q[3:7])
+        R = rot_from_xyzw(q[3:7])
         yaw = float(np.arctan2(R[1, 0], R[0, 0]))
         return PlanState(np.array([q[0], q[1], q[2] - base_height_m]), yaw)
 
@@ -186,7 +175,7 @@ def _reference(plan: PlanState, accel: float, yaw_accel: float, geometry: Stance
     a = r @ (Sa + Sw @ Sw).T
     a += acc
     p = r + base
-    return WbcReference(base, quat_xyzw_from_matrix(R), vel, omega, acc, alpha,
+    return WbcReference(base, quat_xyzw_from_rot(R), vel, omega, acc, alpha,
                         p[:4], v[:4], a[:4], p[4:], v[4:], a[4:])
 
 
@@ -228,7 +217,5 @@ __all__ = [
     "WbcReference",
     "drive_reference",
     "hold_reference",
-    "matrix_from_quat_xyzw",
     "plan_rotation",
-    "quat_xyzw_from_matrix",
 ]

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from robot_model.conventions import rot_from_wxyz
+from robot_model.so3 import rot_from_wxyz
 from robot_sim.terrain import Element, terrain_from_config
 
 TERRAIN_ROOT = "world/terrain"

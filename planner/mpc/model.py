@@ -39,6 +39,7 @@ import pinocchio as pin
 
 from robot_model import wheel_site_name
 from robot_model.robot import RobotDescription, load_description, pin_model
+from robot_model.so3 import rot_from_xyzw
 from rwlink.errors import ModelError
 
 from .leg_chain import LegChain
@@ -381,7 +382,7 @@ class KinodynamicModel:
     def state_from_pin(self, q: np.ndarray, v: np.ndarray, yaw_hint_rad: float | None = None) -> np.ndarray:
         """MPC state (24,) of a Pinocchio configuration q (23,) and velocity v (22,)
         (v = [v_B, omega_B, joints], base-frame twist of the base origin)."""
-        R = pin.Quaternion(np.asarray(q[3:7], dtype=float) / np.linalg.norm(q[3:7])).toRotationMatrix()
+        R = rot_from_xyzw(q[3:7])
         hint = float(np.arctan2(R[1, 0], R[0, 0])) if yaw_hint_rad is None else yaw_hint_rad
         x = np.empty(NX)
         x[TH] = euler_from_matrix(R, hint)

@@ -13,7 +13,7 @@ from typing import Literal
 
 import numpy as np
 
-from controller.wbc.references import quat_xyzw_from_matrix
+from robot_model.so3 import quat_xyzw_from_rot
 
 from .cost import input_reference
 from .model import (
@@ -112,7 +112,7 @@ def make_plan(model: KinodynamicModel, t0_s: float, dt_s: float, x: np.ndarray, 
     omega_W = np.einsum("kij,kj->ki", R, x[:, OMG])
     base_pos = x[:, POS] - off_W
     base_vel = x[:, VEL] - cross(omega_W, off_W)
-    quats = np.array([quat_xyzw_from_matrix(Rk) for Rk in R])
+    quats = np.array([quat_xyzw_from_rot(Rk) for Rk in R])
     # contact point velocities and the wheel rates that roll without slip
     xk = x[:-1]
     kin = model.leg_kinematics(xk[:, QJ], node_normal_B(xk, n))

@@ -46,6 +46,7 @@ from robot_model.params import (
     wheel_site_name,
 )
 from robot_model.pinocchio_model import joint_axis_local
+from robot_model.so3 import normalized_xyzw, quat_xyzw_from_rot
 from rwlink.errors import ModelError
 
 log = logging.getLogger(__name__)
@@ -104,8 +105,8 @@ def urdf_collisions(robot: ET.Element) -> list[Collision]:
 
 
 def _quat_wxyz(rot: np.ndarray) -> np.ndarray:
-    q = pin.Quaternion(rot).normalized()
-    return np.array([q.w, q.x, q.y, q.z])
+    x, y, z, w = normalized_xyzw(quat_xyzw_from_rot(rot))
+    return np.array([w, x, y, z])
 
 
 def mjcf_from_pin(
