@@ -237,6 +237,31 @@ def rot_from_wxyz_batch(q: np.ndarray) -> np.ndarray:
     ], -2)
 
 
+def quat_xyzw_from_rot_batch(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) x, y, z, w of rotation matrices (..., 3, 3) (w >= 0)."""
+    R = np.asarray(R, dtype=np.float64)
+    m00, m11, m22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]
+    q = np.empty(R.shape[:-2] + (4,))
+    # Shepperd: pick the largest of 4w^2, 4x^2, 4y^2, 4z^2 for stability
+    cand = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22,
+                     1 - m00 - m11 + m22], -1)
+    k = np.argmax(cand, axis=-1)
+    s = 2.0 * np.sqrt(np.maximum(np.take_along_axis(cand, k[..., None], -1)[..., 0], 1e-300))
+    r21_12 = R[..., 2, 1] - R[..., 1, 2]
+    r02_20 = R[..., 0, 2] - R[..., 2, 0]
+    r10_01 = R[..., 1, 0] - R[..., 0, 1]
+    r01_10 = R[..., 0, 1] + R[..., 1, 0]
+    r02_20p = R[..., 0, 2] + R[..., 2, 0]
+    r12_21 = R[..., 1, 2] + R[..., 2, 1]
+    w = np.select([k == 0, k == 1, k == 2, k == 3], [s / 4, r21_12 / s, r02_20 / s, r10_01 / s])
+    x = np.select([k == 0, k == 1, k == 2, k == 3], [r21_12 / s, s / 4, r01_10 / s, r02_20p / s])
+    y = np.select([k == 0, k == 1, k == 2, k == 3], [r02_20 / s, r01_10 / s, s / 4, r12_21 / s])
+    z = np.select([k == 0, k == 1, k == 2, k == 3], [r10_01 / s, r02_20p / s, r12_21 / s, s / 4])
+    q[..., 0], q[..., 1], q[..., 2], q[..., 3] = x, y, z, w
+    q *= np.where(q[..., 3:4] < 0, -1.0, 1.0)
+    return q
+
+
 def log_batch(R: np.ndarray) -> np.ndarray:
     """Rotation vectors (n, 3) [rad] of rotations (n, 3, 3) (angle in [0, pi]; near pi the
     axis is not recovered: for error figures, not for the filter)."""

@@ -23,7 +23,7 @@ from test_node_io import wait_for
 
 from mission.dashboard import core as c
 from mission.dashboard.blueprint import dashboard_blueprint
-from mission.dashboard.core import DashboardConfig, DashboardCore, matrix_to_quat_xyzw
+from mission.dashboard.core import DashboardConfig, DashboardCore
 from mission.dashboard.recording import close_recording, open_recording
 from mission.dashboard.robot_meshes import RobotPoser, load_robot_visual
 from mission.dashboard.terrain import elements_from_mission, terrain_shapes
@@ -32,6 +32,7 @@ from planner.mpc.plan import STATUSES, MpcPlan
 from planner.plan_message import to_message
 from robot_model import LEGS, wheel_link_name
 from robot_model.robot import load_description, pin_model
+from robot_model.so3 import quat_xyzw_from_rot_batch, rot_from_wxyz_batch
 from rwlink.codec import encode
 from rwlink.keys import key, truth_key
 from rwlink.messages import (
@@ -643,7 +644,7 @@ def test_fk_of_wheel_links_matches_pinocchio():
             M = data.oMf[model.getFrameId(wheel_link_name(leg), pin.BODY)]
             np.testing.assert_allclose(T[b], M.translation, atol=1e-9)
             np.testing.assert_allclose(R[b], M.rotation, atol=1e-9)
-            qx = matrix_to_quat_xyzw(R[b])
+            qx = quat_xyzw_from_rot_batch(R[b])
             ref = pin.Quaternion(M.rotation).coeffs()
             assert min(np.abs(qx - ref).max(), np.abs(qx + ref).max()) < 1e-9
 
@@ -652,8 +653,8 @@ def test_quaternion_conversion_round_trips():
     rng = np.random.default_rng(1)
     q = rng.normal(size=(200, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
-    R = c.quat_wxyz_to_matrix(q)
-    back = matrix_to_quat_xyzw(R)  # x, y, z, w
+    R = rot_from_wxyz_batch(q)
+    back = quat_xyzw_from_rot_batch(R)  # x, y, z, w
     ref = q[:, [1, 2, 3, 0]] * np.sign(q[:, :1])
     np.testing.assert_allclose(back, ref, atol=1e-9)
 

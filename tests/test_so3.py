@@ -90,6 +90,10 @@ def test_yaw_and_batches_agree_with_the_single_conversions():
         u = q[k] / np.linalg.norm(q[k])
         assert so3.yaw_from_wxyz(*u) == pytest.approx(so3.yaw_of(R), abs=1e-12)
     assert so3.rot_from_wxyz_batch(q.reshape(3, 100, 4)).shape == (3, 100, 3, 3)
+    qb = so3.quat_xyzw_from_rot_batch(Rb)  # unit, w >= 0: the input up to its sign and norm
+    u = q[:, [1, 2, 3, 0]] / np.linalg.norm(q, axis=1, keepdims=True)
+    assert np.all(qb[:, 3] >= 0.0)
+    np.testing.assert_allclose(qb, u * np.sign(u[:, 3:4]), atol=1e-14)
     phi = np.random.default_rng(6).normal(size=(200, 3))
     phi *= np.minimum(1.0, 3.0 / np.linalg.norm(phi, axis=1))[:, None]  # angles below pi
     R = np.array([so3.exp(p) for p in phi])

@@ -40,6 +40,7 @@ import rerun as rr
 
 from planner.mpc.plan import OK_STATUSES
 from planner.plan_message import from_message
+from robot_model.so3 import quat_xyzw_from_rot_batch, rot_from_wxyz_batch
 from robot_sim.terrain import Element, height_at
 from rwlink.messages import (
     BusDriveOutput,
@@ -213,43 +214,6 @@ class _States:
 
 def _time(t: Sequence[float] | np.ndarray) -> rr.TimeColumn:
     return rr.TimeColumn(TIMELINE, duration=np.asarray(t, dtype=np.float64))
-
-
-def quat_wxyz_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices (n, 3, 3) from quaternions (n, 4) w, x, y, z (normalized here)."""
-    q = np.asarray(q, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
-
-
-def matrix_to_quat_xyzw(R: np.ndarray) -> np.ndarray:
-    """Unit quaternions (..., 4) x, y, z, w of rotation matrices (..., 3, 3) (w >= 0)."""
-    R = np.asarray(R, dtype=np.float64)
-    m00, m11, m22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]
-    q = np.empty(R.shape[:-2] + (4,))
-    # Shepperd: pick the largest of 4w^2, 4x^2, 4y^2, 4z^2 for stability
-    cand = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22,
-                     1 - m00 - m11 + m22], -1)
-    k = np.argmax(cand, axis=-1)
-    s = 2.0 * np.sqrt(np.maximum(np.take_along_axis(cand, k[..., None], -1)[..., 0], 1e-300))
-    r21_12 = R[..., 2, 1] - R[..., 1, 2]
-    r02_20 = R[..., 0, 2] - R[..., 2, 0]
-    r10_01 = R[..., 1, 0] - R[..., 0, 1]
-    r01_10 = R[..., 0, 1] + R[..., 1, 0]
-    r02_20p = R[..., 0, 2] + R[..., 2, 0]
-    r12_21 = R[..., 1, 2] + R[..., 2, 1]
-    w = np.select([k == 0, k == 1, k == 2, k == 3], [s / 4, r21_12 / s, r02_20 / s, r10_01 / s])
-    x = np.select([k == 0, k == 1, k == 2, k == 3], [r21_12 / s, s / 4, r01_10 / s, r02_20p / s])
-    y = np.select([k == 0, k == 1, k == 2, k == 3], [r02_20 / s, r01_10 / s, s / 4, r12_21 / s])
-    z = np.select([k == 0, k == 1, k == 2, k == 3], [r10_01 / s, r02_20p / s, r12_21 / s, s / 4])
-    q[..., 0], q[..., 1], q[..., 2], q[..., 3] = x, y, z, w
-    q *= np.where(q[..., 3:4] < 0, -1.0, 1.0)
-    return q
 
 
 @dataclass
@@ -596,7 +560,7 @@ class DashboardCore:
         q = np.array([m.joint_pos_rad for m in ms])
         dq = np.array([m.joint_vel_radps for m in ms])
         tau = np.array([m.joint_tau_nm for m in ms])
-        R = quat_wxyz_to_matrix(quat)
+        R = rot_from_wxyz_batch(quat)
         yaw = np.arctan2(R[:, 1, 0], R[:, 0, 0])
         pitch = np.arcsin(np.clip(-R[:, 2, 0], -1.0, 1.0))
         roll = np.arctan2(R[:, 2, 1], R[:, 2, 2])
@@ -643,7 +607,7 @@ class DashboardCore:
         for s, m in enumerate(ms):
             T[s], Rb[s] = poser.poses(m.base_pos_m, m.base_quat_wxyz, m.joint_pos_rad)
             centers[s], axes[s], contacts[s] = poser.wheels()
-        Q = matrix_to_quat_xyzw(Rb)
+        Q = quat_xyzw_from_rot_batch(Rb)
         t = np.fromiter((m.sim_time_s for m in ms), float, k)
         idx = [_time(t)]
         rec = self.rec
@@ -673,7 +637,7 @@ class DashboardCore:
     def _flush_loco(self, ms: list[LocomotionState]) -> int:
         k = len(ms)
         t = np.fromiter((m.sim_time_s for m in ms), float, k)
-        R = quat_wxyz_to_matrix(np.array([m.est_quat_wxyz for m in ms]))
+        R = rot_from_wxyz_batch(np.array([m.est_quat_wxyz for m in ms]))
         vel = np.array([m.est_linvel_mps for m in ms])
         omega_b = np.array([m.est_angvel_radps for m in ms])
         ref_v = np.array([m.ref_linvel_mps for m in ms])
@@ -761,7 +725,7 @@ class DashboardCore:
         normal = np.array([m.terrain_normal for m in ms])
         normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
         if self._stance_B is not None:
-            feet = self._stance_points(pos, quat_wxyz_to_matrix(quat))  # (k, 4, 3)
+            feet = self._stance_points(pos, rot_from_wxyz_batch(quat))  # (k, 4, 3)
             force = np.array([m.contact_force_n for m in ms]).reshape(k, 4, 3)
             flags = np.array([m.contact for m in ms], dtype=bool)
             col = np.where(flags[..., None], np.array(_FORCE_RGBA), np.array(_IN_AIR_RGBA))
@@ -814,7 +778,7 @@ class DashboardCore:
         n = 2 * k
         if self._stance_B is not None:
             pos = np.array([p.base_pos_W[0] for p in plans])
-            R = quat_wxyz_to_matrix(np.array([p.base_quat_xyzw[0] for p in plans])[:, [3, 0, 1, 2]])
+            R = rot_from_wxyz_batch(np.array([p.base_quat_xyzw[0] for p in plans])[:, [3, 0, 1, 2]])
             feet = self._stance_points(pos, R)
             force = np.array([p.forces_W[0] for p in plans])  # (k, 4, 3)
             flags = np.array([p.contact[0] for p in plans], dtype=bool)
