@@ -12,10 +12,10 @@ import time
 
 import numpy as np
 
-from controller.gait import ContactScheduler, gait_by_name
-from controller.wbc.references import DriveLimits, PlanState, VelocityCommand, drive_reference
-from planner.mpc import MpcParams, WholeBodyMpc, predicted_com, reference_from_command
-from planner.mpc.cost import _NO_GEOMETRY
+from motion.gait import ContactScheduler, gait_by_name
+from motion.plan import predicted_com
+from motion.plan_frame import DriveLimits, PlanState, VelocityCommand, advance_plan
+from planner.mpc import MpcParams, WholeBodyMpc, reference_from_command
 from planner.mpc.qp_build import node_normal_B
 
 PERIOD_S = 0.02
@@ -52,7 +52,7 @@ def bench(steps: int = 200, warmup: int = 10, gait: str = "trot", speed_mps: flo
             pred_err.append(float(np.linalg.norm(predictions.pop(k - n_steps) - x[3:6])))
         # the plan's first input over the planner period, integrated by the MPC's own model
         x = m.step(x, plan.u[0], node_normal_B(x, up), PERIOD_S, p.integrator)[0]
-        plan_state, _ = drive_reference(plan_state, cmd, DriveLimits(), _NO_GEOMETRY, PERIOD_S, up)
+        plan_state = advance_plan(plan_state, cmd, DriveLimits(), PERIOD_S, up).plan
     arr = np.array(times)
     return {
         "scenario": f"{gait} {speed_mps} m/s, {steps} RTI steps at {1 / PERIOD_S:.0f} Hz",

@@ -19,8 +19,8 @@ import yaml
 
 from controller.loop_shell import core_from_mission, state_message
 from mission.config import builtin_missions
+from motion.plan_message import from_message, to_message
 from planner.node import PlannerCore
-from planner.plan_message import from_message, to_message
 from robot_sim.config import PlantConfig
 from robot_sim.plant import JointTargets, Plant
 from robot_sim.step_crossing import StepCrossings
@@ -57,7 +57,6 @@ def plant_rng(seed: int) -> np.random.Generator:
 
 def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
         can: bool = False) -> dict:
-    from controller.wbc import DriveLimits  # noqa: F401  (import order as in the nodes)
     from mission.config import ControllerConfig, PlannerConfig
 
     pcfg = from_dict(PlantConfig, mission.get("plant"), "$.plant")

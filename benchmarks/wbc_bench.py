@@ -19,16 +19,14 @@ from pathlib import Path
 import numpy as np
 
 from controller.wbc import (
-    DriveLimits,
-    PlanState,
     StanceGeometry,
-    VelocityCommand,
     WbcInput,
     WbcParams,
     WbcReference,
     WholeBodyController,
     drive_reference,
 )
+from motion.plan_frame import DriveLimits, PlanState, VelocityCommand
 from robot_model import q_pin_from_mj, v_pin_from_mj
 from robot_model.robot import load_description, pin_model
 from robot_sim.config import PlantConfig

@@ -25,24 +25,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.command_profile import CommandProfile
-from controller.gait import ContactScheduler, gait_by_name, swing_height
 from controller.impedance import ImpedanceController, ImpedanceGains
 from controller.stall import StallParams
 from controller.step_hold import StepHold
-from controller.wbc import (
-    DriveLimits,
-    PlanState,
-    StanceGeometry,
-    VelocityCommand,
-    WbcInput,
-    WbcParams,
-    WholeBodyController,
-    drive_reference,
-)
+from controller.wbc import StanceGeometry, WbcInput, WbcParams, WholeBodyController, drive_reference
 from controller.wbc.dynamics import cross_rows
 from controller.wbc.references import WbcReference
 from estimator import EstimatorOutput, StateEstimator
 from estimator.params import EstimatorParams
+from motion.gait import ContactScheduler, gait_by_name, swing_height
+from motion.plan_frame import DriveLimits, PlanState, VelocityCommand
 from robot_model.robot import RobotDescription, pin_model
 from robot_model.so3 import rot_from_wxyz
 from rwlink.errors import ConfigError
@@ -256,7 +248,7 @@ class LocomotionCore:
         """Ticks on which a grounded wheel was judged stalled (stall_brake)."""
         return self.step_hold.stalls
 
-    def use_plan(self, plan) -> None:  # noqa: ANN001 - planner.mpc.MpcPlan | None
+    def use_plan(self, plan) -> None:  # noqa: ANN001 - motion.plan.MpcPlan | None
         """The newest whole-body MPC plan (None: drive on the loop's own references)."""
         if plan is not None and self._tracker is None:
             from controller.plan_tracking import PlanTracker

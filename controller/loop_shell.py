@@ -115,7 +115,7 @@ class PlanInbox:
         self._by_due: dict[int, MpcPlanMsg] = {}
         self._newest: MpcPlanMsg | None = None
         self._states: dict[int, LocomotionState] = {}
-        self.current = None  # planner.mpc.MpcPlan in use
+        self.current = None  # motion.plan.MpcPlan in use
         self._current_due = -1
         self.received = 0
         self.waits = 0
@@ -165,7 +165,7 @@ class PlanInbox:
                 msg = self._newest
         if msg is not None and msg.due_tick != self._current_due and (
                 msg.due_tick <= tick or not self.lockstep):
-            from planner.plan_message import from_message
+            from motion.plan_message import from_message
 
             self.current = from_message(msg)
             self._current_due = msg.due_tick

@@ -24,8 +24,9 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 
-from controller.wbc.references import PlanState, WbcReference
-from planner.mpc import MpcPlan, sample_plan
+from controller.wbc.references import WbcReference
+from motion.plan import MpcPlan, sample_plan
+from motion.plan_frame import PlanState
 from robot_model import wheel_contact_point, wheel_site_name
 from robot_model.robot import RobotDescription
 from robot_model.so3 import rot_from_xyzw

@@ -84,7 +84,7 @@ class PlannerConfig:
         if not 1 <= self.latency_ticks <= 400:
             raise ConfigError(f"latency_ticks={self.latency_ticks}: must lie in [1, 400]")
         if self.gait != "generated":
-            from controller.gait import gait_by_name
+            from motion.gait import gait_by_name
 
             try:
                 gait_by_name(self.gait)

@@ -69,7 +69,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controller.gait import gait_by_name
+from motion.gait import gait_by_name
 from rwlink.errors import ConfigError
 
 LEGS: tuple[str, ...] = ("LF", "RF", "LH", "RH")

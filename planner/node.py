@@ -15,15 +15,15 @@ import time
 
 import numpy as np
 
-from controller.gait import ContactScheduler, gait_by_name, swing_height
 from controller.plan_tracking import PlanTracker, anchored_plan_frame
 from controller.stall import wheel_rolling_speed
-from controller.wbc import DriveLimits, PlanState, VelocityCommand
 from mission.config import ControllerConfig, PlannerConfig
+from motion.gait import ContactScheduler, gait_by_name, swing_height
+from motion.plan import OK_STATUSES
+from motion.plan_frame import DriveLimits, PlanState, VelocityCommand
+from motion.plan_message import to_message
 from planner.gait_generation import plan_frame_offsets
 from planner.mpc import WholeBodyMpc, reference_from_command
-from planner.mpc.plan import OK_STATUSES
-from planner.plan_message import to_message
 from planner.step_reflex import StepReflex
 from robot_model.conventions import rot_from_q_pin
 from robot_model.robot import load_description, pin_model
@@ -131,7 +131,7 @@ class PlannerCore:
         self._swing_error = np.where(swinging & np.isfinite(self._ground_h),
                                      np.maximum(want - (h - self._ground_h), 0.0), np.nan)
 
-    def plan(self, msg: LocomotionState):  # noqa: ANN201 - planner.mpc.MpcPlan
+    def plan(self, msg: LocomotionState):  # noqa: ANN201 - motion.plan.MpcPlan
         w, x, y, z = msg.est_quat_wxyz
         joints = np.asarray(msg.joint_pos_rad if msg.joint_pos_rad is not None
                             else self.desc.q_stand_joints)

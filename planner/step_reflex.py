@@ -35,8 +35,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controller.gait.library import Gait
 from controller.stall import StallDetector, StallParams
+from motion.gait.library import Gait
 from rwlink.errors import ConfigError
 
 

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from estimator.accuracy import accuracy
-from planner.mpc.plan import OK_STATUSES
+from motion.plan import OK_STATUSES
 from robot_model.so3 import rot_from_wxyz, yaw_from_wxyz
 from rwlink.messages import LocomotionState, MpcPlanMsg
 

@@ -261,7 +261,7 @@ class MpcPlanMsg(_Msg, tag="rw.MpcPlan/1"):
     x (n+1, 24), u (n, 24), contact (n, 4), forces_W (n, 4, 3) [N], base_pos_W (n+1, 3)
     [m], base_quat_xyzw (n+1, 4), base_linvel_W (n+1, 3) [m/s], base_angvel_W (n+1, 3)
     [rad/s], com_pos_W (n+1, 3) [m], joint_pos (n+1, 16) [rad], joint_vel (n, 16)
-    [rad/s], contact_vel_W (n, 4, 3) [m/s] (see planner.mpc.MpcPlan); swing_apex_m: the
+    [rad/s], contact_vel_W (n, 4, 3) [m/s] (see motion.plan.MpcPlan); swing_apex_m: the
     swing apex per leg [m] (4 values), or empty for the MPC's nominal apex.
     """
 

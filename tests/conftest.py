@@ -39,12 +39,12 @@ def no_leaks():
 
 
 @pytest.fixture(scope="session")
-def solved_plan():  # noqa: ANN201 - planner.mpc.MpcPlan
+def solved_plan():  # noqa: ANN201 - motion.plan.MpcPlan
     """One real MPC solve: hybrid trot at 1 m/s from the stand (t0 = 0 s)."""
     import numpy as np
 
-    from controller.gait import ContactScheduler, gait_by_name
-    from controller.wbc import PlanState, VelocityCommand
+    from motion.gait import ContactScheduler, gait_by_name
+    from motion.plan_frame import PlanState, VelocityCommand
     from planner.mpc import MpcParams, WholeBodyMpc, reference_from_command
     from robot_model.robot import load_description
 

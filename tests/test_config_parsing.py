@@ -268,8 +268,8 @@ def test_step_reflex_and_loop_stall_params_come_from_the_mission() -> None:
 
 
 def test_mpc_params_come_from_the_mission_and_reach_the_planner() -> None:
-    from controller.wbc import DriveLimits
     from mission.config import PlannerConfig
+    from motion.plan_frame import DriveLimits
     from planner.mpc import MpcParams
     from planner.node import PlannerCore
 

@@ -28,8 +28,8 @@ from mission.dashboard.recording import close_recording, open_recording
 from mission.dashboard.robot_meshes import RobotPoser, load_robot_visual
 from mission.dashboard.terrain import elements_from_mission, terrain_shapes
 from mission.view import recording_path, viewer_command
-from planner.mpc.plan import STATUSES, MpcPlan
-from planner.plan_message import to_message
+from motion.plan import STATUSES, MpcPlan
+from motion.plan_message import to_message
 from robot_model import LEGS, wheel_link_name
 from robot_model.robot import load_description, pin_model
 from robot_model.so3 import quat_xyzw_from_rot_batch, rot_from_wxyz_batch

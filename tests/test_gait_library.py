@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from controller.gait import GAIT_ALIASES, GAITS, LEGS, ContactScheduler, Gait, gait_by_name, gait_names
+from motion.gait import GAIT_ALIASES, GAITS, LEGS, ContactScheduler, Gait, gait_by_name, gait_names
 from rwlink.errors import ConfigError
 
 LF, RF, LH, RH = range(4)

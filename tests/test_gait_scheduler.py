@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from controller.gait import GAITS, ContactScheduler, Gait
+from motion.gait import GAITS, ContactScheduler, Gait
 from rwlink.errors import ConfigError
 
 LF, RF, LH, RH = range(4)

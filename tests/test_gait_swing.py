@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controller.gait import FootholdGains, hip_velocity_xy, raibert_foothold, swing_height
+from motion.gait import FootholdGains, hip_velocity_xy, raibert_foothold, swing_height
 from rwlink.errors import ConfigError
 
 T_SW = 0.4  # [s]

@@ -8,17 +8,16 @@ import dataclasses
 import numpy as np
 import pytest
 
-from controller.gait import ContactScheduler, gait_by_name, swing_height
-from controller.wbc.references import PlanState, VelocityCommand
+from motion.gait import ContactScheduler, gait_by_name, swing_height
+from motion.plan import predicted_com, sample_plan
+from motion.plan_frame import PlanState, VelocityCommand
 from planner.mpc import (
     MpcParams,
     SolverSettings,
     WholeBodyMpc,
     build_qp,
     linearize,
-    predicted_com,
     reference_from_command,
-    sample_plan,
     swing_normal_velocity,
 )
 from planner.mpc.cost import input_reference

@@ -10,7 +10,7 @@ import pytest
 
 from controller.loop_shell import PlanInbox
 from mission.config import load_mission, replace
-from planner.plan_message import from_message, to_message
+from motion.plan_message import from_message, to_message
 from robot_model.robot import load_description
 from rwlink.codec import Codec, encode
 from rwlink.errors import ConfigError, DecodeError

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from controller.gait import ContactScheduler, gait_by_name
+from motion.gait import ContactScheduler, gait_by_name
 from planner.step_reflex import StepReflex, StepReflexParams
 from rwlink.errors import ConfigError
 

@@ -17,16 +17,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from controller.wbc import (
-    DriveLimits,
-    PlanState,
-    StanceGeometry,
-    VelocityCommand,
-    WbcInput,
-    WbcParams,
-    WholeBodyController,
-    drive_reference,
-)
+from controller.wbc import StanceGeometry, WbcInput, WbcParams, WholeBodyController, drive_reference
+from motion.plan_frame import DriveLimits, PlanState, VelocityCommand
 from robot_model import q_pin_from_mj, v_pin_from_mj
 from robot_model.robot import load_description, pin_model
 from robot_sim.config import PlantConfig

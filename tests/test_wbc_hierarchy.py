@@ -12,18 +12,16 @@ import numpy as np
 import pytest
 
 from controller.wbc import (
-    DriveLimits,
     HierarchicalSolver,
     Level,
-    PlanState,
     StanceGeometry,
-    VelocityCommand,
     WbcInput,
     WbcParams,
     WholeBodyController,
     drive_reference,
 )
 from controller.wbc.tasks import NX, EqualityTask, InequalityTask, joint_torques
+from motion.plan_frame import DriveLimits, PlanState, VelocityCommand
 from robot_model.robot import load_description, pin_model
 
 TOL = 1e-6

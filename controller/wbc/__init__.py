@@ -2,9 +2,9 @@
 
 Public API: :class:`WholeBodyController` (``step(WbcInput) -> WbcCommand``),
 :class:`WbcParams`, :class:`WbcReference` and the driving reference generator
-(:func:`drive_reference`, :class:`PlanState`, :class:`VelocityCommand`,
-:class:`DriveLimits`, :class:`StanceGeometry`), the task builders (:mod:`.tasks`), the
-cascade solver (:class:`HierarchicalSolver`, :class:`Level`) and the rigid-body terms
+(:func:`drive_reference`, :class:`StanceGeometry`, on the plan frame of
+``motion.plan_frame``), the task builders (:mod:`.tasks`), the cascade solver
+(:class:`HierarchicalSolver`, :class:`Level`) and the rigid-body terms
 (:class:`DynamicsModel`).
 """
 
@@ -12,28 +12,17 @@ from .controller import WbcCommand, WbcInput, WholeBodyController, build_levels
 from .dynamics import Dynamics, DynamicsModel, WheelTerms
 from .hierarchy import HierarchicalSolver, HierarchySolution, Level
 from .params import JointGains, TaskGains, WbcParams
-from .references import (
-    DriveLimits,
-    PlanState,
-    StanceGeometry,
-    VelocityCommand,
-    WbcReference,
-    drive_reference,
-    hold_reference,
-)
+from .references import StanceGeometry, WbcReference, drive_reference, hold_reference
 
 __all__ = [
-    "DriveLimits",
     "Dynamics",
     "DynamicsModel",
     "HierarchicalSolver",
     "HierarchySolution",
     "JointGains",
     "Level",
-    "PlanState",
     "StanceGeometry",
     "TaskGains",
-    "VelocityCommand",
     "WbcCommand",
     "WbcInput",
     "WbcParams",

@@ -38,8 +38,8 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from planner.mpc.plan import OK_STATUSES
-from planner.plan_message import from_message
+from motion.plan import OK_STATUSES
+from motion.plan_message import from_message
 from robot_model.so3 import quat_xyzw_from_rot_batch, rot_from_wxyz_batch
 from robot_sim.terrain import Element, height_at
 from rwlink.messages import (

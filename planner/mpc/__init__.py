@@ -8,7 +8,8 @@ Public API:
 * :func:`reference_from_command`, :class:`TorsoReference` (``cost``).
 * :func:`linearize`, :func:`build_qp`, :class:`QpProblem` (``qp_build``; pure, no solver).
 * :class:`WholeBodyMpc`, :func:`solve_qp` (``sqp``).
-* :class:`MpcPlan`, :func:`predicted_com`, :func:`sample_plan`, :class:`PlanSample` (``plan``).
+* :func:`make_plan`, :func:`fallback_plan` (``plan``): the plan it hands out is
+  ``motion.plan.MpcPlan``.
 
 Pure library: no I/O, no wall clock; time is sim time passed in.
 """
@@ -17,21 +18,18 @@ from .constraints import contact_velocity, friction_pyramid, swing_normal_veloci
 from .cost import TorsoReference, input_reference, reference_from_command, weight_diagonals
 from .model import NU, NX, KinodynamicModel, LegKinematics, RobotConstants, euler_from_matrix, rot_zyx
 from .params import CostWeights, MpcParams, SolverSettings
-from .plan import STATUSES, MpcPlan, PlanSample, predicted_com, sample_plan
+from .plan import fallback_plan, make_plan
 from .qp_build import Linearization, QpProblem, build_qp, linearize
 from .sqp import QpSolution, WholeBodyMpc, solve_qp
 
 __all__ = [
     "NU",
     "NX",
-    "STATUSES",
     "CostWeights",
     "KinodynamicModel",
     "LegKinematics",
     "Linearization",
     "MpcParams",
-    "MpcPlan",
-    "PlanSample",
     "QpProblem",
     "QpSolution",
     "RobotConstants",
@@ -43,11 +41,11 @@ __all__ = [
     "euler_from_matrix",
     "friction_pyramid",
     "input_reference",
+    "fallback_plan",
     "linearize",
-    "predicted_com",
+    "make_plan",
     "reference_from_command",
     "rot_zyx",
-    "sample_plan",
     "solve_qp",
     "swing_normal_velocity",
     "weight_diagonals",

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.gait import swing_height
+from motion.gait import swing_height
 
 from .model import FRC, N_LEGS, NU, NX, OMG, QJ, TH, UJ, VEL, LegKinematics, cross, drot_zyx, rot_zyx, skew
 
@@ -112,7 +112,7 @@ def swing_normal_velocity(contact: np.ndarray, dt_s: float, nominal_swing_s: flo
 
     Each swing run of the (N, 4) bool contact sequence is timed from its own first and last
     interval; a run cut by the start (end) of the horizon is assumed to end (start) there
-    with ``nominal_swing_s`` duration. The profile (controller.gait.swing_height) is
+    with ``nominal_swing_s`` duration. The profile (motion.gait.swing_height) is
     sampled at the interval midpoint, so the midpoint-integrated height returns to zero
     at touch-down. ``apex_m`` [m] is one apex for all legs or one per leg (4,).
 

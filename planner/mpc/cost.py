@@ -1,7 +1,7 @@
 """Tracking cost of the MPC (thesis eq 5.3) and the torso reference it tracks.
 
 The reference torso trajectory is integrated from a velocity command (forward speed,
-yaw rate) with the WBC's plan-frame integrator (controller.wbc.references): the base
+yaw rate) with the loop's plan-frame integrator (motion.plan_frame): the base
 rides at the stance height along the terrain normal, level with the terrain plane.
 The remaining state (leg joints) is regularised to the nominal stance, joint velocities
 to zero and contact forces to the gravity-compensating share of each ground leg.
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.wbc.references import DriveLimits, PlanState, VelocityCommand, drive_reference, plan_rotation
+from motion.plan_frame import DriveLimits, PlanState, VelocityCommand, advance_plan, plan_rotation
 
 from .model import FRC, NU, NX, OMG, POS, QJ, TH, VEL, RobotConstants, euler_from_matrix
 from .params import CostWeights
@@ -51,27 +51,16 @@ def reference_from_command(plan: PlanState, cmd: VelocityCommand, const: RobotCo
     """Integrate the plan frame from ``plan`` under the rate-limited command over N intervals.
 
     Node 0 is ``plan`` itself; node k the plan after k steps of dt_s [s] (midpoint rule of
-    :func:`drive_reference`).
+    :func:`motion.plan_frame.advance_plan`).
     """
     n = np.asarray(normal_W, dtype=float)
     n = n / np.linalg.norm(n)
     xs = [_plan_to_state(plan, const, n)]
     p = plan
     for _ in range(n_intervals):
-        p, _ = drive_reference(p, cmd, limits, _NO_GEOMETRY, dt_s, n)
+        p = advance_plan(p, cmd, limits, dt_s, n).plan
         xs.append(_plan_to_state(p, const, n))
     return TorsoReference(float(t0_s), float(dt_s), np.array(xs))
-
-
-class _NoGeometry:
-    """drive_reference needs stance offsets only for the WBC's wheel references; ours are unused."""
-
-    contact_offsets_P = np.zeros((4, 3))
-    wheel_offsets_P = np.zeros((4, 3))
-    base_height_m = 0.0
-
-
-_NO_GEOMETRY = _NoGeometry()
 
 
 def weight_diagonals(w: CostWeights) -> tuple[np.ndarray, np.ndarray]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.mpc import MpcPlan
+from motion.plan import MpcPlan
 from rwlink.messages import MpcPlanMsg
 
 _SHAPES = {"x": (24,), "u": (24,), "contact": (4,), "forces_W": (4, 3), "base_pos_W": (3,),
