@@ -13,7 +13,8 @@ import numpy as np
 
 def bench(steps: int = 2000, seed: int = 0) -> dict:
     """Returns {"steps", "update_ms_p50", "update_ms_p99", "update_ms_max"}."""
-    from controller.impedance import ImpedanceController, ImpedanceGains
+    from controller.config import ImpedanceGains
+    from controller.impedance import ImpedanceController
     from estimator import StateEstimator
     from robot_model.robot import load_description
     from robot_sim.config import PlantConfig

@@ -15,7 +15,8 @@ import numpy as np
 from motion.gait import ContactScheduler, gait_by_name
 from motion.plan import predicted_com
 from motion.plan_frame import DriveLimits, PlanState, VelocityCommand, advance_plan
-from planner.mpc import MpcParams, WholeBodyMpc, reference_from_command
+from planner.config import MpcParams
+from planner.mpc import WholeBodyMpc, reference_from_command
 from planner.mpc.qp_build import node_normal_B
 
 PERIOD_S = 0.02

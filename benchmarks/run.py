@@ -77,7 +77,8 @@ def fresh_process(module: str) -> dict:
 
 
 def plant_speed(ticks: int = 2000) -> dict[str, float]:
-    from controller.impedance import ImpedanceController, ImpedanceGains
+    from controller.config import ImpedanceGains
+    from controller.impedance import ImpedanceController
     from robot_sim.config import PlantConfig
     from robot_sim.plant import JointTargets, Plant
 

@@ -57,7 +57,8 @@ def plant_rng(seed: int) -> np.random.Generator:
 
 def run(mission: dict, log_every_s: float = 0.0, until_s: float | None = None,
         can: bool = False) -> dict:
-    from mission.config import ControllerConfig, PlannerConfig
+    from controller.config import ControllerConfig
+    from planner.config import PlannerConfig
 
     pcfg = from_dict(PlantConfig, mission.get("plant"), "$.plant")
     plant = Plant(pcfg, plant_rng(int(mission.get("seed", 0))))

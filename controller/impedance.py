@@ -20,41 +20,12 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from controller.config import ImpedanceGains
 from robot_model import LEGS, wheel_contact_from_pose, wheel_site_name
 from robot_model.robot import RobotDescription, pin_model
-from rwlink.errors import ConfigError
 
 N = 16
 G_MPS2 = 9.81
-
-
-@dataclass(frozen=True)
-class ImpedanceGains:
-    """Joint gains (the low gains a torque-controlled robot uses for holding a posture).
-
-    kp_leg_nm_per_rad, kd_leg_nms_per_rad: HAA, HFE, KFE.
-    kp_wheel_nm_per_rad, kd_wheel_nms_per_rad: wheels hold the angle they had
-        when the controller started (a parking brake by impedance).
-    gravity_feedforward: add the static weight-carrying torque.
-    """
-
-    kp_leg_nm_per_rad: float = 200.0
-    kd_leg_nms_per_rad: float = 6.0
-    kp_wheel_nm_per_rad: float = 20.0
-    kd_wheel_nms_per_rad: float = 2.0
-    gravity_feedforward: bool = True
-
-    def __post_init__(self) -> None:
-        for name in ("kp_leg_nm_per_rad", "kd_leg_nms_per_rad", "kp_wheel_nm_per_rad",
-                     "kd_wheel_nms_per_rad"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"{name}={getattr(self, name)} must be >= 0")
-
-    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """kp, kd (16,) in joint order."""
-        kp = np.tile([self.kp_leg_nm_per_rad] * 3 + [self.kp_wheel_nm_per_rad], 4)
-        kd = np.tile([self.kd_leg_nms_per_rad] * 3 + [self.kd_wheel_nms_per_rad], 4)
-        return kp, kd
 
 
 @dataclass(frozen=True)

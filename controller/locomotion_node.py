@@ -33,6 +33,7 @@ from controller.loop_shell import (
     PlanInbox,
     TeleopInbox,
     core_from_mission,
+    plan_schedule,
     state_message,
 )
 from robot_model.robot import load_description
@@ -63,7 +64,7 @@ class LocomotionLoop:
         self.parts = CoreStats(self.core)
         self.teleop = TeleopInbox(io, ctx.run_id, self.cfg.teleop_timeout_s)
         self.publish_state = io.publisher("state")
-        self.plans = PlanInbox(io, ctx.run_id, ctx.mission, ctx.mode == "lockstep",
+        self.plans = PlanInbox(io, ctx.run_id, plan_schedule(ctx.params), ctx.mode == "lockstep",
                                self.publish_state)
         self.mux = Multiplexer(buses)
         io.subscribe(key(ctx.run_id, "world", "plant", "imu"), ImuSample, self.mux.post)

@@ -13,9 +13,10 @@ import threading
 import time
 from typing import Any
 
+from controller.config import ControllerConfig
 from controller.locomotion_core import LocomotionCore, LocomotionOutput, StartPose2D
-from mission.config import ControllerConfig
 from robot_model.robot import load_description
+from rwlink.clock import Schedule
 from rwlink.config import from_dict
 from rwlink.keys import key
 from rwlink.messages import LocomotionState, MpcPlanMsg, VelocityCommand
@@ -93,22 +94,29 @@ class CoreStats:
         return s
 
 
+def plan_schedule(params: dict[str, Any]) -> Schedule | None:
+    """When the planner plans and its plans fall due, from the loop node's launch
+    parameters (``plan_schedule``: the launch description gives the planner's schedule
+    when the mission enables it); None: no planner."""
+    value = params.get("plan_schedule")
+    return None if value is None else from_dict(Schedule, value, "$.params.plan_schedule")
+
+
 class PlanInbox:
     """The planner's plans by due tick, for the loop.
 
     Lockstep: at a tick where a plan falls due (``(k - latency) % period == 0``) the loop
     waits for exactly that plan, re-publishing the state it is computed from while it
     waits (so a restarted planner catches up), which keeps runs reproducible.
-    Realtime: the newest plan that has arrived, never waiting.
+    Realtime: the newest plan that has arrived, never waiting. ``schedule``: the
+    planner's (:func:`plan_schedule`); None: no planner, no plans.
     """
 
-    def __init__(self, io: NodeIO, run_id: str, mission: dict[str, Any], lockstep: bool,
+    def __init__(self, io: NodeIO, run_id: str, schedule: Schedule | None, lockstep: bool,
                  publish_state) -> None:  # noqa: ANN001
-        from mission.config import PlannerConfig
-
-        cfg = from_dict(PlannerConfig, mission.get("planner"), "$.planner")
-        self.enabled = cfg.enabled
-        self.period, self.latency = cfg.period_ticks, cfg.latency_ticks
+        self.enabled = schedule is not None
+        s = schedule or Schedule()
+        self.period, self.latency = s.period_ticks, s.latency_ticks
         self.lockstep = lockstep
         self.publish_state = publish_state
         self._cond = threading.Condition()

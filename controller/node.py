@@ -15,6 +15,7 @@ from controller.loop_shell import (
     PlanInbox,
     TeleopInbox,
     core_from_mission,
+    plan_schedule,
     state_message,
 )
 from rwlink.keys import key
@@ -33,7 +34,8 @@ def run(ctx: NodeContext) -> None:
     with NodeIO(ctx.zenoh, ctx.run_id, ctx.host, ctx.node) as io:
         teleop = TeleopInbox(io, ctx.run_id, cfg.teleop_timeout_s)
         publish_state = io.publisher("state")
-        plans = PlanInbox(io, ctx.run_id, ctx.mission, ctx.mode == "lockstep", publish_state)
+        plans = PlanInbox(io, ctx.run_id, plan_schedule(ctx.params), ctx.mode == "lockstep",
+                          publish_state)
 
         def step(msg: SensorFrame, due_tick: int) -> JointCommand:
             core.use_plan(plans.plan_for(

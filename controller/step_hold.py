@@ -29,7 +29,7 @@ from estimator import EstimatorOutput
 from robot_model.so3 import rot_from_wxyz
 
 if TYPE_CHECKING:
-    from controller.locomotion_core import LocomotionParams
+    from controller.config import LocomotionParams
     from controller.plan_tracking import PlanTracker
 
 

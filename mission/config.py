@@ -2,6 +2,9 @@
 
 A mission file is YAML; every key is checked before any process starts. See
 the README for the format. Built-in missions live in ``mission/missions``.
+Each node's section is that node's own config type (``robot_sim.config.PlantConfig``,
+``controller.config.ControllerConfig``, ``planner.config.PlannerConfig``): parsing a
+mission loads none of the nodes (no WBC, MPC, Pinocchio or MuJoCo).
 """
 
 from __future__ import annotations
@@ -14,82 +17,14 @@ from typing import Any, Literal
 
 import yaml
 
-from controller.command_profile import CommandProfile
-from controller.impedance import ImpedanceGains
-from controller.locomotion_core import LocomotionParams
-from planner.mpc.params import MpcParams
-from planner.step_reflex import StepReflexParams
+from controller.config import ControllerConfig
+from planner.config import PlannerConfig
 from robot_sim.config import PlantConfig
 from rwlink.clock import Mode
 from rwlink.config import from_dict, to_dict
 from rwlink.errors import ConfigError
 
 Actuators = Literal["emulated", "ideal"]
-
-
-@dataclass(frozen=True)
-class ControllerConfig:
-    """The locomotion loop on the LPC: EKF + controller.
-
-    type: ``impedance`` (joint impedance hold throughout) or ``wbc`` (the whole-body
-    controller after a short impedance stand). gains: the impedance hold's gains (also
-    the WBC's safe fallback). locomotion: stand time, gait, command rate limits.
-    command: the scripted velocity command (keyframes); a live teleop command
-    overrides it while fresh (``teleop_timeout_s``, wall time). state_every_ticks:
-    how often the loop publishes its LocomotionState (evaluation, dashboard).
-    """
-
-    type: Literal["impedance", "wbc"] = "impedance"
-    period_ticks: int = 1
-    latency_ticks: int = 1
-    gains: ImpedanceGains = field(default_factory=ImpedanceGains)
-    locomotion: LocomotionParams = field(default_factory=LocomotionParams)
-    command: CommandProfile = field(default_factory=CommandProfile)
-    teleop_timeout_s: float = 0.5
-    state_every_ticks: int = 4
-
-    def __post_init__(self) -> None:
-        if not 1 <= self.state_every_ticks <= 400:
-            raise ConfigError(f"state_every_ticks={self.state_every_ticks}: must lie in [1, 400]")
-        if not self.teleop_timeout_s > 0:
-            raise ConfigError(f"teleop_timeout_s={self.teleop_timeout_s}: must be > 0")
-
-
-@dataclass(frozen=True)
-class PlannerConfig:
-    """The whole-body MPC process on the LPC (off by default).
-
-    period_ticks: it plans every this many ticks (8 = 50 Hz) from the loop's
-    LocomotionState; latency_ticks: its plan is used from that many ticks later (the
-    modeled compute time; in lockstep the loop waits for it there). gait: the contact
-    sequence it plans with: a gait of the library (``trot`` ...) or ``generated``
-    (online, from the kinematic leg utilities, thesis section 5.5.2). step_reflex:
-    the blind step reflex of ``planner.step_reflex`` (used by ``step_up``, with the loop's
-    step hold: docs/step-up-findings.md); step_reflex_params: its parameters
-    (``planner.step_reflex.StepReflexParams``). mpc: the MPC's own parameters
-    (``planner.mpc.MpcParams``: horizon, swing apex, weights, solver settings).
-    """
-
-    enabled: bool = False
-    period_ticks: int = 8
-    latency_ticks: int = 8
-    gait: str = "trot"
-    step_reflex: bool = False
-    step_reflex_params: StepReflexParams = field(default_factory=StepReflexParams)
-    mpc: MpcParams = field(default_factory=MpcParams)
-
-    def __post_init__(self) -> None:
-        if not 1 <= self.period_ticks <= 400:
-            raise ConfigError(f"period_ticks={self.period_ticks}: must lie in [1, 400]")
-        if not 1 <= self.latency_ticks <= 400:
-            raise ConfigError(f"latency_ticks={self.latency_ticks}: must lie in [1, 400]")
-        if self.gait != "generated":
-            from motion.gait import gait_by_name
-
-            try:
-                gait_by_name(self.gait)
-            except ConfigError as e:
-                raise ConfigError(f"gait: {e} (or: generated)") from None
 
 
 @dataclass(frozen=True)

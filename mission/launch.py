@@ -70,13 +70,17 @@ class LaunchDescription:
 def describe(m: MissionConfig, viewer: str = "none") -> LaunchDescription:
     """The launch description of a mission. ``viewer``: none | spawn | serve (dashboard)."""
     ctrl_sched = Schedule(m.controller.period_ticks, m.controller.latency_ticks)
+    plan_sched = Schedule(m.planner.period_ticks, m.planner.latency_ticks)
+    # The loop learns the planner's schedule from its launch parameters (it does not
+    # parse the planner's section: its config type lives with the planner).
+    loop_params = {"plan_schedule": to_dict(plan_sched)} if m.planner.enabled else {}
     processes = [ProcessSpec("world-plant", "world",
                              (NodeSpec("plant", "world", "robot_sim.node:run"),),
                              restartable=False)]
     if m.actuators == "ideal":
         processes.append(ProcessSpec(
             "lpc-locomotion", "lpc",
-            (NodeSpec("controller", "lpc", "controller.node:run", ctrl_sched),)))
+            (NodeSpec("controller", "lpc", "controller.node:run", ctrl_sched, loop_params),)))
         participants = [Participant("lpc", "controller", "joint_command", "JointCommand",
                                     ctrl_sched, role="command")]
     else:
@@ -99,13 +103,12 @@ def describe(m: MissionConfig, viewer: str = "none") -> LaunchDescription:
         processes.append(ProcessSpec(
             "lpc-locomotion", "lpc",
             (NodeSpec("controller", "lpc", "controller.locomotion_node:run",
-                      params={"drives": "world/drives"}),),
+                      params={"drives": "world/drives", **loop_params}),),
             restartable=False))
     if m.planner.enabled:  # the loop waits for its plans (lockstep): no clock participant
         processes.append(ProcessSpec(
             "lpc-planner", "lpc",
-            (NodeSpec("planner", "lpc", "planner.node:run",
-                      Schedule(m.planner.period_ticks, m.planner.latency_ticks)),)))
+            (NodeSpec("planner", "lpc", "planner.node:run", plan_sched),)))
     for i in range(m.idle_participants):
         name = f"idle{i}"
         processes.append(ProcessSpec(f"lpc-{name}", "lpc",

@@ -15,13 +15,14 @@ import time
 
 import numpy as np
 
+from controller.config import ControllerConfig
 from controller.plan_tracking import PlanTracker, anchored_plan_frame
 from controller.stall import wheel_rolling_speed
-from mission.config import ControllerConfig, PlannerConfig
 from motion.gait import ContactScheduler, gait_by_name, swing_height
 from motion.plan import OK_STATUSES
 from motion.plan_frame import DriveLimits, PlanState, VelocityCommand
 from motion.plan_message import to_message
+from planner.config import PlannerConfig
 from planner.gait_generation import plan_frame_offsets
 from planner.mpc import WholeBodyMpc, reference_from_command
 from planner.step_reflex import StepReflex

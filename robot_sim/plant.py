@@ -23,8 +23,8 @@ from robot_sim.description import build_mjspec, wheel_contacts_mj
 from robot_sim.joint_law import apply_joint_law
 from robot_sim.nan_guard import NanGuard
 from robot_sim.sensors import EncoderModel, ImuModel
-from robot_sim.terrain import add_terrain, height_at
-from robot_sim.terrain.build import GEOM_PREFIX
+from robot_sim.terrain import height_at
+from robot_sim.terrain.build import GEOM_PREFIX, add_terrain
 
 N = len(JOINT_NAMES)
 #: Start the robot this far above its touching height so contacts settle without a jolt.

@@ -45,7 +45,8 @@ def solved_plan():  # noqa: ANN201 - motion.plan.MpcPlan
 
     from motion.gait import ContactScheduler, gait_by_name
     from motion.plan_frame import PlanState, VelocityCommand
-    from planner.mpc import MpcParams, WholeBodyMpc, reference_from_command
+    from planner.config import MpcParams
+    from planner.mpc import WholeBodyMpc, reference_from_command
     from robot_model.robot import load_description
 
     desc = load_description()

@@ -252,7 +252,8 @@ def test_unknown_mission_lists_builtins() -> None:
 
 
 def test_step_reflex_and_loop_stall_params_come_from_the_mission() -> None:
-    from mission.config import ControllerConfig, PlannerConfig
+    from controller.config import ControllerConfig
+    from planner.config import PlannerConfig
 
     pc = from_dict(PlannerConfig, {"step_reflex": True, "step_reflex_params": {
         "pair_diagonal": True, "step_swing_s": 0.4, "stall": {"min_speed_mps": 0.3}}},
@@ -268,9 +269,8 @@ def test_step_reflex_and_loop_stall_params_come_from_the_mission() -> None:
 
 
 def test_mpc_params_come_from_the_mission_and_reach_the_planner() -> None:
-    from mission.config import PlannerConfig
     from motion.plan_frame import DriveLimits
-    from planner.mpc import MpcParams
+    from planner.config import MpcParams, PlannerConfig
     from planner.node import PlannerCore
 
     pc = from_dict(PlannerConfig, {"enabled": True, "mpc": {

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from controller.impedance import ImpedanceController, ImpedanceGains
+from controller.config import ImpedanceGains
+from controller.impedance import ImpedanceController
 from estimator import EstimatorOutput, StateEstimator, accuracy
 from robot_model.robot import load_description
 from robot_sim.config import PlantConfig

@@ -266,7 +266,8 @@ def test_accuracy_figures() -> None:
 
 def stand_inputs() -> tuple[np.ndarray, np.ndarray]:
     """Joint positions and the static weight-carrying torques of the nominal stance."""
-    from controller.impedance import ImpedanceController, ImpedanceGains
+    from controller.config import ImpedanceGains
+    from controller.impedance import ImpedanceController
 
     ctl = ImpedanceController(DESC, ImpedanceGains())
     return DESC.q_stand_joints.copy(), ctl.tau_ff.copy()

@@ -8,7 +8,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controller.impedance import G_MPS2, ImpedanceController, ImpedanceGains
+from controller.config import ImpedanceGains
+from controller.impedance import G_MPS2, ImpedanceController
 from robot_model import LEGS, wheel_contact_from_pose
 from robot_model.imu import ImuParams
 from robot_model.robot import load_description

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from controller.command_profile import CommandProfile, Keyframe
-from controller.impedance import ImpedanceGains
-from controller.locomotion_core import LocomotionCore, LocomotionParams, pin_state
+from controller.config import ImpedanceGains, LocomotionParams
+from controller.locomotion_core import LocomotionCore, pin_state
 from controller.wbc.references import WbcReference
 from robot_model.robot import load_description
 from robot_sim.config import PlantConfig

@@ -24,14 +24,15 @@ import numpy as np
 import pytest
 
 from controller.command_profile import CommandProfile, Keyframe
-from controller.impedance import ImpedanceGains
-from controller.locomotion_core import LocomotionCore, LocomotionParams, pin_state
+from controller.config import ImpedanceGains, LocomotionParams
+from controller.locomotion_core import LocomotionCore, pin_state
 from controller.plan_tracking import anchored_plan_frame
 from motion.gait import ContactScheduler, gait_by_name
 from motion.plan import predicted_com
 from motion.plan_frame import VelocityCommand
+from planner.config import MpcParams
 from planner.gait_generation import GaitGenerationParams, GaitGenerator, plan_frame_offsets
-from planner.mpc import MpcParams, WholeBodyMpc, reference_from_command
+from planner.mpc import WholeBodyMpc, reference_from_command
 from robot_model.robot import load_description
 from robot_sim.config import PlantConfig
 from robot_sim.plant import JointTargets, Plant

@@ -11,9 +11,8 @@ import pytest
 from motion.gait import ContactScheduler, gait_by_name, swing_height
 from motion.plan import predicted_com, sample_plan
 from motion.plan_frame import PlanState, VelocityCommand
+from planner.config import MpcParams, SolverSettings
 from planner.mpc import (
-    MpcParams,
-    SolverSettings,
     WholeBodyMpc,
     build_qp,
     linearize,

@@ -12,6 +12,7 @@ from controller.loop_shell import PlanInbox
 from mission.config import load_mission, replace
 from motion.plan_message import from_message, to_message
 from robot_model.robot import load_description
+from rwlink.clock import Schedule
 from rwlink.codec import Codec, encode
 from rwlink.errors import ConfigError, DecodeError
 from rwlink.messages import LocomotionState, MpcPlanMsg
@@ -68,8 +69,7 @@ def _state(tick: int) -> LocomotionState:
 
 def _inbox(lockstep: bool, republished: list):
     io = FakeIO()
-    mission = {"planner": {"enabled": True, "period_ticks": 8, "latency_ticks": 8}}
-    inbox = PlanInbox(io, "run", mission, lockstep, republished.append)
+    inbox = PlanInbox(io, "run", Schedule(8, 8), lockstep, republished.append)
     (cb,) = io.callbacks.values()
     return inbox, cb
 
@@ -118,8 +118,8 @@ def test_planner_config_is_checked_before_anything_starts():
 
 
 def test_a_stale_plan_is_not_tracked(plan):
-    from controller.impedance import ImpedanceGains
-    from controller.locomotion_core import LocomotionCore, LocomotionParams
+    from controller.config import ImpedanceGains, LocomotionParams
+    from controller.locomotion_core import LocomotionCore
     from robot_sim.config import PlantConfig
     from robot_sim.plant import JointTargets, Plant
 
@@ -135,3 +135,18 @@ def test_a_stale_plan_is_not_tracked(plan):
     assert core.stale_plan_ticks == 200 - 41
     assert o.mode == "wbc" and o.contact_plan.all()  # all wheels down
     assert not plant.fallen(plant.truth())
+
+
+def test_the_loop_gets_the_planners_schedule_from_the_launch():
+    from controller.loop_shell import plan_schedule
+    from mission.launch import LaunchDescription, describe
+
+    m = load_mission("hybrid_trot")
+    m = replace(m, planner=replace(m.planner, period_ticks=16, latency_ticks=4))
+    for actuators in ("ideal", "emulated"):
+        launch = LaunchDescription.from_json(describe(replace(m, actuators=actuators)).to_json())
+        nodes = {n.name: n for p in launch.processes for n in p.nodes}
+        assert plan_schedule(nodes["controller"].params) == nodes["planner"].schedule == Schedule(16, 4)
+    launch = describe(replace(m, planner=replace(m.planner, enabled=False)))
+    nodes = {n.name: n for p in launch.processes for n in p.nodes}
+    assert "planner" not in nodes and plan_schedule(nodes["controller"].params) is None

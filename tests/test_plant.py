@@ -10,7 +10,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from controller.impedance import ImpedanceController, ImpedanceGains
+from controller.config import ImpedanceGains
+from controller.impedance import ImpedanceController
 from robot_model import LEGS, wheel_site_name
 from robot_model.imu import ImuParams
 from robot_model.robot import load_description

@@ -14,7 +14,6 @@ from hypothesis import strategies as st
 from robot_sim.terrain import (
     ELEMENT_TYPES,
     MUD_PRIORITY,
-    TERRAIN_GROUP,
     Bumps,
     Corridor,
     Flat,
@@ -23,11 +22,11 @@ from robot_sim.terrain import (
     Stairs,
     Step,
     Wall,
-    add_terrain,
     height_at,
     terrain_from_config,
     valid_keys,
 )
+from robot_sim.terrain.build import TERRAIN_GROUP, add_terrain
 from rwlink.errors import ConfigError
 
 ONE_OF_EACH = (

@@ -3,7 +3,8 @@ contact constraints, tracking cost, multiple-shooting SQP (real-time iteration) 
 
 Public API:
 
-* :class:`MpcParams`, :class:`CostWeights`, :class:`SolverSettings` (``params``).
+* Its parameters: :class:`~planner.config.MpcParams`, :class:`~planner.config.CostWeights`,
+  :class:`~planner.config.SolverSettings` (``planner.config``).
 * :class:`KinodynamicModel`, :class:`RobotConstants`, state/input layout (``model``).
 * :func:`reference_from_command`, :class:`TorsoReference` (``cost``).
 * :func:`linearize`, :func:`build_qp`, :class:`QpProblem` (``qp_build``; pure, no solver).
@@ -17,7 +18,6 @@ Pure library: no I/O, no wall clock; time is sim time passed in.
 from .constraints import contact_velocity, friction_pyramid, swing_normal_velocity
 from .cost import TorsoReference, input_reference, reference_from_command, weight_diagonals
 from .model import NU, NX, KinodynamicModel, LegKinematics, RobotConstants, euler_from_matrix, rot_zyx
-from .params import CostWeights, MpcParams, SolverSettings
 from .plan import fallback_plan, make_plan
 from .qp_build import Linearization, QpProblem, build_qp, linearize
 from .sqp import QpSolution, WholeBodyMpc, solve_qp
@@ -25,15 +25,12 @@ from .sqp import QpSolution, WholeBodyMpc, solve_qp
 __all__ = [
     "NU",
     "NX",
-    "CostWeights",
     "KinodynamicModel",
     "LegKinematics",
     "Linearization",
-    "MpcParams",
     "QpProblem",
     "QpSolution",
     "RobotConstants",
-    "SolverSettings",
     "TorsoReference",
     "WholeBodyMpc",
     "build_qp",

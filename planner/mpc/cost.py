@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from motion.plan_frame import DriveLimits, PlanState, VelocityCommand, advance_plan, plan_rotation
+from planner.config import CostWeights
 
 from .model import FRC, NU, NX, OMG, POS, QJ, TH, VEL, RobotConstants, euler_from_matrix
-from .params import CostWeights
 
 
 @dataclass(frozen=True, eq=False)

@@ -18,9 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from planner.config import MpcParams
+
 from .constraints import contact_velocity, friction_pyramid
 from .model import FRC, NU, NX, QJ, TH, UJ, KinodynamicModel, rot_zyx
-from .params import MpcParams
 
 NZ_STAGE = NX + NU
 

@@ -16,7 +16,8 @@ import numpy as np
 import piqp
 import scipy.sparse as sp
 
-from .params import MpcParams
+from planner.config import MpcParams
+
 from .qp_build import QpProblem
 
 _PIQP_OK = {piqp.PIQP_SOLVED: "solved", piqp.PIQP_MAX_ITER_REACHED: "max_iter"}

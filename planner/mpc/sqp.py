@@ -15,10 +15,11 @@ import logging
 
 import numpy as np
 
+from planner.config import MpcParams
+
 from .constraints import contact_velocity, swing_normal_velocity
 from .cost import TorsoReference, input_reference, weight_diagonals
 from .model import FRC, NU, NX, QJ, TH, KinodynamicModel
-from .params import MpcParams
 from .plan import MpcPlan, fallback_plan, make_plan, resample_trajectory
 from .qp_build import build_qp, linearize, node_normal_B, unpack
 from .qp_solver import QpSolution, QpSolver, solve_qp

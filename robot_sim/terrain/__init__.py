@@ -4,14 +4,14 @@ Build elements directly or from a mission file, add them to a spec, and query th
 surface height::
 
     elements = terrain_from_config([{"type": "flat"}, {"type": "step", ...}])
-    add_terrain(spec, elements)
+    add_terrain(spec, elements)  # robot_sim.terrain.build
     z0 = height_at(elements, 0.0, 0.0)
 
 See :mod:`.elements` for conventions (step down, mud friction) and :mod:`.build` for geom
-names and groups.
+names and groups. This namespace (elements, parsing, heights) imports no MuJoCo: a
+mission's terrain is parsed without it; only :mod:`.build` adds it to a MuJoCo spec.
 """
 
-from .build import GEOM_PREFIX, TERRAIN_GROUP, add_terrain, geom_name
 from .elements import (
     ELEMENT_TYPES,
     MUD_PRIORITY,
@@ -30,9 +30,7 @@ from .parse import element_from_config, terrain_from_config, valid_keys
 
 __all__ = [
     "ELEMENT_TYPES",
-    "GEOM_PREFIX",
     "MUD_PRIORITY",
-    "TERRAIN_GROUP",
     "Bumps",
     "Corridor",
     "Element",
@@ -42,9 +40,7 @@ __all__ = [
     "Stairs",
     "Step",
     "Wall",
-    "add_terrain",
     "element_from_config",
-    "geom_name",
     "height_at",
     "terrain_from_config",
     "valid_keys",

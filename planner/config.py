@@ -1,7 +1,10 @@
-"""Frozen parameters of the whole-body MPC (horizon, weights, limits, solver settings).
+"""The planner's configuration (the ``planner`` section of a mission file), in one file:
+:class:`PlannerConfig` and the whole-body MPC's parameters (horizon, weights, limits,
+solver settings: :class:`MpcParams`, :class:`CostWeights`, :class:`SolverSettings`).
 
-Units are in the field names or docstrings. Variants are made with
-``dataclasses.replace``; every record validates itself at construction.
+Importable without the planner itself (no MPC, no piqp, no Pinocchio), so that parsing a
+mission does not load the node. Units are in the field names or docstrings. Variants are
+made with ``dataclasses.replace``; every record validates itself at construction.
 """
 
 from __future__ import annotations
@@ -10,6 +13,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+from motion.gait import gait_by_name
+from planner.step_reflex import StepReflexParams
 from rwlink.errors import ConfigError
 
 Integrator = Literal["euler", "rk2"]
@@ -155,3 +160,38 @@ class MpcParams:
     def n_intervals(self) -> int:
         """N, the number of shooting intervals (inputs); there are N + 1 state nodes."""
         return int(round(self.horizon_s / self.dt_s))
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """The whole-body MPC process on the LPC (off by default).
+
+    period_ticks: it plans every this many ticks (8 = 50 Hz) from the loop's
+    LocomotionState; latency_ticks: its plan is used from that many ticks later (the
+    modeled compute time; in lockstep the loop waits for it there). gait: the contact
+    sequence it plans with: a gait of the library (``trot`` ...) or ``generated``
+    (online, from the kinematic leg utilities, thesis section 5.5.2). step_reflex:
+    the blind step reflex of ``planner.step_reflex`` (used by ``step_up``, with the loop's
+    step hold: docs/step-up-findings.md); step_reflex_params: its parameters
+    (``planner.step_reflex.StepReflexParams``). mpc: the MPC's own parameters
+    (:class:`MpcParams`: horizon, swing apex, weights, solver settings).
+    """
+
+    enabled: bool = False
+    period_ticks: int = 8
+    latency_ticks: int = 8
+    gait: str = "trot"
+    step_reflex: bool = False
+    step_reflex_params: StepReflexParams = field(default_factory=StepReflexParams)
+    mpc: MpcParams = field(default_factory=MpcParams)
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.period_ticks <= 400:
+            raise ConfigError(f"period_ticks={self.period_ticks}: must lie in [1, 400]")
+        if not 1 <= self.latency_ticks <= 400:
+            raise ConfigError(f"latency_ticks={self.latency_ticks}: must lie in [1, 400]")
+        if self.gait != "generated":
+            try:
+                gait_by_name(self.gait)
+            except ConfigError as e:
+                raise ConfigError(f"gait: {e} (or: generated)") from None
