@@ -20,6 +20,8 @@ from rwlink.keys import HOSTS
 from rwlink.node_context import Participant
 
 VIEWERS = ("none", "spawn", "serve")
+#: The plant node with the locomotion evaluation attached (mission.evaluation).
+PLANT_ENTRY = "mission.evaluation:run_plant"
 
 
 @dataclass(frozen=True)
@@ -75,7 +77,7 @@ def describe(m: MissionConfig, viewer: str = "none") -> LaunchDescription:
     # parse the planner's section: its config type lives with the planner).
     loop_params = {"plan_schedule": to_dict(plan_sched)} if m.planner.enabled else {}
     processes = [ProcessSpec("world-plant", "world",
-                             (NodeSpec("plant", "world", "robot_sim.node:run"),),
+                             (NodeSpec("plant", "world", PLANT_ENTRY),),
                              restartable=False)]
     if m.actuators == "ideal":
         processes.append(ProcessSpec(
@@ -134,7 +136,7 @@ def describe(m: MissionConfig, viewer: str = "none") -> LaunchDescription:
 
     processes[0] = ProcessSpec(
         processes[0].name, processes[0].host,
-        (NodeSpec("plant", "world", "robot_sim.node:run",
+        (NodeSpec("plant", "world", PLANT_ENTRY,
                   params={"await_nodes": others(True), "await_optional": others(False),
                           "optional_timeout_s": 30.0}),),
         restartable=False)

@@ -4,6 +4,11 @@ Each tick k: take the outputs due at k (lockstep: wait for them, re-sending
 the input they are computed from while waiting; realtime: count a deadline
 miss and keep the last value), step the physics, publish sensors and ground
 truth of tick k+1, and in realtime sleep to the wall clock.
+
+Whatever scores the run against the truth tick by tick (the mission's evaluation) is
+handed in as a :class:`TruthObserver` by whoever composes the world process
+(``mission.evaluation.run_plant``): the plant feeds it and reports its summary, and
+never imports it.
 """
 
 from __future__ import annotations
@@ -12,15 +17,14 @@ import collections
 import logging
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import mujoco
 import numpy as np
 
 from robot_sim.config import PlantConfig
-from robot_sim.evaluation import LocomotionEvaluation
 from robot_sim.metrics import TruthMetrics
-from robot_sim.plant import JointTargets, Plant
+from robot_sim.plant import JointTargets, Plant, Truth
 from robot_sim.step_crossing import StepCrossings
 from rwlink.clock import DueGate
 from rwlink.config import from_dict
@@ -31,8 +35,6 @@ from rwlink.messages import (
     ImuSample,
     JointCommand,
     JointState,
-    LocomotionState,
-    MpcPlanMsg,
     SensorFrame,
     TruthState,
 )
@@ -53,6 +55,21 @@ def _targets(cmd: JointCommand) -> JointTargets:
                         np.asarray(cmd.kd_nms_per_rad))
 
 
+class TruthObserver(Protocol):
+    """Something that watches the ground truth tick by tick beside the plant (never fed
+    back into it): it subscribes to what it needs once, sees every tick's truth, and its
+    summary goes into the plant's statistics under its ``name``."""
+
+    name: str
+
+    def attach(self, io: NodeIO, run_id: str) -> None: ...
+
+    def observe(self, tick: int, truth: Truth, com_W: np.ndarray) -> None:
+        """``truth`` of ``tick`` and the realized whole-body CoM (3,) [m] in W."""
+
+    def summary(self) -> dict[str, Any]: ...
+
+
 class PlantNode:
     def __init__(self, ctx: NodeContext, io: NodeIO) -> None:
         self.ctx, self.io = ctx, io
@@ -61,12 +78,7 @@ class PlantNode:
         self.metrics = TruthMetrics(self.plant.desc.total_mass_kg, self.cfg.tick_s)
         self.crossings = StepCrossings.for_terrain(
             self.cfg.terrain, self.cfg.start.x_m, self.plant.desc.wheel.radius_m, self.cfg.tick_s)
-        every = int((ctx.mission.get("controller") or {}).get("state_every_ticks", 4))
-        self.evaluation = LocomotionEvaluation(every, tick_s=self.cfg.tick_s)
-        io.subscribe(key(ctx.run_id, "lpc", "controller", "state"), LocomotionState,
-                     self.evaluation.on_state)
-        io.subscribe(key(ctx.run_id, "lpc", "planner", "plan"), MpcPlanMsg,
-                     lambda m: self.evaluation.on_plan(m, self.cfg.tick_s))
+        self.observers: list[TruthObserver] = []
         self._root_body = mujoco.mj_name2id(self.plant.model, mujoco.mjtObj.mjOBJ_BODY, "base")
         self.targets = JointTargets.zero()
         self.gates: dict[Participant, DueGate[Any]] = {}
@@ -96,6 +108,11 @@ class PlantNode:
         self.pub_truth = io.publisher(truth_key(ctx.run_id, "state"))
         self.pub_preview = io.publisher(truth_key(ctx.run_id, "preview"))
         io.serve_stats(self.stats)
+
+    def add_observer(self, observer: TruthObserver) -> None:
+        """Feed ``observer`` every tick's truth from now on (before :meth:`run`)."""
+        observer.attach(self.io, self.ctx.run_id)
+        self.observers.append(observer)
 
     # -- publishing ------------------------------------------------------------
     def _publish(self) -> None:
@@ -127,8 +144,8 @@ class PlantNode:
         self.pub_truth(truth)
         if k % PREVIEW_EVERY_TICKS == 0:
             self.pub_preview(truth)
-        self.evaluation.on_truth(k, t)
-        self.evaluation.on_com(k, p.data.subtree_com[self._root_body], t.base_quat_wxyz)
+        for o in self.observers:
+            o.observe(k, t, p.data.subtree_com[self._root_body])
         if self.crossings.active:
             self.crossings.update(p.sim_time_s, t.base_pos_m, t.base_linvel_mps,
                                   p.wheel_centres_m())
@@ -240,14 +257,18 @@ class PlantNode:
             "deadline_misses_by_producer": {p.node: self.misses.get(p.node, 0)
                                             for p in self.gates},
             "plant_metrics": {**self.metrics.summary(), "sim_time_s": self.plant.sim_time_s},
-            "evaluation": self.evaluation.summary(),
+            **{o.name: o.summary() for o in self.observers},
             "step_crossings": self.crossings.summary(),
         }
 
 
-def run(ctx: NodeContext) -> None:
+def run(ctx: NodeContext, observers: tuple[TruthObserver, ...] = ()) -> None:
+    """The plant node; ``observers`` see the truth every tick (e.g. the mission's
+    evaluation, ``mission.evaluation.run_plant``)."""
     with NodeIO(ctx.zenoh, ctx.run_id, ctx.host, ctx.node) as io:
         node = PlantNode(ctx, io)
+        for o in observers:
+            node.add_observer(o)
         try:
             node.run()
         except Exception as e:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robot_sim.gait_stats import GaitTally
+from mission.gait_stats import GaitTally
 
 DT = 0.01
 DOWN = np.ones(4, bool)

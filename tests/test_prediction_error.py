@@ -1,4 +1,4 @@
-"""Eq. 5.8 scoring (robot_sim.evaluation): the plan's CoM prediction against the realized
+"""Eq. 5.8 scoring (mission.evaluation): the plan's CoM prediction against the realized
 CoM, free of the estimator's accumulated drift, over constant commands only."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from robot_sim.evaluation import LocomotionEvaluation
+from mission.evaluation import LocomotionEvaluation
 from rwlink.messages import LocomotionState, MpcPlanMsg
 
 TICK_S = 0.0025

@@ -1,4 +1,4 @@
-"""What gait the robot walked, from the wheels' true contacts (world side, for the report).
+"""What gait the robot walked, from the wheels' true contacts (scoring, for the report).
 
 The gait generator's sequences are aperiodic (thesis section 5.5.2): pure driving on
 straight runs, one leg at a time or diagonal pairs when turning. This tallies, per

@@ -1,10 +1,18 @@
-"""Evaluation of the locomotion loop against ground truth (world side; never fed back).
+"""Evaluation of the locomotion loop against ground truth (scoring; never fed back).
 
 The loop publishes what it believes and wants (``LocomotionState``, every few
-ticks); the plant keeps the truth of the same ticks. Matched by tick at the end:
+ticks); the evaluation keeps the truth of the same ticks. Matched by tick at the end:
 estimator accuracy (``estimator.accuracy``), velocity and yaw-rate tracking of the
 WBC's reference (ticks in ``wbc`` mode only), contact detection precision and
-recall against the wheels' true contacts, and the gait walked (``gait_stats``).
+recall against the wheels' true contacts, the gait walked (``mission.gait_stats``), and
+the MPC's CoM prediction error (eq. 5.8).
+
+Where it runs: beside the plant, in the world process. The plant node
+(``robot_sim.node``) hands each tick's truth to the observers it is given
+(:class:`robot_sim.node.TruthObserver`) and reports their summaries with its own
+statistics; :func:`run_plant` is the plant node as a mission launches it, with this
+evaluation attached. The plant itself knows nothing of what is scored: the world
+package never imports the mission's.
 """
 
 from __future__ import annotations
@@ -16,13 +24,18 @@ from typing import Any
 
 import numpy as np
 
+from controller.config import ControllerConfig
 from estimator.accuracy import accuracy
+from mission.gait_stats import GaitTally
 from motion.plan import OK_STATUSES
 from robot_model.so3 import rot_from_wxyz, yaw_from_wxyz
+from robot_sim import node as plant_node
+from robot_sim.plant import Truth
+from rwlink.config import from_dict
+from rwlink.keys import key
 from rwlink.messages import LocomotionState, MpcPlanMsg
-
-from .gait_stats import GaitTally
-from .plant import Truth
+from rwlink.node_context import NodeContext
+from rwlink.session import NodeIO
 
 #: Below this driven distance position drift is reported in m only, not in %.
 MIN_DRIFT_DISTANCE_M = 1.0
@@ -36,13 +49,20 @@ def _yaw_rate_W(quat_wxyz: np.ndarray, angvel_B: np.ndarray) -> float:
 class LocomotionEvaluation:
     """Truth of every ``every``-th tick, the loop's states as they come (any thread).
 
+    A :class:`robot_sim.node.TruthObserver`: the plant node calls :meth:`attach` once and
+    :meth:`observe` every tick, and reports :meth:`summary` under ``evaluation``.
+
     Args:
         every: the loop's ``state_every_ticks``; only those ticks' truth is kept.
         max_ticks: bound on the memory kept (oldest dropped).
+        tick_s: the plant's tick [s].
     """
+
+    name = "evaluation"
 
     def __init__(self, every: int, max_ticks: int = 400_000, tick_s: float = 0.0025) -> None:
         self.every = every
+        self.tick_s = tick_s
         self.gait = GaitTally(every * tick_s)
         self._truth: collections.OrderedDict[int, tuple] = collections.OrderedDict()
         self._states: dict[int, LocomotionState] = {}
@@ -57,6 +77,17 @@ class LocomotionEvaluation:
             collections.OrderedDict()
         self.prediction_errors: list[tuple[int, int, float]] = []  # (start, end tick, err m)
         self.plans = 0
+
+    def attach(self, io: NodeIO, run_id: str) -> None:
+        """Subscribe to what it scores: the loop's states and the planner's plans."""
+        io.subscribe(key(run_id, "lpc", "controller", "state"), LocomotionState, self.on_state)
+        io.subscribe(key(run_id, "lpc", "planner", "plan"), MpcPlanMsg,
+                     lambda m: self.on_plan(m, self.tick_s))
+
+    def observe(self, tick: int, truth: Truth, com_W: np.ndarray) -> None:
+        """One tick's truth and the realized whole-body CoM (3,) [m] (from the plant)."""
+        self.on_truth(tick, truth)
+        self.on_com(tick, com_W, truth.base_quat_wxyz)
 
     def on_plan(self, msg: MpcPlanMsg, tick_s: float, horizon_s: float = 0.8) -> None:
         """An MPC plan (any thread): keep its CoM prediction ``horizon_s`` ahead.
@@ -182,3 +213,10 @@ class LocomotionEvaluation:
         out["contact"] = {"precision": tp / (tp + fp) if tp + fp else None,
                           "recall": tp / (tp + fn) if tp + fn else None}
         return out
+
+
+def run_plant(ctx: NodeContext) -> None:
+    """The plant node of a mission's world process, with the locomotion evaluation attached
+    (``robot_sim.node.run``; the evaluation reads the loop's ``state_every_ticks``)."""
+    every = from_dict(ControllerConfig, ctx.mission.get("controller"), "$.controller").state_every_ticks
+    plant_node.run(ctx, observers=(LocomotionEvaluation(every, tick_s=ctx.tick_s),))
