@@ -20,7 +20,7 @@ import yaml
 from controller.loop_shell import core_from_mission, state_message
 from mission.config import builtin_missions
 from motion.plan_message import from_message, to_message
-from planner.node import PlannerCore
+from planner.core import PlannerCore
 from robot_sim.config import PlantConfig
 from robot_sim.plant import JointTargets, Plant
 from robot_sim.step_crossing import StepCrossings

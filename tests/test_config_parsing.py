@@ -271,7 +271,7 @@ def test_step_reflex_and_loop_stall_params_come_from_the_mission() -> None:
 def test_mpc_params_come_from_the_mission_and_reach_the_planner() -> None:
     from motion.plan_frame import DriveLimits
     from planner.config import MpcParams, PlannerConfig
-    from planner.node import PlannerCore
+    from planner.core import PlannerCore
 
     pc = from_dict(PlannerConfig, {"enabled": True, "mpc": {
         "swing_apex_m": 0.15, "weights": {"force": 2e-4}, "solver": {"qp_max_iter": 40}}},
