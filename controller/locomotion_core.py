@@ -20,115 +20,28 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from controller.command_profile import CommandProfile
-from controller.gait import ContactScheduler, gait_by_name, swing_height
-from controller.impedance import ImpedanceController, ImpedanceGains
-from controller.stall import StallParams
+from controller.config import ImpedanceGains, LocomotionParams
+from controller.impedance import ImpedanceController
 from controller.step_hold import StepHold
-from controller.wbc import (
-    DriveLimits,
-    PlanState,
-    StanceGeometry,
-    VelocityCommand,
-    WbcInput,
-    WbcParams,
-    WholeBodyController,
-    drive_reference,
-)
+from controller.wbc import StanceGeometry, WbcInput, WbcParams, WholeBodyController, drive_reference
 from controller.wbc.dynamics import cross_rows
 from controller.wbc.references import WbcReference
 from estimator import EstimatorOutput, StateEstimator
 from estimator.params import EstimatorParams
-from robot_sim.description import RobotDescription, pin_model, rot_from_wxyz
-from rwlink.config import positive_fields
-from rwlink.errors import ConfigError
+from motion.gait import ContactScheduler, gait_by_name, swing_height
+from motion.plan_frame import PlanState, VelocityCommand
+from robot_model.robot import RobotDescription, pin_model
+from robot_model.so3 import rot_from_wxyz
 
 #: WBC statuses whose torques may be sent (see WbcCommand): "infeasible" torques are
 #: the best effort clipped to the limits, which beats switching controllers mid-motion
 #: (on the 0.20 m step down, falling back to the impedance hold makes the robot fall).
 USABLE = ("ok", "degraded", "infeasible")
-
-
-@dataclass(frozen=True)
-class LocomotionParams:
-    """stand_s: impedance hold at start [s]; gait: contact schedule (controller.gait
-    names); swing_apex_m: swing height [m];
-    reach_depth_m, reach_speed_mps: a leg planned on the ground that the estimator feels
-    in the air (a wheel over an edge) reaches down along the normal, to this depth below
-    its nominal place [m] at this speed [m/s]; a ground leg held by the step hold
-    (hold_own_reference) reaches only held_reach_depth_m [m] below its held place: it
-    stood on the ground there a tick ago, and a bounce that sent it reach_depth_m into
-    the ground kicks the base up;
-    terrain_tau_s: the plan frame's height follows the estimated terrain plane under
-    the base with this time constant [s]; 0 keeps the height the plan integrates along
-    the normal, which nothing pulls back to the ground: over bumps it drifts up (and
-    stays high after a step down), and the base reference then stretches the legs to
-    the knee guard, torques at their limits;
-    plan_stale_s: an MPC plan older than this [s] (from its t0) is not tracked: the loop
-    falls back to driving on its own references with all wheels down;
-    stumble_retreat_m: a swinging wheel that the estimator feels in contact (a wheel
-    lifting off against a riser, or meeting its face in the swing) is held this far [m]
-    behind where it is along the heading, instead of being pulled on into the face by
-    the swing reference (friction on the face would keep it at the riser's foot); the
-    height reference is kept, so it rises along the face (both only while the plan
-    carries a swing apex, i.e. a step reflex is stepping);
-    step_over_m: a stepping swing moves at least this far [m] along the heading beyond
-    its lift-off place before it comes down (onto the step; the wheel lifts off
-    stall_retreat_m behind the riser);
-    brake_mps2, brake_hind_mps2: while the plan carries a swing apex, or for a moment
-    after a stall (stall_brake), the base reference is brought to a standstill along the
-    heading (the MPC alone does not stop the base: its plans keep the 1 m/s over their
-    first interval, then go infeasible), braking at brake_mps2 [m/s^2], or at
-    brake_hind_mps2 when a hind wheel stalled (see ``controller.step_hold``);
-    stall_brake: the loop itself also stops the base so, for stall_brake_s [s] after it
-    feels a grounded wheel stall (controller.stall: a wheel at a riser; the planner's
-    step reflex then steps it; off by default, on in ``step_up``);
-    hold_own_reference: while the base is held so, the loop tracks its own base and
-    ground-leg references (``StepHold.held``) instead of the plan's (off by default, on
-    in ``step_up``), and once stopped moves the base over the three legs that stay down
-    at shift_speed_mps [m/s], support_margin_m [m] inside their triangle, after the
-    whole robot has rolled stall_retreat_m [m] back off the riser;
-    step_normal: while the robot straddles a step, the terrain normal from before it is
-    held (the estimator's ``step_normal``, its timeout raised to step_hold_s [s]; off by
-    default, on in ``step_up``);
-    max_consecutive_failures: unusable WBC steps in a row that latch the fallback;
-    limits: rate limits of the command; stall: when the loop judges a grounded wheel
-    stalled (controller.stall, with stall_brake)."""
-
-    stand_s: float = 0.5
-    gait: str = "drive"
-    swing_apex_m: float = 0.08
-    reach_depth_m: float = 0.25
-    reach_speed_mps: float = 0.6
-    held_reach_depth_m: float = 0.05
-    terrain_tau_s: float = 0.2
-    plan_stale_s: float = 0.1
-    stumble_retreat_m: float = 0.03
-    step_over_m: float = 0.28
-    brake_mps2: float = 2.0
-    brake_hind_mps2: float = 4.0
-    stall_brake: bool = False
-    stall_brake_s: float = 0.3
-    hold_own_reference: bool = False
-    shift_speed_mps: float = 0.3
-    support_margin_m: float = 0.06
-    stall_retreat_m: float = 0.08
-    step_normal: bool = False
-    step_hold_s: float = 20.0
-    max_consecutive_failures: int = 10
-
-    limits: DriveLimits = field(default_factory=DriveLimits)
-    stall: StallParams = field(default_factory=StallParams)
-
-    def __post_init__(self) -> None:
-        positive_fields(self, "stand_s", "terrain_tau_s", allow_zero=True)
-        if not self.max_consecutive_failures >= 1:
-            raise ConfigError("max_consecutive_failures: must be >= 1")
-        gait_by_name(self.gait)  # raises naming the valid choices
 
 
 @dataclass(frozen=True)
@@ -220,7 +133,7 @@ class LocomotionCore:
         """Ticks on which a grounded wheel was judged stalled (stall_brake)."""
         return self.step_hold.stalls
 
-    def use_plan(self, plan) -> None:  # noqa: ANN001 - planner.mpc.MpcPlan | None
+    def use_plan(self, plan) -> None:  # noqa: ANN001 - motion.plan.MpcPlan | None
         """The newest whole-body MPC plan (None: drive on the loop's own references)."""
         if plan is not None and self._tracker is None:
             from controller.plan_tracking import PlanTracker

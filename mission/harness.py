@@ -42,9 +42,9 @@ from controller.drive_master import DriveMaster
 from controller.locomotion_core import LocomotionCore
 from controller.loop_shell import core_from_mission, state_message
 from mission.config import MissionConfig, load_mission
-from planner.mpc import MpcPlan
-from planner.node import PlannerCore
-from planner.plan_message import from_message, to_message
+from motion.plan import MpcPlan
+from motion.plan_message import from_message, to_message
+from planner.core import PlannerCore
 from robot_sim.plant import JointTargets, Plant, Sensing, Truth
 from robot_sim.step_crossing import StepCrossings
 from robot_sim.terrain import Element

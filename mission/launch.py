@@ -20,6 +20,8 @@ from rwlink.keys import HOSTS
 from rwlink.node_context import Participant
 
 VIEWERS = ("none", "spawn", "serve")
+#: The plant node with the locomotion evaluation attached (mission.evaluation).
+PLANT_ENTRY = "mission.evaluation:run_plant"
 
 
 @dataclass(frozen=True)
@@ -70,13 +72,17 @@ class LaunchDescription:
 def describe(m: MissionConfig, viewer: str = "none") -> LaunchDescription:
     """The launch description of a mission. ``viewer``: none | spawn | serve (dashboard)."""
     ctrl_sched = Schedule(m.controller.period_ticks, m.controller.latency_ticks)
+    plan_sched = Schedule(m.planner.period_ticks, m.planner.latency_ticks)
+    # The loop learns the planner's schedule from its launch parameters (it does not
+    # parse the planner's section: its config type lives with the planner).
+    loop_params = {"plan_schedule": to_dict(plan_sched)} if m.planner.enabled else {}
     processes = [ProcessSpec("world-plant", "world",
-                             (NodeSpec("plant", "world", "robot_sim.node:run"),),
+                             (NodeSpec("plant", "world", PLANT_ENTRY),),
                              restartable=False)]
     if m.actuators == "ideal":
         processes.append(ProcessSpec(
             "lpc-locomotion", "lpc",
-            (NodeSpec("controller", "lpc", "controller.node:run", ctrl_sched),)))
+            (NodeSpec("controller", "lpc", "controller.node:run", ctrl_sched, loop_params),)))
         participants = [Participant("lpc", "controller", "joint_command", "JointCommand",
                                     ctrl_sched, role="command")]
     else:
@@ -99,13 +105,12 @@ def describe(m: MissionConfig, viewer: str = "none") -> LaunchDescription:
         processes.append(ProcessSpec(
             "lpc-locomotion", "lpc",
             (NodeSpec("controller", "lpc", "controller.locomotion_node:run",
-                      params={"drives": "world/drives"}),),
+                      params={"drives": "world/drives", **loop_params}),),
             restartable=False))
     if m.planner.enabled:  # the loop waits for its plans (lockstep): no clock participant
         processes.append(ProcessSpec(
             "lpc-planner", "lpc",
-            (NodeSpec("planner", "lpc", "planner.node:run",
-                      Schedule(m.planner.period_ticks, m.planner.latency_ticks)),)))
+            (NodeSpec("planner", "lpc", "planner.node:run", plan_sched),)))
     for i in range(m.idle_participants):
         name = f"idle{i}"
         processes.append(ProcessSpec(f"lpc-{name}", "lpc",
@@ -131,7 +136,7 @@ def describe(m: MissionConfig, viewer: str = "none") -> LaunchDescription:
 
     processes[0] = ProcessSpec(
         processes[0].name, processes[0].host,
-        (NodeSpec("plant", "world", "robot_sim.node:run",
+        (NodeSpec("plant", "world", PLANT_ENTRY,
                   params={"await_nodes": others(True), "await_optional": others(False),
                           "optional_timeout_s": 30.0}),),
         restartable=False)

@@ -12,7 +12,7 @@ the quasi-static order: the base waits while a leg steps, on the other three. At
 next instant with no leg mid-swing the gait gives way to all four wheels down; once
 the base has slowed below ``start_below_mps`` the queued leg gets a single swing,
 ``step_swing_s`` long with the apex ``high_apex_m`` (the riser plus margin), the other
-three wheels down (:meth:`controller.gait.ContactScheduler.single_step`). The swing
+three wheels down (:meth:`motion.gait.ContactScheduler.single_step`). The swing
 ends early when the wheel is felt down again after half of it, higher than it left
 (it came down on the step). A leg that stepped up by ``rise_m`` or more while its
 lateral partner (LF-RF, LH-RH) is still that much lower queues the partner too: the
@@ -30,8 +30,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controller.gait.library import Gait
 from controller.stall import StallDetector, StallParams
+from motion.gait.library import Gait
 from rwlink.errors import ConfigError
 
 
@@ -125,7 +125,7 @@ class StepReflex:
 
     def schedule(self, sched, t_s: float, held: np.ndarray, felt: np.ndarray,  # noqa: ANN001, ANN201
                  height_m: np.ndarray, base_speed_mps: float = 0.0):
-        """The contact schedule (controller.gait.ContactScheduler) at t_s [s], with the
+        """The contact schedule (motion.gait.ContactScheduler) at t_s [s], with the
         held-back legs (4,) bool queued and stepped one at a time.
 
         felt: (4,) bool, wheels the estimator feels down; height_m: (4,) each wheel's

@@ -16,20 +16,15 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from robot_model import JOINT_NAMES, LEGS, wheel_geom_name
+from robot_model.robot import load_description
 from robot_sim.config import PlantConfig
-from robot_sim.description import (
-    JOINT_NAMES,
-    LEGS,
-    build_mjspec,
-    load_description,
-    wheel_contacts_mj,
-    wheel_geom_name,
-)
+from robot_sim.description import build_mjspec, wheel_contacts_mj
 from robot_sim.joint_law import apply_joint_law
 from robot_sim.nan_guard import NanGuard
 from robot_sim.sensors import EncoderModel, ImuModel
-from robot_sim.terrain import add_terrain, height_at
-from robot_sim.terrain.build import GEOM_PREFIX
+from robot_sim.terrain import height_at
+from robot_sim.terrain.build import GEOM_PREFIX, add_terrain
 
 N = len(JOINT_NAMES)
 #: Start the robot this far above its touching height so contacts settle without a jolt.

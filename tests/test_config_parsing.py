@@ -253,7 +253,8 @@ def test_unknown_mission_lists_builtins() -> None:
 
 
 def test_step_reflex_and_loop_stall_params_come_from_the_mission() -> None:
-    from mission.config import ControllerConfig, PlannerConfig
+    from controller.config import ControllerConfig
+    from planner.config import PlannerConfig
 
     pc = from_dict(PlannerConfig, {"step_reflex": True, "step_reflex_params": {
         "high_apex_m": 0.3, "step_swing_s": 0.4, "stall": {"min_speed_mps": 0.3}}},
@@ -269,10 +270,9 @@ def test_step_reflex_and_loop_stall_params_come_from_the_mission() -> None:
 
 
 def test_mpc_params_come_from_the_mission_and_reach_the_planner() -> None:
-    from controller.wbc import DriveLimits
-    from mission.config import PlannerConfig
-    from planner.mpc import MpcParams
-    from planner.node import PlannerCore
+    from motion.plan_frame import DriveLimits
+    from planner.config import MpcParams, PlannerConfig
+    from planner.core import PlannerCore
 
     pc = from_dict(PlannerConfig, {"enabled": True, "mpc": {
         "swing_apex_m": 0.15, "weights": {"force": 2e-4}, "solver": {"qp_max_iter": 40}}},
@@ -329,10 +329,9 @@ def _records() -> list[tuple[Any, str, str]]:
     from actuator_emulator.drives.params import FirmwareParams, SeaParams
     from controller.wbc.params import TaskGains, WbcParams
     from estimator.params import SlipDetectionParams
+    from planner.config import MpcParams
     from planner.gait_generation import GaitGenerationParams
-    from planner.mpc.params import MpcParams
-    from robot_sim.description import WheelParams
-    from robot_sim.sensors import ImuParams
+    from robot_model import ImuParams, WheelParams
 
     return [(WbcParams, "dt_s", "WbcParams"), (TaskGains, "swing_kp", "TaskGains"),
             (SeaParams, "gear_ratio", "SeaParams"), (FirmwareParams, "command_timeout_s", "FirmwareParams"),

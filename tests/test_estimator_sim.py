@@ -14,11 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from controller.impedance import ImpedanceController, ImpedanceGains
+from controller.config import ImpedanceGains
+from controller.impedance import ImpedanceController
 from estimator import EstimatorOutput, StateEstimator, accuracy
 from mission.config import MissionConfig
 from mission.harness import ClosedLoop, HarnessConfig, LoopInput
-from robot_sim.description import load_description
+from robot_model.robot import load_description
 from robot_sim.plant import JointTargets, Plant, Truth
 from robot_sim.terrain import Flat, Mud
 

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from controller.gait import GAIT_ALIASES, GAITS, LEGS, ContactScheduler, Gait, gait_by_name, gait_names
+from motion.gait import GAIT_ALIASES, GAITS, LEGS, ContactScheduler, Gait, gait_by_name, gait_names
 from rwlink.errors import ConfigError
 
 LF, RF, LH, RH = range(4)
@@ -110,6 +110,6 @@ def test_gait_is_frozen() -> None:
 
 
 def test_leg_order_matches_robot_description() -> None:
-    from robot_sim.description.params import LEGS as DESCRIPTION_LEGS
+    from robot_model.params import LEGS as DESCRIPTION_LEGS
 
     assert LEGS == DESCRIPTION_LEGS

@@ -25,14 +25,17 @@ import numpy as np
 import pytest
 
 from controller.command_profile import CommandProfile, Keyframe
-from controller.gait import ContactScheduler, gait_by_name
+from controller.config import ControllerConfig
 from controller.locomotion_core import LocomotionCore, pin_state
 from controller.plan_tracking import anchored_plan_frame
-from controller.wbc import VelocityCommand
-from mission.config import ControllerConfig, MissionConfig
+from mission.config import MissionConfig
 from mission.harness import ClosedLoop, HarnessConfig, Tick
+from motion.gait import ContactScheduler, gait_by_name
+from motion.plan import predicted_com
+from motion.plan_frame import VelocityCommand
+from planner.config import MpcParams
 from planner.gait_generation import GaitGenerationParams, GaitGenerator, plan_frame_offsets
-from planner.mpc import MpcParams, WholeBodyMpc, predicted_com, reference_from_command
+from planner.mpc import WholeBodyMpc, reference_from_command
 
 #: Closed loops of 5-9 s sim at 400 Hz with an MPC at 50 Hz: up to ~90 s wall on a busy
 #: 2-core machine.

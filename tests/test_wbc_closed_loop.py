@@ -18,19 +18,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from controller.wbc import (
-    DriveLimits,
-    PlanState,
-    StanceGeometry,
-    VelocityCommand,
-    WbcInput,
-    WbcParams,
-    WholeBodyController,
-    drive_reference,
-)
+from controller.wbc import StanceGeometry, WbcInput, WbcParams, WholeBodyController, drive_reference
 from mission.config import MissionConfig
 from mission.harness import ClosedLoop, HarnessConfig, LoopInput, Tick
-from robot_sim.description import load_description, pin_model, q_pin_from_mj, v_pin_from_mj
+from motion.plan_frame import DriveLimits, PlanState, VelocityCommand
+from robot_model import q_pin_from_mj, v_pin_from_mj
+from robot_model.robot import load_description, pin_model
 from robot_sim.plant import Plant
 
 DT = 0.0025

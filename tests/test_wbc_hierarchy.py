@@ -12,19 +12,17 @@ import numpy as np
 import pytest
 
 from controller.wbc import (
-    DriveLimits,
     HierarchicalSolver,
     Level,
-    PlanState,
     StanceGeometry,
-    VelocityCommand,
     WbcInput,
     WbcParams,
     WholeBodyController,
     drive_reference,
 )
 from controller.wbc.tasks import NX, EqualityTask, InequalityTask, joint_torques
-from robot_sim.description import load_description, pin_model
+from motion.plan_frame import DriveLimits, PlanState, VelocityCommand
+from robot_model.robot import load_description, pin_model
 
 TOL = 1e-6
 

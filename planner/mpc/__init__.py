@@ -3,12 +3,14 @@ contact constraints, tracking cost, multiple-shooting SQP (real-time iteration) 
 
 Public API:
 
-* :class:`MpcParams`, :class:`CostWeights`, :class:`SolverSettings` (``params``).
+* Its parameters: :class:`~planner.config.MpcParams`, :class:`~planner.config.CostWeights`,
+  :class:`~planner.config.SolverSettings` (``planner.config``).
 * :class:`KinodynamicModel`, :class:`RobotConstants`, state/input layout (``model``).
 * :func:`reference_from_command`, :class:`TorsoReference` (``cost``).
 * :func:`linearize`, :func:`build_qp`, :class:`QpProblem` (``qp_build``; pure, no solver).
 * :class:`WholeBodyMpc`, :func:`solve_qp` (``sqp``).
-* :class:`MpcPlan`, :func:`predicted_com`, :func:`sample_plan`, :class:`PlanSample` (``plan``).
+* :func:`make_plan`, :func:`fallback_plan` (``plan``): the plan it hands out is
+  ``motion.plan.MpcPlan``.
 
 Pure library: no I/O, no wall clock; time is sim time passed in.
 """
@@ -16,26 +18,19 @@ Pure library: no I/O, no wall clock; time is sim time passed in.
 from .constraints import contact_velocity, friction_pyramid, swing_normal_velocity
 from .cost import TorsoReference, input_reference, reference_from_command, weight_diagonals
 from .model import NU, NX, KinodynamicModel, LegKinematics, RobotConstants, euler_from_matrix, rot_zyx
-from .params import CostWeights, MpcParams, SolverSettings
-from .plan import STATUSES, MpcPlan, PlanSample, predicted_com, sample_plan
+from .plan import fallback_plan, make_plan
 from .qp_build import Linearization, QpProblem, build_qp, linearize
 from .sqp import QpSolution, WholeBodyMpc, solve_qp
 
 __all__ = [
     "NU",
     "NX",
-    "STATUSES",
-    "CostWeights",
     "KinodynamicModel",
     "LegKinematics",
     "Linearization",
-    "MpcParams",
-    "MpcPlan",
-    "PlanSample",
     "QpProblem",
     "QpSolution",
     "RobotConstants",
-    "SolverSettings",
     "TorsoReference",
     "WholeBodyMpc",
     "build_qp",
@@ -43,11 +38,11 @@ __all__ = [
     "euler_from_matrix",
     "friction_pyramid",
     "input_reference",
+    "fallback_plan",
     "linearize",
-    "predicted_com",
+    "make_plan",
     "reference_from_command",
     "rot_zyx",
-    "sample_plan",
     "solve_qp",
     "swing_normal_velocity",
     "weight_diagonals",

@@ -34,10 +34,8 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from rwlink.errors import ModelError
-
-from .geometry import fmt, parse_origin
-from .params import (
+from robot_model.geometry import fmt, parse_origin
+from robot_model.params import (
     BASE_LINK,
     IMU_SITE,
     JOINT_NAMES,
@@ -47,7 +45,9 @@ from .params import (
     wheel_joint_name,
     wheel_site_name,
 )
-from .pinocchio_model import joint_axis_local
+from robot_model.pinocchio_model import joint_axis_local
+from robot_model.so3 import normalized_xyzw, quat_xyzw_from_rot
+from rwlink.errors import ModelError
 
 log = logging.getLogger(__name__)
 
@@ -105,8 +105,8 @@ def urdf_collisions(robot: ET.Element) -> list[Collision]:
 
 
 def _quat_wxyz(rot: np.ndarray) -> np.ndarray:
-    q = pin.Quaternion(rot).normalized()
-    return np.array([q.w, q.x, q.y, q.z])
+    x, y, z, w = normalized_xyzw(quat_xyzw_from_rot(rot))
+    return np.array([w, x, y, z])
 
 
 def mjcf_from_pin(

@@ -1,4 +1,4 @@
-"""Helpers shared by the sensor models (validation, generator snapshots)."""
+"""Helpers shared by the sensor models (argument checks, generator snapshots)."""
 
 from __future__ import annotations
 
