@@ -15,6 +15,7 @@ import math
 from typing import Annotated, Literal
 
 import msgspec
+import numpy as np
 
 N_JOINTS = 16
 
@@ -316,3 +317,234 @@ class MpcPlanMsg(_Msg, tag="rw.MpcPlan/1"):
 SCHEMAS = (*SCHEMAS, TickAck, ImuSample, JointState, BusDriveOutput, VelocityCommand,
            LocomotionState, MpcPlanMsg)
 SCHEMA_BY_NAME: dict[str, type[_Msg]] = {s.__name__: s for s in SCHEMAS}
+
+
+# -- Perception: depth scans, artifact detections, maps -------------------------------------
+#
+# Bulk arrays travel as little-endian binary blobs (msgpack bin) inside the message, not as
+# per-point lists: a LiDAR revolution is ~10^4 points. Their sizes are checked on decode;
+# their values are not (a NaN point is the consumer's to filter and count, and one bad
+# point must not cost the whole scan).
+
+MAX_SCAN_POINTS = 1 << 20
+MAX_MAP_CELLS = 1 << 22
+ARTIFACT_CLASSES: tuple[str, ...] = ("backpack", "drill", "extinguisher", "phone", "rope",
+                                     "helmet", "survivor", "vent", "gas", "cube")
+ArtifactClass = Literal["backpack", "drill", "extinguisher", "phone", "rope", "helmet",
+                        "survivor", "vent", "gas", "cube"]
+Vec2 = Annotated[list[float], msgspec.Meta(min_length=2, max_length=2)]
+Mat3 = Annotated[list[float], msgspec.Meta(min_length=9, max_length=9)]
+Score = Annotated[float, msgspec.Meta(ge=0.0, le=1.0)]
+Count = Annotated[int, msgspec.Meta(ge=0)]
+
+
+def _blob(msg: msgspec.Struct, field: str, itemsize: int, width: int = 1) -> int:
+    """Number of records of ``width`` items of ``itemsize`` bytes in blob ``field``."""
+    n = len(getattr(msg, field))
+    if n % (itemsize * width):
+        raise ValueError(f"field `{field}` of {type(msg).__name__} has {n} bytes, not a "
+                         f"multiple of {itemsize * width}")
+    return n // (itemsize * width)
+
+
+def _view(blob: bytes, dtype: str, width: int = 1) -> np.ndarray:
+    a = np.frombuffer(blob, dtype=dtype)
+    return a.reshape(-1, width) if width > 1 else a
+
+
+class DepthScan(_Msg, tag="rw.DepthScan/1"):
+    """One scan period of a depth sensor (a LiDAR revolution, a depth camera frame), plant
+    -> perception PC, published under the plant's sensor keys.
+
+    The period is cast in slices, one per plant tick; the points of a slice are in the
+    sensor frame S at that slice's sim time, so the consumer places each slice with the
+    base pose it estimates for that time and the sensor's mount
+    (``robot_model.sensor_mounts``).
+
+    sensor: the sensor's name (its mount). seq: scans of this sensor before this one.
+    tick, sim_time_s: when the scan was completed (its last slice).
+    rays: rays cast over the period (returns, no-returns and dropouts).
+    slice_time_s: float64 (n_slices,), the sim time of each slice, non-decreasing.
+    slice_end: uint32 (n_slices,), one past each slice's last point (cumulative).
+    points_S_m: float32 (n, 3) row-major, the returns in S [m], in slice order.
+    """
+
+    sensor: Name
+    seq: Tick
+    tick: Tick
+    sim_time_s: float
+    rays: Count
+    slice_time_s: bytes
+    slice_end: bytes
+    points_S_m: bytes
+
+    def __post_init__(self) -> None:
+        _finite(self, "sim_time_s")
+        n_slices = _blob(self, "slice_time_s", 8)
+        if n_slices == 0:
+            raise ValueError("DepthScan has no slice")
+        if _blob(self, "slice_end", 4) != n_slices:
+            raise ValueError("DepthScan slice_end and slice_time_s differ in length")
+        n = _blob(self, "points_S_m", 4, 3)
+        if n > min(self.rays, MAX_SCAN_POINTS):
+            raise ValueError(f"DepthScan has {n} points for {self.rays} rays")
+        t, end = self.slice_times_s(), self.slice_ends()
+        if not np.isfinite(t).all() or (np.diff(t) < 0).any() or t[-1] > self.sim_time_s + 1e-9:
+            raise ValueError("DepthScan slice_time_s must be finite, non-decreasing and not "
+                             "after sim_time_s")
+        if (np.diff(end.astype(np.int64)) < 0).any() or int(end[-1]) != n:
+            raise ValueError(f"DepthScan slice_end must be non-decreasing and end at {n}")
+
+    @classmethod
+    def from_arrays(cls, sensor: str, seq: int, tick: int, sim_time_s: float, rays: int,
+                    slice_time_s: np.ndarray, slice_end: np.ndarray,
+                    points_S_m: np.ndarray) -> DepthScan:
+        """Pack arrays: slice_time_s (k,) s, slice_end (k,) cumulative counts, points (n, 3) m."""
+        return cls(sensor, seq, tick, float(sim_time_s), int(rays),
+                   np.ascontiguousarray(slice_time_s, dtype="<f8").tobytes(),
+                   np.ascontiguousarray(slice_end, dtype="<u4").tobytes(),
+                   np.ascontiguousarray(points_S_m, dtype="<f4").tobytes())
+
+    def points(self) -> np.ndarray:
+        """(n, 3) float32 read-only view of the points in S [m]."""
+        return _view(self.points_S_m, "<f4", 3)
+
+    def slice_times_s(self) -> np.ndarray:
+        """(n_slices,) float64 read-only view."""
+        return _view(self.slice_time_s, "<f8")
+
+    def slice_ends(self) -> np.ndarray:
+        """(n_slices,) uint32 read-only view."""
+        return _view(self.slice_end, "<u4")
+
+    def point_slices(self) -> np.ndarray:
+        """(n,) the slice index of each point."""
+        end = self.slice_ends().astype(np.int64)
+        return np.repeat(np.arange(end.size), np.diff(end, prepend=0))
+
+
+class ArtifactDetection(msgspec.Struct, array_like=True, frozen=True):
+    """One raw detection: class, position in the camera frame S [m] (x along the optical
+    axis, so bearing and range follow), detector score in [0, 1]."""
+
+    artifact_class: ArtifactClass
+    position_S_m: Vec3
+    score: Score
+
+    def __post_init__(self) -> None:
+        _finite(self, "position_S_m", "score")
+
+
+class ArtifactDetections(_Msg, tag="rw.ArtifactDetections/1"):
+    """The raw detections of one camera frame (the plant's camera and detector network ->
+    perception PC), false positives included. Sensor frame as in :class:`DepthScan`."""
+
+    sensor: Name
+    seq: Tick
+    tick: Tick
+    sim_time_s: float
+    detections: Annotated[list[ArtifactDetection], msgspec.Meta(max_length=256)]
+
+    def __post_init__(self) -> None:
+        _finite(self, "sim_time_s")
+
+
+class ArtifactTrack(msgspec.Struct, array_like=True, frozen=True):
+    """A confirmed artifact in the odometry frame.
+
+    position_m (3,) [m]; covariance_m2 (9,) its 3x3 covariance, row-major, symmetric;
+    confidence in [0, 1]; views: detections fused; first/last_seen_s: sim time.
+    """
+
+    track_id: Tick
+    artifact_class: ArtifactClass
+    position_m: Vec3
+    covariance_m2: Mat3
+    confidence: Score
+    views: Annotated[int, msgspec.Meta(ge=1)]
+    first_seen_s: float
+    last_seen_s: float
+
+    def __post_init__(self) -> None:
+        _finite(self, "position_m", "covariance_m2", "confidence", "first_seen_s",
+                "last_seen_s")
+        c = self.covariance_m2
+        if min(c[0], c[4], c[8]) < 0 or any(abs(c[i] - c[j]) > 1e-9 * (1 + abs(c[i]))
+                                           for i, j in ((1, 3), (2, 6), (5, 7))):
+            raise ValueError("ArtifactTrack covariance_m2 must be symmetric with a "
+                             "non-negative diagonal")
+        if self.last_seen_s < self.first_seen_s:
+            raise ValueError("ArtifactTrack last_seen_s precedes first_seen_s")
+
+
+class ArtifactReport(_Msg, tag="rw.ArtifactReport/1"):
+    """The perception PC's confirmed artifacts (all so far), odometry frame."""
+
+    tick: Tick
+    sim_time_s: float
+    artifacts: Annotated[list[ArtifactTrack], msgspec.Meta(max_length=1024)]
+
+    def __post_init__(self) -> None:
+        _finite(self, "sim_time_s")
+
+
+MapKind = Literal["local", "global"]
+
+
+class ElevationMapMsg(_Msg, tag="rw.ElevationMap/1"):
+    """A 2.5D grid map in the odometry frame: named float32 layers over one geometry.
+
+    Cell (i, j) is centred at x = origin_m[0] + i resolution_m, y = origin_m[1] + j
+    resolution_m (rows along x, columns along y). kind: ``local`` (robot-centric, fine)
+    or ``global`` (coarse, everything seen). layers: names, e.g. elevation [m], variance
+    [m^2], traversability [0..1]; data: one blob per layer, float32 (rows, cols) row-major,
+    NaN where unknown.
+    """
+
+    tick: Tick
+    sim_time_s: float
+    kind: MapKind
+    resolution_m: Annotated[float, msgspec.Meta(gt=0.0)]
+    origin_m: Vec2
+    rows: Annotated[int, msgspec.Meta(ge=1, le=1 << 14)]
+    cols: Annotated[int, msgspec.Meta(ge=1, le=1 << 14)]
+    layers: Annotated[list[Name], msgspec.Meta(max_length=16)]
+    data: Annotated[list[bytes], msgspec.Meta(max_length=16)]
+
+    def __post_init__(self) -> None:
+        _finite(self, "sim_time_s", "resolution_m", "origin_m")
+        if self.rows * self.cols > MAX_MAP_CELLS:
+            raise ValueError(f"ElevationMapMsg has {self.rows * self.cols} cells, more than "
+                             f"{MAX_MAP_CELLS}")
+        if len(self.layers) != len(self.data) or len(set(self.layers)) != len(self.layers):
+            raise ValueError("ElevationMapMsg needs one blob per layer and unique layer names")
+        want = 4 * self.rows * self.cols
+        for name, blob in zip(self.layers, self.data, strict=True):
+            if len(blob) != want:
+                raise ValueError(f"ElevationMapMsg layer {name!r} has {len(blob)} bytes, "
+                                 f"expected {want}")
+
+    @classmethod
+    def from_layers(cls, tick: int, sim_time_s: float, kind: str, resolution_m: float,
+                    origin_m: tuple[float, float], layers: dict[str, np.ndarray]
+                    ) -> ElevationMapMsg:
+        """Pack (rows, cols) arrays of one shape, keyed by layer name."""
+        shapes = {np.shape(a) for a in layers.values()}
+        if len(shapes) != 1:
+            raise ValueError(f"layers must share one (rows, cols) shape, got {shapes}")
+        rows, cols = shapes.pop()
+        return cls(tick, float(sim_time_s), kind, float(resolution_m),  # type: ignore[arg-type]
+                   [float(origin_m[0]), float(origin_m[1])], rows, cols, list(layers),
+                   [np.ascontiguousarray(a, dtype="<f4").tobytes() for a in layers.values()])
+
+    def layer(self, name: str) -> np.ndarray:
+        """(rows, cols) float32 read-only view of layer ``name``."""
+        try:
+            i = self.layers.index(name)
+        except ValueError:
+            raise KeyError(f"no layer {name!r}; layers: {', '.join(self.layers)}") from None
+        return np.frombuffer(self.data[i], dtype="<f4").reshape(self.rows, self.cols)
+
+
+SCHEMAS = (*SCHEMAS, DepthScan, ArtifactDetections, ArtifactReport, ElevationMapMsg)
+SCHEMA_BY_NAME = {s.__name__: s for s in SCHEMAS}

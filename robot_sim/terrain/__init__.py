@@ -13,8 +13,10 @@ names and groups.
 
 from .build import GEOM_PREFIX, TERRAIN_GROUP, add_terrain, geom_name
 from .elements import (
+    ARTIFACT_SIZES_M,
     ELEMENT_TYPES,
     MUD_PRIORITY,
+    Artifact,
     Bumps,
     Corridor,
     Element,
@@ -29,10 +31,12 @@ from .elements import (
 from .parse import element_from_config, terrain_from_config, valid_keys
 
 __all__ = [
+    "ARTIFACT_SIZES_M",
     "ELEMENT_TYPES",
     "GEOM_PREFIX",
     "MUD_PRIORITY",
     "TERRAIN_GROUP",
+    "Artifact",
     "Bumps",
     "Corridor",
     "Element",

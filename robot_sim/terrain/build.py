@@ -1,9 +1,11 @@
 """Add terrain elements to a ``mujoco.MjSpec`` as static world-body geoms.
 
 Geoms are named ``terrain/<index>_<type>/<part>`` (index = position in the element
-sequence) and placed in geom group :data:`TERRAIN_GROUP` so a dashboard can find them.
-They keep MuJoCo's default ``contype = conaffinity = 1``, so they collide with every robot
-geom using the defaults; being in the world body, they never collide with each other.
+sequence; a geom with a body of its own, an artifact, names its body the same) and placed
+in geom group :data:`TERRAIN_GROUP` so a dashboard (and the plant's ray casts) can find
+them. They keep MuJoCo's default ``contype = conaffinity = 1``, so they collide with every
+robot geom using the defaults; being static (the world body, or static bodies of their
+own), they never collide with each other.
 """
 
 from __future__ import annotations
@@ -51,12 +53,16 @@ def add_terrain(spec: mujoco.MjSpec, elements: Iterable[Element]) -> None:
 
 
 def _add(spec: mujoco.MjSpec, name: str, p: Prim) -> None:
-    spec.worldbody.add_geom(
+    parent, pos, quat = spec.worldbody, list(p.pos), list(p.quat)
+    if p.own_body:  # a static body (no joint) holding the geom at its origin
+        parent = spec.worldbody.add_body(name=name, pos=pos, quat=quat)
+        pos, quat = [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]
+    parent.add_geom(
         name=name,
         type=_SHAPES[p.shape],
         size=list(p.size),
-        pos=list(p.pos),
-        quat=list(p.quat),
+        pos=pos,
+        quat=quat,
         friction=list(p.friction3),
         priority=p.priority,
         rgba=list(p.rgba),

@@ -422,8 +422,75 @@ class Corridor(Element):
         return max(_wall_height(x, y, *w[1:]) for w in self._walls())
 
 
+#: Outer size (length along the artifact's heading, width, height) [m] of each artifact
+#: class: approximate bounding boxes of the SubT virtual competition's artifact models
+#: (osrf/subt), rounded, not quoted figures. The survivor is seated; the phone stands on
+#: its edge; the gas source is drawn as a canister (a gas sensor is not modelled, so it
+#: is found by sight like the others).
+ARTIFACT_SIZES_M: dict[str, tuple[float, float, float]] = {
+    "backpack": (0.35, 0.20, 0.50),
+    "drill": (0.25, 0.10, 0.25),
+    "extinguisher": (0.15, 0.15, 0.55),
+    "phone": (0.08, 0.02, 0.16),
+    "rope": (0.45, 0.45, 0.12),
+    "helmet": (0.30, 0.25, 0.20),
+    "survivor": (0.70, 0.50, 0.90),
+    "vent": (0.60, 0.06, 0.40),
+    "gas": (0.25, 0.25, 0.40),
+    "cube": (0.15, 0.15, 0.15),
+}
+_ARTIFACT = (0.95, 0.45, 0.05, 1.0)
+
+
+@dataclass(frozen=True)
+class Artifact(Element):
+    """An object of a SubT artifact class to be found: a box of the class's size
+    (:data:`ARTIFACT_SIZES_M`) standing at ``(x_m, y_m)`` on height ``z_m`` (the surface
+    under it: 0 on the ground, the step's height on a step), turned by ``yaw_deg``.
+
+    It is a static body of its own, named like its geom
+    (``terrain/<index>_artifact/<class>``), so the plant's detector can tell which object
+    a ray hit. It collides like the terrain: an artifact is an obstacle.
+    """
+
+    kind: ClassVar[str] = "artifact"
+    artifact_class: str
+    x_m: float
+    y_m: float
+    z_m: float = 0.0
+    yaw_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.artifact_class, str) or self.artifact_class not in ARTIFACT_SIZES_M:
+            raise ConfigError(f"artifact.artifact_class {self.artifact_class!r} is unknown; "
+                              f"valid classes: {', '.join(ARTIFACT_SIZES_M)}")
+        _set(self, "x_m", v.number("artifact", "x_m", self.x_m))
+        _set(self, "y_m", v.number("artifact", "y_m", self.y_m))
+        _set(self, "z_m", v.non_negative("artifact", "z_m", self.z_m))
+        _set(self, "yaw_deg", v.number("artifact", "yaw_deg", self.yaw_deg))
+
+    @property
+    def size_m(self) -> tuple[float, float, float]:
+        return ARTIFACT_SIZES_M[self.artifact_class]
+
+    @property
+    def centre_m(self) -> tuple[float, float, float]:
+        """The box centre in W [m]."""
+        return (self.x_m, self.y_m, self.z_m + self.size_m[2] / 2)
+
+    def primitives(self) -> tuple[Prim, ...]:
+        lx, ly, lz = self.size_m
+        return (Prim(self.artifact_class, "box", (lx / 2, ly / 2, lz / 2), self.centre_m,
+                     quat_about("z", math.radians(self.yaw_deg)), rgba=_ARTIFACT,
+                     own_body=True),)
+
+    def height(self, x: float, y: float) -> float:
+        lx, ly, lz = self.size_m
+        return _wall_height(x, y, self.x_m, self.y_m, lx, self.yaw_deg, self.z_m + lz, ly)
+
+
 ELEMENT_TYPES: dict[str, type[Element]] = {
-    cls.kind: cls for cls in (Flat, Incline, Step, Stairs, Bumps, Mud, Wall, Corridor)
+    cls.kind: cls for cls in (Flat, Incline, Step, Stairs, Bumps, Mud, Wall, Corridor, Artifact)
 }
 """Mission-file ``type`` name -> element class."""
 

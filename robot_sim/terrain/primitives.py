@@ -24,7 +24,9 @@ class Prim:
 
     ``size`` follows MuJoCo's convention for the shape (half extents in m for a box,
     ``(radius_m, half_length_m, 0)`` for a cylinder, ``(half_x_m, half_y_m, grid_m)`` for a
-    plane). ``pos`` is in m in the world frame, ``quat`` is ``(w, x, y, z)``.
+    plane). ``pos`` is in m in the world frame, ``quat`` is ``(w, x, y, z)``. ``own_body``:
+    the geom gets a static body of its own (of the same name) at ``pos``/``quat``, so that
+    it can be told apart as an object (an artifact), not only as a surface.
     """
 
     part: str
@@ -35,6 +37,7 @@ class Prim:
     friction: float = 1.0
     priority: int = 0
     rgba: tuple[float, float, float, float] = (0.6, 0.6, 0.6, 1.0)
+    own_body: bool = False
 
     @property
     def friction3(self) -> tuple[float, float, float]:
