@@ -63,6 +63,9 @@ class DepthSensor:
         width = int(np.diff(self.bounds).max())
         self._geomid = np.empty(width, dtype=np.int32)
         self._dist = np.empty(width, dtype=np.float64)
+        self._vec = np.empty((width, 3))
+        self._slices = [np.ascontiguousarray(self.dirs_S[a:b])
+                        for a, b in zip(self.bounds[:-1], self.bounds[1:], strict=True)]
         self.seq = 0
         self._active = False
         self._points: list[np.ndarray] = []
@@ -92,11 +95,11 @@ class DepthSensor:
             return None
         pos_W, R_WB = base_pose(data)
         origin, R_WS = pos_W + R_WB @ self._pos_BS, R_WB @ self._R_BS
-        dirs = self.dirs_S[a:b]
-        vec = np.ascontiguousarray(dirs @ R_WS.T).reshape(-1)
+        dirs = self._slices[k]
+        vec = np.matmul(dirs, R_WS.T, out=self._vec[:m])
         geomid, dist = self._geomid[:m], self._dist[:m]
-        mujoco.mj_multiRay(self.model, data, origin, vec, RAY_GEOMGROUP, 1, -1, geomid, dist,
-                           None, m, self._cutoff)
+        mujoco.mj_multiRay(self.model, data, origin, vec.reshape(-1), RAY_GEOMGROUP, 1, -1,
+                           geomid, dist, None, m, self._cutoff)
         p = self.params
         hit = (geomid >= 0) & (u >= p.dropout)
         r = dist + p.range_std_m(dist, dirs) * z
