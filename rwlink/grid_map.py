@@ -42,7 +42,13 @@ class GridMapView:
         """(i (n,), j (n,), inside (n,)) of the cells containing points ``xy`` (n, 2) [m]
         (indices clipped into the grid where outside)."""
         p = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-        ij = np.floor((p - self.origin_m) / self.resolution_m + 0.5)
+        o = self.origin_m / self.resolution_m
+        if np.allclose(o, np.round(o), rtol=0.0, atol=1e-6):
+            # Cells on the lattice of the frame (as the perception maps are): the same
+            # cell for a point whatever the map's current origin, ties included.
+            ij = np.floor(p / self.resolution_m + 0.5) - np.round(o)
+        else:
+            ij = np.floor((p - self.origin_m) / self.resolution_m + 0.5)
         ij = np.where(np.isfinite(ij), ij, -1)
         rows, cols = self.shape
         inside = (ij[:, 0] >= 0) & (ij[:, 0] < rows) & (ij[:, 1] >= 0) & (ij[:, 1] < cols)

@@ -17,10 +17,17 @@ from hypothesis import strategies as st
 from rwlink.codec import Codec, encode
 from rwlink.errors import DecodeError
 from rwlink.messages import (
+    ARTIFACT_CLASSES,
     N_JOINTS,
     SCHEMAS,
+    ArtifactDetection,
+    ArtifactDetections,
+    ArtifactReport,
+    ArtifactTrack,
     BusDriveOutput,
     Control,
+    DepthScan,
+    ElevationMapMsg,
     Heartbeat,
     ImuSample,
     JointCommand,
@@ -111,6 +118,45 @@ def test_plan_swing_apex_optional_and_checked() -> None:
             CODECS[MpcPlanMsg].decode(msgspec.msgpack.encode(raw))
 
 
+@st.composite
+def depth_scans(draw: st.DrawFn) -> DepthScan:
+    counts = draw(st.lists(st.integers(min_value=0, max_value=3), min_size=1, max_size=4))
+    n = sum(counts)
+    t0 = draw(st.floats(0.0, 1e6))
+    times = np.array([t0 + 0.0025 * i for i in range(len(counts))])
+    pts = np.array(draw(vec(3 * n, st.floats(-200, 200, width=32))), dtype=np.float32)
+    return DepthScan.from_arrays(draw(st.sampled_from(["lidar", "depth_front"])),
+                                 draw(ticks), draw(ticks), float(times[-1]) + 0.001,
+                                 n + draw(st.integers(0, 5)), times, np.cumsum(counts),
+                                 pts.reshape(-1, 3))
+
+
+detections = st.builds(ArtifactDetection, st.sampled_from(ARTIFACT_CLASSES), vec(3),
+                       st.floats(0.0, 1.0))
+
+
+@st.composite
+def artifact_tracks(draw: st.DrawFn) -> ArtifactTrack:
+    a, b, c = (draw(st.floats(0.0, 10.0)) for _ in range(3))
+    first = draw(st.floats(0.0, 1e6))
+    return ArtifactTrack(draw(ticks), draw(st.sampled_from(ARTIFACT_CLASSES)), draw(vec(3)),
+                         [a, 0.0, 0.0, 0.0, b, 0.0, 0.0, 0.0, c], draw(st.floats(0.0, 1.0)),
+                         draw(st.integers(1, 1000)), first, first + draw(st.floats(0.0, 100.0)))
+
+
+@st.composite
+def elevation_maps(draw: st.DrawFn) -> ElevationMapMsg:
+    rows, cols = draw(st.integers(1, 4)), draw(st.integers(1, 4))
+    names = draw(st.lists(st.sampled_from(["elevation", "variance", "traversability"]),
+                          min_size=1, max_size=3, unique=True))
+    layers = {nm: np.array(draw(vec(rows * cols, st.floats(width=32))),
+                           dtype=np.float32).reshape(rows, cols) for nm in names}
+    msg = ElevationMapMsg.from_layers(draw(ticks), draw(finite),
+                                      draw(st.sampled_from(["local", "global"])),
+                                      draw(st.floats(1e-3, 10.0)), tuple(draw(vec(2))), layers)
+    return msgspec.structs.replace(msg, rows=rows, cols=cols)
+
+
 STRATEGIES: dict[type, st.SearchStrategy] = {
     SensorFrame: st.builds(SensorFrame, ticks, finite, vec(3), vec(3), joints, joints, joints),
     JointCommand: joint_commands(),
@@ -134,6 +180,12 @@ STRATEGIES: dict[type, st.SearchStrategy] = {
         st.integers(min_value=0, max_value=2**62), finite, st.none() | joints,
         st.none() | joints),
     MpcPlanMsg: mpc_plans(),
+    DepthScan: depth_scans(),
+    ArtifactDetections: st.builds(ArtifactDetections, st.sampled_from(["camera_front"]), ticks,
+                                  ticks, finite, st.lists(detections, max_size=3)),
+    ArtifactReport: st.builds(ArtifactReport, ticks, finite, st.lists(artifact_tracks(),
+                                                                      max_size=3)),
+    ElevationMapMsg: elevation_maps(),
 }
 
 any_message = st.one_of(*(STRATEGIES[s] for s in SCHEMAS))
@@ -159,6 +211,15 @@ EXAMPLES: dict[type, msgspec.Struct] = {
                                      [0.0, 0.0, 137.0] * 4, [0.0, 0.0, 1.0], 1.0, 0.0,
                                      [1.0, 0.0, 0.0], 0.0, "wbc", 0, 0.8),
     MpcPlanMsg: _example_plan(),
+    DepthScan: DepthScan.from_arrays("lidar", 3, 40, 0.1, 8, np.array([0.0975, 0.1]),
+                                     np.array([2, 3]), np.array([[1.0, 0.0, -0.5]] * 3)),
+    ArtifactDetections: ArtifactDetections("camera_front", 2, 80, 0.2, [
+        ArtifactDetection("backpack", [3.0, 0.2, -0.1], 0.8)]),
+    ArtifactReport: ArtifactReport(400, 1.0, [ArtifactTrack(
+        0, "drill", [4.0, 1.0, 0.2], [0.01, 0, 0, 0, 0.01, 0, 0, 0, 0.01], 0.9, 4, 0.2, 0.8)]),
+    ElevationMapMsg: ElevationMapMsg.from_layers(
+        80, 0.2, "local", 0.04, (-0.04, -0.04),
+        {"elevation": np.zeros((2, 2)), "variance": np.full((2, 2), 1e-4)}),
 }
 
 
