@@ -173,3 +173,29 @@ def test_parameters_are_validated() -> None:
         from robot_model.sensor_mounts import mount
         mount("radar")
     assert dataclasses.replace(LidarParams(), azimuth_resolution_deg=0.2).columns == 1800
+
+
+def test_on_the_robot_no_ray_stops_on_its_own_body() -> None:
+    """The plant's model: from the ANYmal's mounts, returns lie on the terrain only (the
+    rays start inside or next to the robot's collision geoms)."""
+    from robot_sim.config import PlantConfig
+    from robot_sim.plant import Plant
+    from robot_sim.sensors.exteroception import Exteroception, ExteroceptionParams
+    from robot_sim.sensors.ray_caster import base_pose
+
+    plant = Plant(PlantConfig(), np.random.default_rng(0))
+    ideal = (LidarParams(range_noise_std_m=0.0, dropout=0.0),
+             DepthCameraParams(name="depth_front", noise_a_m=0.0, noise_b_per_m=0.0, dropout=0.0),
+             DepthCameraParams(name="depth_rear", noise_a_m=0.0, noise_b_per_m=0.0, dropout=0.0))
+    ex = Exteroception(plant.model, ExteroceptionParams(depth=ideal, detector=None), TICK_S,
+                       np.random.default_rng(1))
+    assert ex.rays_per_tick == 16 * 23 + 2 * 64  # 900 columns in 40 slices: 22 or 23
+    scans = [s for k in range(40) for s in ex.step(plant.data, k).scans]
+    assert sorted(s.sensor for s in scans) == ["depth_front", "depth_rear", "lidar"]
+    pos, R_WB = base_pose(plant.data)
+    for s in scans:
+        o, R = ex.depth[[d.params.name for d in ex.depth].index(s.sensor)].mount.world_pose(
+            pos, R_WB)
+        world = s.points() @ R.T + o
+        assert len(world) > 500
+        assert np.abs(world[:, 2]).max() < 1e-3, s.sensor  # flat ground only, z = 0
