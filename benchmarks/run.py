@@ -5,6 +5,8 @@
   impedance controller's step time, in-process;
 - lockstep ticks per second of a full launch with N extra idle participants;
 - CAN: frames per second per bus, CPU per frame (send, receive, encode, decode);
+- perception, in-process: the plant tick with and without the depth sensors and the
+  artifact detector, and the perception core's map update per scan (p50, p99);
 - the ``stand`` mission side by side: ideal actuators vs the drive emulators on CAN,
   each with and without the dashboard; the emulated tick broken down into plant
   step, drive step and the locomotion loop's cycle (SYNC -> STATE -> COMMAND).
@@ -219,6 +221,14 @@ def main() -> None:
             on["loop_wall_time_s"] / off["loop_wall_time_s"] - 1.0)  # type: ignore[index,operator]
     results["rtf_emulated_over_ideal_drive_flat"] = (
         drive["emulated"]["rtf"] / drive["ideal"]["rtf"])  # type: ignore[index,operator]
+    print("Perception: plant tick with/without sensors, map update per scan (fresh process) ...",
+          flush=True)
+    results["perception"] = fresh_process("benchmarks.perception_bench")
+    pp, pm = results["perception"]["plant"], results["perception"]["map"]  # type: ignore[index]
+    print("   plant tick p50 us without / with sensors:",
+          round(pp["plant_tick_without_sensors"]["p50_us"]),
+          round(pp["plant_tick_with_sensors"]["p50_us"]), "; map update per LiDAR scan ms "
+          f"p50/p99: {pm['scan_fuse']['lidar']['p50_ms']:.2f}/{pm['scan_fuse']['lidar']['p99_ms']:.2f}")
     print("MPC real-time iteration (in-process, hybrid trot, fresh process) ...", flush=True)
     results["mpc"] = fresh_process("benchmarks.mpc_bench")
     print("  ", results["mpc"])

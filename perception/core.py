@@ -173,7 +173,7 @@ class PerceptionCore:
         while len(self._frames) > 4 * self.config.max_pending_scans:
             self._frames.popleft()
             c.detection_frames_dropped += 1
-        self._scans = deque(s for s in self._scans if not self._try_scan(s))
+        self._scans = deque(s for s in self._scans if not self.fuse_scan(s))
         confirmed = False
         kept: deque[ArtifactDetections] = deque()
         for f in self._frames:
@@ -215,8 +215,9 @@ class PerceptionCore:
         p, R = self._mount_arrays[name]
         return m, p, R
 
-    def _try_scan(self, scan: DepthScan) -> bool:
-        """Fuse ``scan`` if the poses cover it; True when it is done with (fused or dropped)."""
+    def fuse_scan(self, scan: DepthScan) -> bool:
+        """Fuse ``scan`` if the poses cover its slices; True when it is done with (fused, or
+        dropped and counted), False while it waits for poses."""
         c = self.counters
         noise = self.config.sensors.get(scan.sensor)
         mnt = self._mount(scan.sensor)

@@ -190,8 +190,10 @@ def test_on_the_robot_no_ray_stops_on_its_own_body() -> None:
     ex = Exteroception(plant.model, ExteroceptionParams(depth=ideal, detector=None), TICK_S,
                        np.random.default_rng(1))
     assert ex.rays_per_tick == 16 * 23 + 2 * 64  # 900 columns in 40 slices: 22 or 23
-    scans = [s for k in range(40) for s in ex.step(plant.data, k).scans]
-    assert sorted(s.sensor for s in scans) == ["depth_front", "depth_rear", "lidar"]
+    scans = [s for k in range(66) for s in ex.step(plant.data, k).scans]
+    # Staggered: the LiDAR ends at 39, the cameras (started at 13 and 26) at 52 and 65.
+    assert [(s.sensor, s.tick) for s in scans] == [
+        ("lidar", 39), ("depth_front", 52), ("depth_rear", 65)]
     pos, R_WB = base_pose(plant.data)
     for s in scans:
         o, R = ex.depth[[d.params.name for d in ex.depth].index(s.sensor)].mount.world_pose(

@@ -141,8 +141,9 @@ class LidarParams:
         return (r_m >= self.min_range_m) & (r_m <= self.max_range_m)
 
     def range_std_m(self, r_m: np.ndarray, dirs_S: np.ndarray) -> np.ndarray:
-        """(n,) range noise std [m] of returns at range ``r_m`` (n,) along ``dirs_S``."""
-        return np.full(np.shape(r_m), self.range_noise_std_m)
+        """Range noise std [m] of returns at range ``r_m`` (n,) along ``dirs_S``: one value
+        for all (it broadcasts)."""
+        return self.range_noise_std_m  # type: ignore[return-value]
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ from rwlink.messages import ArtifactDetections, DepthScan
 from . import _common as c
 from .artifact_detector import ArtifactDetector, DetectorParams
 from .depth_params import DepthParams, default_depth_sensors
-from .ray_caster import DepthSensor
+from .ray_caster import DepthSensor, base_pose
 
 
 @dataclass(frozen=True)
@@ -56,8 +56,12 @@ class Exteroception:
                  rng: np.random.Generator) -> None:
         self.params = params
         streams = c.check_rng(rng).spawn(len(params.depth) + 1)
-        self.depth = tuple(DepthSensor(model, p, tick_s, s)
-                           for p, s in zip(params.depth, streams, strict=False))
+        n = len(params.depth)
+        # Staggered: the sensors' scans end on different ticks, so no tick carries all the
+        # publishing (and the perception PC fuses one scan at a time).
+        self.depth = tuple(DepthSensor(model, p, tick_s, s,
+                                       phase_ticks=i * p.period_ticks(tick_s) // n)
+                           for i, (p, s) in enumerate(zip(params.depth, streams, strict=False)))
         self.detector = (ArtifactDetector(model, params.detector, tick_s, streams[-1])
                          if params.detector is not None else None)
 
@@ -68,6 +72,7 @@ class Exteroception:
 
     def step(self, data: mujoco.MjData, tick: int) -> ExteroceptionOutput:
         """Cast this tick's slices and frames from the state in ``data`` at ``tick``."""
-        scans = tuple(s for s in (d.cast(data, tick) for d in self.depth) if s is not None)
+        base = base_pose(data)
+        scans = tuple(s for s in (d.cast(data, tick, base) for d in self.depth) if s is not None)
         dets = tuple(self.detector.detect(data, tick)) if self.detector is not None else ()
         return ExteroceptionOutput(scans, dets)

@@ -47,10 +47,13 @@ class DepthSensor:
         tick_s: the plant tick [s]; the period must be a whole number of ticks.
         rng: the sensor's own generator.
         sensor_mount: where it sits (default: the shared mount of ``params.name``).
+        phase_ticks: the tick (mod the period) of a scan's first slice, so that sensors
+            of one period can finish their scans on different ticks.
     """
 
     def __init__(self, model: mujoco.MjModel, params: DepthParams, tick_s: float,
-                 rng: np.random.Generator, sensor_mount: SensorMount | None = None) -> None:
+                 rng: np.random.Generator, sensor_mount: SensorMount | None = None,
+                 phase_ticks: int = 0) -> None:
         self.model, self.params = model, params
         self.mount = sensor_mount or mount(params.name)
         self._pos_BS, self._R_BS = np.array(self.mount.pos_B_m), self.mount.R_BS
@@ -59,6 +62,7 @@ class DepthSensor:
         self.dirs_S = np.ascontiguousarray(params.directions())
         self.bounds = params.slice_bounds(self.tick_s)
         self.period_ticks = len(self.bounds) - 1
+        self.phase_ticks = int(phase_ticks) % self.period_ticks
         self._cutoff = params.cutoff_m
         width = int(np.diff(self.bounds).max())
         self._geomid = np.empty(width, dtype=np.int32)
@@ -77,12 +81,14 @@ class DepthSensor:
 
     def slice_of(self, tick: int) -> int:
         """The slice cast at ``tick`` (slice 0 starts a scan)."""
-        return tick % self.period_ticks
+        return (tick - self.phase_ticks) % self.period_ticks
 
-    def cast(self, data: mujoco.MjData, tick: int) -> DepthScan | None:
+    def cast(self, data: mujoco.MjData, tick: int,
+             base: tuple[np.ndarray, np.ndarray] | None = None) -> DepthScan | None:
         """Cast the slice of ``tick`` (sim time ``tick * tick_s``) from the base pose in
-        ``data``; the completed scan when this was its last slice, else None. A scan
-        whose first slice was not cast (the sensor started mid-period) is not published."""
+        ``data`` (or ``base``, its :func:`base_pose`, when the caller has it); the
+        completed scan when this was its last slice, else None. A scan whose first slice
+        was not cast (the sensor started mid-period) is not published."""
         k = self.slice_of(tick)
         if k == 0:
             self._active, self._points, self._times = True, [], []
@@ -93,7 +99,7 @@ class DepthSensor:
         u = self._rng.random(m)
         if not self._active:
             return None
-        pos_W, R_WB = base_pose(data)
+        pos_W, R_WB = base if base is not None else base_pose(data)
         origin, R_WS = pos_W + R_WB @ self._pos_BS, R_WB @ self._R_BS
         dirs = self._slices[k]
         vec = np.matmul(dirs, R_WS.T, out=self._vec[:m])
