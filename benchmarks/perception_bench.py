@@ -68,7 +68,7 @@ def plant_tick(blocks: int = 10, block_ticks: int = 200) -> dict:
                 off.append(t1 - t0)
     total = np.asarray(on_step) + np.asarray(on_sense)
     # mj_multiRay alone on one LiDAR slice, for the rays/s figure on this terrain.
-    lidar = ex.depth[0]
+    lidar = ex.depth.sensors[0]
     n = int(lidar.bounds[1])
     vec = np.ascontiguousarray(lidar.dirs_S[:n]).reshape(-1)
     gid, dist = np.empty(n, np.int32), np.empty(n)

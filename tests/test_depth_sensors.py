@@ -11,7 +11,7 @@ import pytest
 
 from robot_model.sensor_mounts import SensorMount, quat_from_rpy_deg
 from robot_sim.sensors.depth_params import DepthCameraParams, LidarParams, slice_bounds
-from robot_sim.sensors.ray_caster import DepthSensor
+from robot_sim.sensors.ray_caster import DepthBank
 from rwlink.errors import ConfigError
 
 TICK_S = 0.0025
@@ -49,13 +49,15 @@ def expected_range(origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
     return np.minimum(t_plane, t_box)
 
 
+def bank(model, params, rng=None, sensor_mount=AT_BASE) -> DepthBank:
+    return DepthBank(model, [params], TICK_S, rng or np.random.default_rng(0), [sensor_mount],
+                     [0])
+
+
 def scan(model, data, params, rng=None, ticks=None, sensor_mount=AT_BASE, start=0):
-    s = DepthSensor(model, params, TICK_S, rng or np.random.default_rng(0), sensor_mount)
-    out = []
-    for k in range(start, start + (ticks or s.period_ticks)):
-        r = s.cast(data, k)
-        if r is not None:
-            out.append(r)
+    b = bank(model, params, rng, sensor_mount)
+    s = b.sensors[0]
+    out = [x for k in range(start, start + (ticks or s.period_ticks)) for x in b.step(data, k)]
     return s, out
 
 
@@ -105,13 +107,14 @@ def test_noise_and_dropout_are_reproducible_from_the_seed(scene) -> None:
 def test_slices_cover_the_pattern_once_per_period_evenly(scene) -> None:
     m, d = scene
     p = LidarParams(range_noise_std_m=0.0, dropout=0.0)
-    s = DepthSensor(m, p, TICK_S, np.random.default_rng(0), AT_BASE)
+    b = bank(m, p)
+    s = b.sensors[0]
     assert s.period_ticks == 40
     widths = np.diff(s.bounds)
     assert s.bounds[0] == 0 and s.bounds[-1] == s.rays
     assert widths.min() >= 0 and widths.max() - widths.min() <= p.beams  # whole columns
     assert (widths % p.beams == 0).all()
-    scans = [x for x in (s.cast(d, k) for k in range(7, 7 + 3 * 40)) if x is not None]
+    scans = [x for k in range(7, 7 + 3 * 40) for x in b.step(d, k)]
     # Started mid-period: the partial scan is not published; then one scan per period.
     assert [x.tick for x in scans] == [79, 119]
     for x in scans:
@@ -190,14 +193,16 @@ def test_on_the_robot_no_ray_stops_on_its_own_body() -> None:
     ex = Exteroception(plant.model, ExteroceptionParams(depth=ideal, detector=None), TICK_S,
                        np.random.default_rng(1))
     assert ex.rays_per_tick == 16 * 23 + 2 * 64  # 900 columns in 40 slices: 22 or 23
+    per_tick = ex.depth.rays_by_tick()
+    assert len(per_tick) == 40 and per_tick.max() - per_tick.min() == 16  # one column
     scans = [s for k in range(66) for s in ex.step(plant.data, k).scans]
     # Staggered: the LiDAR ends at 39, the cameras (started at 13 and 26) at 52 and 65.
     assert [(s.sensor, s.tick) for s in scans] == [
         ("lidar", 39), ("depth_front", 52), ("depth_rear", 65)]
     pos, R_WB = base_pose(plant.data)
     for s in scans:
-        o, R = ex.depth[[d.params.name for d in ex.depth].index(s.sensor)].mount.world_pose(
-            pos, R_WB)
+        sensor = next(x for x in ex.depth.sensors if x.params.name == s.sensor)
+        o, R = sensor.mount.world_pose(pos, R_WB)
         world = s.points() @ R.T + o
         assert len(world) > 500
         assert np.abs(world[:, 2]).max() < 1e-3, s.sensor  # flat ground only, z = 0

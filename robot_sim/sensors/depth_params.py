@@ -136,14 +136,12 @@ class LidarParams:
         """Ray length beyond which nothing is returned [m]."""
         return self.max_range_m
 
-    def in_range(self, r_m: np.ndarray, dirs_S: np.ndarray) -> np.ndarray:
-        """(n,) bool: ranges ``r_m`` (n,) along ``dirs_S`` (n, 3) the sensor reports."""
-        return (r_m >= self.min_range_m) & (r_m <= self.max_range_m)
-
-    def range_std_m(self, r_m: np.ndarray, dirs_S: np.ndarray) -> np.ndarray:
-        """Range noise std [m] of returns at range ``r_m`` (n,) along ``dirs_S``: one value
-        for all (it broadcasts)."""
-        return self.range_noise_std_m  # type: ignore[return-value]
+    def ray_model(self, dirs_S: np.ndarray) -> RayModel:
+        """The noise and range gate of rays ``dirs_S`` (n, 3): a constant range noise, the
+        gate on the range itself."""
+        n = len(dirs_S)
+        return RayModel(np.full(n, self.range_noise_std_m), np.zeros(n), np.zeros(n),
+                        np.ones(n), self.min_range_m, self.max_range_m, self.dropout)
 
 
 @dataclass(frozen=True)
@@ -222,15 +220,29 @@ class DepthCameraParams:
         """Ray length beyond which nothing is returned [m]: max_range_m at the corners."""
         return float(self.max_range_m / self.directions()[:, 0].min())
 
-    def in_range(self, r_m: np.ndarray, dirs_S: np.ndarray) -> np.ndarray:
-        """(n,) bool: the depth r cos(angle to the axis) is within the cut-offs."""
-        z = np.asarray(r_m) * dirs_S[:, 0]
-        return (z >= self.min_range_m) & (z <= self.max_range_m)
+    def ray_model(self, dirs_S: np.ndarray) -> RayModel:
+        """The noise and depth gate of rays ``dirs_S`` (n, 3): sigma(z) of the depth
+        z = r cos(angle to the axis), applied along the ray; the gate on z."""
+        n = len(dirs_S)
+        return RayModel(np.full(n, self.noise_a_m), np.full(n, self.noise_b_per_m),
+                        np.full(n, self.noise_c_m), dirs_S[:, 0].copy(), self.min_range_m,
+                        self.max_range_m, self.dropout)
 
-    def range_std_m(self, r_m: np.ndarray, dirs_S: np.ndarray) -> np.ndarray:
-        """(n,) noise std [m] along the ray, sigma of the depth z = r cos(angle to axis)."""
-        z = np.asarray(r_m) * dirs_S[:, 0]
-        return self.noise_a_m + self.noise_b_per_m * (z - self.noise_c_m) ** 2
+
+@dataclass(frozen=True)
+class RayModel:
+    """Per ray (n,) of a sensor, in one form for every kind: the measured range is
+    r = d + sigma N(0, 1) with sigma = a + b (w d - c)^2, and the return is kept when
+    w r is within [lo, hi] and a uniform draw is >= dropout. w is 1 for a LiDAR (the
+    range itself) and the cosine to the optical axis for a camera (the depth)."""
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    w: np.ndarray
+    lo: float
+    hi: float
+    dropout: float
 
 
 def slice_bounds(n: int, slices: int) -> np.ndarray:

@@ -19,7 +19,7 @@ from rwlink.messages import ArtifactDetections, DepthScan
 from . import _common as c
 from .artifact_detector import ArtifactDetector, DetectorParams
 from .depth_params import DepthParams, default_depth_sensors
-from .ray_caster import DepthSensor, base_pose
+from .ray_caster import DepthBank, base_pose
 
 
 @dataclass(frozen=True)
@@ -49,30 +49,26 @@ class Exteroception:
 
     Args:
         model: the plant's model. params: the sensors. tick_s: the plant tick [s].
-        rng: split into one generator per depth sensor, then one for the detector.
+        rng: split into one generator for the depth sensors and one for the detector.
     """
 
     def __init__(self, model: mujoco.MjModel, params: ExteroceptionParams, tick_s: float,
                  rng: np.random.Generator) -> None:
         self.params = params
-        streams = c.check_rng(rng).spawn(len(params.depth) + 1)
-        n = len(params.depth)
-        # Staggered: the sensors' scans end on different ticks, so no tick carries all the
-        # publishing (and the perception PC fuses one scan at a time).
-        self.depth = tuple(DepthSensor(model, p, tick_s, s,
-                                       phase_ticks=i * p.period_ticks(tick_s) // n)
-                           for i, (p, s) in enumerate(zip(params.depth, streams, strict=False)))
-        self.detector = (ArtifactDetector(model, params.detector, tick_s, streams[-1])
+        depth_rng, det_rng = c.check_rng(rng).spawn(2)
+        # Staggered (the bank's default): the scans end on different ticks, so no tick
+        # carries all the publishing and the perception PC fuses one scan at a time.
+        self.depth = DepthBank(model, params.depth, tick_s, depth_rng)
+        self.detector = (ArtifactDetector(model, params.detector, tick_s, det_rng)
                          if params.detector is not None else None)
 
     @property
     def rays_per_tick(self) -> int:
         """The most rays any tick casts (depth sensors; the detector's few are extra)."""
-        return sum(int(np.diff(s.bounds).max()) for s in self.depth)
+        return self.depth.rays_per_tick
 
     def step(self, data: mujoco.MjData, tick: int) -> ExteroceptionOutput:
         """Cast this tick's slices and frames from the state in ``data`` at ``tick``."""
-        base = base_pose(data)
-        scans = tuple(s for s in (d.cast(data, tick, base) for d in self.depth) if s is not None)
+        scans = tuple(self.depth.step(data, tick, base_pose(data)))
         dets = tuple(self.detector.detect(data, tick)) if self.detector is not None else ()
         return ExteroceptionOutput(scans, dets)
