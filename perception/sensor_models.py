@@ -62,7 +62,9 @@ class DepthCameraNoise:
     b_per_m: float = 0.003587
     c_m: float = 0.3515
     lateral_factor: float = 0.01576
-    max_range_m: float = 4.0 / math.cos(math.radians(43.5))
+    # The 4 m depth cut at the corner of the 87 x 58 deg field of view, as a range.
+    max_range_m: float = 4.0 * math.hypot(1.0, math.tan(math.radians(43.5)),
+                                          math.tan(math.radians(29.0)))
     min_range_m: float = 0.2
 
     def __post_init__(self) -> None:

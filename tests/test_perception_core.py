@@ -131,3 +131,19 @@ def test_perception_imports_no_mujoco_and_no_plant() -> None:
             "sys.exit(1 if bad else 0)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_onboard_noise_models_default_to_the_plant_sensors_figures() -> None:
+    from perception.sensor_models import DepthCameraNoise, LidarNoise
+    from robot_sim.sensors.depth_params import DepthCameraParams, LidarParams
+    from robot_sim.sensors.ray_caster import DepthSensor
+
+    lp, ln = LidarParams(), LidarNoise()
+    assert (ln.range_std_m, ln.min_range_m, ln.max_range_m) == (
+        lp.range_noise_std_m, lp.min_range_m, lp.max_range_m)
+    cp, cn = DepthCameraParams(), DepthCameraNoise()
+    assert (cn.a_m, cn.b_per_m, cn.c_m, cn.min_range_m) == (
+        cp.noise_a_m, cp.noise_b_per_m, cp.noise_c_m, cp.min_range_m)
+    # The onboard range cut passes every return the camera can make (its corner rays).
+    assert cn.max_range_m == pytest.approx(DepthSensor(cp, TICK_S).cutoff_m, rel=0.02)
+    assert cn.max_range_m >= DepthSensor(cp, TICK_S).cutoff_m
