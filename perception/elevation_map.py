@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rwlink.errors import ConfigError
+from rwlink.grid_map import GridMapView
 
 from .grid import LayeredGrid
 
@@ -199,6 +200,6 @@ class ElevationMap:
         return FusionStats(int(gate.sum()), outside, overhang, int((~gate).sum()),
                            int((upd & ~known).sum()))
 
-    def view(self):  # noqa: ANN201 - rwlink.grid_map.GridMapView
+    def view(self) -> GridMapView:
         """The map interface for locomotion over this map's layers (shared arrays)."""
         return self.grid.view()
