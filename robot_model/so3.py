@@ -271,3 +271,11 @@ def log_batch(R: np.ndarray) -> np.ndarray:
     s = np.sin(th)
     scale = np.where(s > 1e-9, th / np.maximum(2.0 * s, 1e-300), 0.5)
     return v * scale[:, None]
+
+
+def quat_wxyz_from_rpy_deg(roll_deg: float, pitch_deg: float, yaw_deg: float) -> tuple[float, ...]:
+    """Unit quaternion (w, x, y, z) of R = Rz(yaw) Ry(pitch) Rx(roll) (URDF ``rpy``)."""
+    r, p, y = (math.radians(a) / 2 for a in (roll_deg, pitch_deg, yaw_deg))
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)

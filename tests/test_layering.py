@@ -26,12 +26,12 @@ ROOT = Path(__file__).resolve().parents[1]
 LAYERS: tuple[tuple[tuple[str, ...], ...], ...] = (
     (("rwlink",),),
     (("robot_model", "actuator_emulator.protocol", "motion"),),
-    (("estimator", "controller", "planner"), ("robot_sim", "actuator_emulator")),
+    (("estimator", "controller", "planner", "perception"), ("robot_sim", "actuator_emulator")),
     (("mission",),),
 )
 #: Top-level directories that are not packages of the product: they may import anything.
 NOT_LAYERED = ("tests", "benchmarks")
-ONBOARD = ("estimator", "controller", "planner")
+ONBOARD = ("estimator", "controller", "planner", "perception")
 
 RANK = {unit: (row, col, i) for row, cols in enumerate(LAYERS)
         for col, units in enumerate(cols) for i, unit in enumerate(units)}

@@ -13,8 +13,10 @@ mission's terrain is parsed without it; only :mod:`.build` adds it to a MuJoCo s
 """
 
 from .elements import (
+    ARTIFACT_SIZES_M,
     ELEMENT_TYPES,
     MUD_PRIORITY,
+    Artifact,
     Bumps,
     Corridor,
     Element,
@@ -29,8 +31,10 @@ from .elements import (
 from .parse import element_from_config, terrain_from_config, valid_keys
 
 __all__ = [
+    "ARTIFACT_SIZES_M",
     "ELEMENT_TYPES",
     "MUD_PRIORITY",
+    "Artifact",
     "Bumps",
     "Corridor",
     "Element",
