@@ -1,5 +1,7 @@
 """Emulated drives on virtual CAN buses (series-elastic leg drives, wheel drives).
 
-Not built yet: the plant's ideal-actuator path stands in until the drive
-emulators land (issue 3); ``--actuators emulated`` is rejected until then.
+The world host's drives: the models (``drives``: series-elastic and wheel drives,
+firmware, watchdog, the impedance coupling to the plant), the CAN protocol
+(``protocol``: the DBC file and its codecs), one bus's emulator core
+(``bus_core``) and the process shell (``node``).
 """

@@ -4,7 +4,7 @@ Pure computation, no middleware: ``step(targets)`` advances one exchange tick
 (several physics substeps) and ``sense()`` / ``truth()`` read the result. The
 ideal-actuator path evaluates the joint-level command (PD + feed-forward) at
 every physics substep and clips it to the drive limits, as a perfect drive
-would; the emulated drives (issue 3) replace exactly this part.
+would; the emulated drives (``actuator_emulator``) replace exactly this part.
 """
 
 from __future__ import annotations

@@ -75,7 +75,7 @@ class LoopRun:
 
     @property
     def est_vel_rmse(self) -> float:
-        """The EKF's velocity RMSE against the plant's truth (issue 4's trotting figure)."""
+        """The EKF's velocity RMSE against the plant's truth while trotting."""
         e = self.est_vel_err
         return float(np.sqrt((e * e).sum(axis=1).mean())) if e.size else float("nan")
 
@@ -209,7 +209,7 @@ def test_drive_tracks_mpc_plans():
     assert np.mean(r.pred_err) < 0.15
 
 
-#: Issue 4's goal for the EKF while trotting (velocity RMSE against truth). Measured:
+#: The EKF's bound while trotting (velocity RMSE against truth). It reaches
 #: 0.039 m/s at 1 m/s, 0.072 m/s at 2 m/s.
 TROT_EST_VEL_RMSE_MPS = 0.1
 

@@ -67,7 +67,7 @@ def test_drive_flat_through_can_reaches_4mps(tmp_path: Path) -> None:
     assert rep["max_speed_mps"] > 3.9
     e = rep["estimator"]
     assert e["velocity_rmse_mps"] <= 0.05, e
-    # Goal 0.5 deg (issue 4). Through the series-elastic drives the accelerometer sample
+    # The estimator's goal is 0.5 deg. Through the series-elastic drives the accelerometer sample
     # is off its tick mean while the legs move, which the filter reads as tilt: measured
     # 0.52 deg over this accelerating part, 0.48 deg over the whole 12 s mission. The
     # bound here is what is reached, not the goal.
