@@ -29,9 +29,14 @@ def run(
                                "(a Rerun gRPC server on 127.0.0.1:9876 to connect a viewer to)."),
     dashboard: bool | None = typer.Option(None, "--dashboard/--no-dashboard",
                                              help="Record recording.rrd (default: on)."),
+    fault: list[str] = typer.Option([], "--fault", help="A fault to inject, e.g. "  # noqa: B008
+                                    "'can.frame_loss bus=LF p=0.3 at=4 for=1' (repeatable; "
+                                    "added to the mission's faults; `rollerwalk faults` "
+                                    "lists the types)."),
 ) -> None:
     """Launch a mission, supervise it, write its run folder; exit 0 if report.ok."""
     from mission.config import load_mission
+    from mission.fault_plan import check_faults, with_faults
     from mission.launcher import Launcher
     from mission.progress import Progress
 
@@ -39,6 +44,8 @@ def run(
     try:
         cfg = load_mission(mission, mode=mode, seed=seed, duration_s=duration,
                            actuators=actuators, dashboard=dashboard)
+        cfg = with_faults(cfg, fault)
+        check_faults(cfg)
         from mission.launch import VIEWERS
         if viewer not in VIEWERS:
             raise ConfigError(f"--viewer {viewer!r}; valid: {', '.join(VIEWERS)}")
@@ -67,6 +74,26 @@ def missions() -> None:
         data = yaml.safe_load(path.read_text()) or {}
         t.add_row(name, f"{data.get('duration_s', '')} s", str(data.get("description", "")))
     Console().print(t)
+
+
+@app.command()
+def faults() -> None:
+    """List the fault types: layer, target, parameters with defaults, what should detect
+    each and the safety policy's reaction."""
+    from faults.catalogue import CATALOGUE
+
+    t = Table("type", "target", "trigger", "parameters (default)", "detected by", "reaction",
+              "what it is")
+    for ft in CATALOGUE:
+        params = ", ".join(f"{p.name}={p.default}" + ("" if p.unit == "-" else f" {p.unit}")
+                           + (f" ({'|'.join(p.choices)})" if p.choices else "")
+                           for p in ft.params)
+        trigger = "at|event, for" + (", p|rate" if ft.windowed else "")
+        within = f" (<= {ft.detect_within_s:g} s)" if ft.detect_within_s else ""
+        t.add_row(ft.key, ft.target, trigger, params or "-",
+                  (ft.detected_by or "undetectable: ridden through") + within, ft.reaction,
+                  ft.doc)
+    Console(width=200).print(t)
 
 
 @app.command()

@@ -19,6 +19,7 @@ from typing import Any, Literal
 import yaml
 
 from controller.config import ControllerConfig
+from faults.spec import FaultSpec, check_in_mission, parse_faults
 from planner.config import PlannerConfig
 from robot_sim.config import PlantConfig
 from rwlink.clock import Mode
@@ -90,7 +91,8 @@ class MissionConfig:
     """A mission. ``dashboard``: record the run to Rerun (``recording.rrd``);
     ``dashboard_detail``: also the sensors, commands and drive outputs (each a 400 Hz
     subscription more, which costs the run real-time factor on a small machine).
-    ``idle_participants`` extra clocked nodes that only acknowledge
+    ``faults``: the faults to inject (``faults.spec``: text or mapping items; see
+    docs/faults.md). ``idle_participants`` extra clocked nodes that only acknowledge
     each tick (after busy work of ``idle_work_ms``) measure what the clock costs
     per participant and how deadline misses are counted; 0 in real missions."""
 
@@ -111,6 +113,7 @@ class MissionConfig:
     dashboard_detail: bool = False
     idle_participants: int = 0
     idle_work_ms: float = 0.0
+    faults: tuple[FaultSpec, ...] = field(default=(), metadata={"parse": parse_faults})
 
     def __post_init__(self) -> None:
         if not self.name or not self.name.replace("_", "").replace("-", "").isalnum():
@@ -122,6 +125,7 @@ class MissionConfig:
             raise ConfigError(f"idle_participants={self.idle_participants} must lie in [0, 32]")
         if not 0.0 <= self.idle_work_ms <= 100.0:
             raise ConfigError(f"idle_work_ms={self.idle_work_ms} must lie in [0, 100] ms")
+        check_in_mission(self.faults, self.duration_s)
         if self.planner.enabled:
             if self.controller.type != "wbc":
                 raise ConfigError("planner.enabled needs controller.type: wbc (the WBC tracks "

@@ -123,6 +123,8 @@ def from_dict(cls: type[T], data: Any, path: str = "$") -> T:
 
 def to_dict(obj: Any) -> Any:
     """The inverse of from_dict for writing resolved configs (tuples become lists)."""
+    if hasattr(type(obj), "to_config"):  # a record with its own written form
+        return obj.to_config()
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         out = {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
         kind = getattr(type(obj), "kind", None)  # tagged element lists (e.g. terrain)

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: of both sides of the wire and so sits in row 2, though it lives in the emulator's tree.
 LAYERS: tuple[tuple[tuple[str, ...], ...], ...] = (
     (("rwlink",),),
-    (("robot_model", "actuator_emulator.protocol", "motion"),),
+    (("robot_model", "actuator_emulator.protocol", "motion", "faults"),),
     (("estimator", "controller", "planner", "perception"), ("robot_sim", "actuator_emulator")),
     (("mission",),),
 )
