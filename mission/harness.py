@@ -45,6 +45,7 @@ from mission.config import MissionConfig, load_mission
 from motion.plan import MpcPlan
 from motion.plan_message import from_message, to_message
 from planner.core import PlannerCore
+from robot_sim.falls import FallTracker
 from robot_sim.plant import JointTargets, Plant, Sensing, Truth
 from robot_sim.step_crossing import StepCrossings
 from robot_sim.terrain import Element
@@ -302,7 +303,8 @@ class Trajectory:
     [m], quaternions (n, 4) wxyz, linear velocities (n, 3) W [m/s], angular velocities
     (n, 3) B [rad/s], wheel contacts (n, 4), ``fallen`` (n,): a fall at the row's
     instant. ``step_crossings``: each step up ahead of the start, as report.json's
-    ``step_crossings`` (robot_sim.step_crossing)."""
+    ``step_crossings`` (robot_sim.step_crossing). ``fall_events``: each fall's time,
+    place and cause, as report.json's ``fall_events`` (robot_sim.falls)."""
 
     tick_s: float
     t_s: np.ndarray
@@ -316,6 +318,7 @@ class Trajectory:
     first_fall_s: float | None
     planner_statuses: dict[str, int]
     step_crossings: list[dict[str, Any]]
+    fall_events: list[dict[str, Any]] = dataclasses.field(default_factory=list)
 
     @property
     def ticks(self) -> int:
@@ -366,9 +369,8 @@ class ClosedLoop:
             self.drives = InProcessDrives(self.plant, rngs)
             self.drives.bring_up()
         self.k = 0
-        self.falls = 0
+        self.fall_tracker = FallTracker()
         self.first_fall_s: float | None = None
-        self._was_fallen = False
         self._truth = self.plant.truth()
         self.crossings = StepCrossings.for_terrain(m.plant.terrain, m.plant.start.x_m,
                                                    self.plant.desc.wheel.radius_m, self.tick_s)
@@ -399,12 +401,10 @@ class ClosedLoop:
             p.step(self._held)
             self._held = cmd
         truth = p.truth()
-        fallen = p.fallen(truth)
-        if fallen and not self._was_fallen:
-            self.falls += 1
-            if self.first_fall_s is None:
-                self.first_fall_s = t
-        self._was_fallen = fallen
+        cause = p.fall_cause(truth)
+        fallen = cause is not None
+        if self.fall_tracker.update(t, truth.base_pos_m, cause) and self.first_fall_s is None:
+            self.first_fall_s = t
         self._truth = truth
         self._cross(truth)
         self.k += 1
@@ -419,6 +419,11 @@ class ClosedLoop:
                 if self.k in self._due:  # latency 1: due at the next tick already
                     self.core.use_plan(self._due.pop(self.k))
         return tick
+
+    @property
+    def falls(self) -> int:
+        """Falls so far, each counted once until the robot is up again."""
+        return self.fall_tracker.falls
 
     def _cross(self, truth: Truth) -> None:
         if self.crossings.active:
@@ -455,7 +460,7 @@ class ClosedLoop:
                           stack("base_angvel_radps", 3),
                           np.array([r.wheel_contact for r in rows], dtype=bool).reshape(-1, 4),
                           np.array(fallen, dtype=bool), self.falls, self.first_fall_s, statuses,
-                          self.crossings.summary())
+                          self.crossings.summary(), self.fall_tracker.summary())
 
 
 __all__ = ["ClosedLoop", "HarnessConfig", "InProcessDrives", "LocomotionLoop", "LoopInput",

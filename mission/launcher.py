@@ -249,6 +249,7 @@ class Launcher:
         for k in ("sim_time_s", "ground_truth_digest", "distance_m", "mean_speed_mps",
                   "max_speed_mps", "cot_mech", "falls", "final_base_pos_m"):
             report[k] = metrics.get(k, plant.get(k))
+        report["fall_events"] = metrics.get("fall_events") or []
         report["tracking"]["base_height_rmse_m"] = metrics.get("base_height_rmse_m")
         report["step_crossings"] = plant.get("step_crossings") or []
         evaluation = plant.get("evaluation") or {}

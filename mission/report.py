@@ -23,7 +23,7 @@ def empty_report(mission: str, mode: str, seed: int) -> dict[str, Any]:
         "mission": mission, "mode": mode, "seed": seed, "ok": False, "failure_reason": None,
         "sim_time_s": None, "wall_time_s": None, "rtf": None, "ground_truth_digest": None,
         "distance_m": None, "mean_speed_mps": None, "max_speed_mps": None, "cot_mech": None,
-        "falls": None, "final_base_pos_m": None,
+        "falls": None, "fall_events": [], "final_base_pos_m": None,
         "tracking": {"base_velocity_rmse_mps": None, "base_height_rmse_m": None,
                      "yaw_rate_rmse_radps": None},
         "estimator": {"velocity_rmse_mps": None, "position_drift_pct": None,

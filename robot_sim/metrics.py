@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 
+from robot_sim.falls import FallTracker
+
 G_MPS2 = 9.81
 #: Below this average speed the cost of transport is undefined (division by ~0).
 COT_MIN_SPEED_MPS = 0.05
@@ -41,8 +43,7 @@ class TruthMetrics:
         self._pos_power_sum_w = 0.0
         self._height_sq_sum = 0.0
         self._height_n = 0
-        self.falls = 0
-        self._fallen = False
+        self.fall_tracker = FallTracker()
 
     def update(
         self,
@@ -53,11 +54,13 @@ class TruthMetrics:
         joint_tau_nm: np.ndarray,
         joint_vel_radps: np.ndarray,
         height_ref_m: float | None,
-        fallen: bool,
+        fallen: str | bool | None,
     ) -> None:
         """Add one tick. Arrays: pos (3,), quat (4,), linvel (3,) in W, joints (16,);
         height_ref_m: the base height [m] W the stance would have here (its start height
-        above the ground plus the terrain height under the base), None: not tracked."""
+        above the ground plus the terrain height under the base), None: not tracked.
+        fallen: the fall's cause (``Plant.fall_cause``; True: a fall of unknown cause,
+        counted as a tilt), None or False: no fall."""
         self.n += 1
         if tick % self.every == 0:
             pose = np.concatenate([base_pos_m, base_quat_wxyz])
@@ -75,9 +78,13 @@ class TruthMetrics:
         if height_ref_m is not None:
             self._height_sq_sum += (float(base_pos_m[2]) - height_ref_m) ** 2
             self._height_n += 1
-        if fallen and not self._fallen:
-            self.falls += 1
-        self._fallen = fallen
+        cause = ("tilt" if fallen is True else fallen) or None
+        self.fall_tracker.update(tick * self.tick_s, base_pos_m, cause)
+
+    @property
+    def falls(self) -> int:
+        """Falls, each counted once until the robot is up again (robot_sim.falls)."""
+        return self.fall_tracker.falls
 
     @property
     def digest(self) -> str:
@@ -109,6 +116,7 @@ class TruthMetrics:
             "max_speed_mps": self.max_speed_mps,
             "cot_mech": self.cot_mech,
             "falls": self.falls,
+            "fall_events": self.fall_tracker.summary(),
             "base_height_rmse_m": self.base_height_rmse_m,
             "final_base_pos_m": None if self._last_pos is None else self._last_pos.tolist(),
         }

@@ -153,7 +153,7 @@ class PlantNode:
             self.metrics.update(k, t.base_pos_m, t.base_quat_wxyz, t.base_linvel_mps,
                                 t.joint_tau_nm, t.joint_vel_radps,
                                 p.start_height_m + p.ground_height_m(*t.base_pos_m[:2]),
-                                p.fallen(t))
+                                p.fall_cause(t))
 
     # -- the clock ---------------------------------------------------------------
     def _wait_participants_alive(self) -> bool:

@@ -233,7 +233,13 @@ class Plant:
 
     def fallen(self, truth: Truth) -> bool:
         """A fall per ``cfg.falls``: too much tilt, or the body on the ground after the grace time."""
+        return self.fall_cause(truth) is not None
+
+    def fall_cause(self, truth: Truth) -> str | None:
+        """Why ``truth`` is a fall: "tilt" (past ``cfg.falls.max_tilt_deg``),
+        "body_contact" (a body but the wheels on the ground after the grace time), or
+        None (no fall)."""
         f = self.cfg.falls
         if tilt_rad(truth.base_quat_wxyz) > math.radians(f.max_tilt_deg):
-            return True
-        return truth.body_contact and self.sim_time_s > f.grace_s
+            return "tilt"
+        return "body_contact" if truth.body_contact and self.sim_time_s > f.grace_s else None

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from robot_sim.falls import UP_AFTER_S
 from robot_sim.metrics import COT_MIN_SPEED_MPS, G_MPS2, TruthMetrics
 
 M_KG = 50.0
@@ -93,10 +94,14 @@ def test_base_height_rmse_closed_form():
     assert TruthMetrics(M_KG, TICK_S).base_height_rmse_m is None
 
 
-def test_falls_counted_on_transitions_only():
+def test_a_fall_is_counted_once_until_the_robot_is_up_again():
     m = TruthMetrics(M_KG, TICK_S)
-    _feed(m, 4, fallen=(True, True, False, True))
-    assert m.falls == 2
+    _feed(m, 4, fallen=(True, True, False, True))  # not up again in between
+    assert m.falls == 1
+    up = int(round(UP_AFTER_S / TICK_S))
+    m1 = TruthMetrics(M_KG, TICK_S)
+    _feed(m1, 2 * up + 4, fallen=(True,) + (False,) * (up + 1) + (True,))
+    assert m1.falls == 2
     m2 = TruthMetrics(M_KG, TICK_S)
     _feed(m2, 50, fallen=(False,) * 10 + (True,) * 40)
     assert m2.falls == 1
