@@ -449,7 +449,7 @@ class BusEmulator:
             # Order of STATE_FIELDS; the wheel's encoder is single-turn on the wire.
             rows.append((c, _STATE_NAME[states[i]], latest[i]["mode"] if latest[i] else "FREEZE",
                          wrap_pi(q_m[i]) if i == 3 else q_m[i], clamp(dq_m[i], -60.0, 60.0),
-                         clamp(tau[i], -100.0, 100.0), clamp(temps[i], -40.0, 215.0),
+                         clamp(tau[i], -100.0, 100.0), clamp(temps[i], -40.0, 200.0),
                          *[1 if e & code else 0 for code in _FLAG_CODES]))
         out = [m for name, row in zip(DRIVE_NAMES, rows, strict=True)
                for m in self.codec.encode_state(self.bus, name, dict(zip(STATE_FIELDS, row, strict=True)),
@@ -474,7 +474,7 @@ class BusEmulator:
                  wrap_pi(q_m[i]) if i == 3 else q_m[i],
                  -60.0 if x < -60.0 else 60.0 if x > 60.0 else x,
                  -100.0 if y < -100.0 else 100.0 if y > 100.0 else y,
-                 -40.0 if t < -40.0 else 215.0 if t > 215.0 else t))
+                 -40.0 if t < -40.0 else 200.0 if t > 200.0 else t))
             flags = _FLAG_ROWS.get(e)
             add(flags if flags is not None else [1 if e & code else 0 for code in _FLAG_CODES])
         return self._sfd.encode(vals, self.bus, sim_time_s)

@@ -35,9 +35,10 @@ log = logging.getLogger(__name__)
 N = 16
 ERROR_FLAGS = ("err_over_current", "err_over_temperature", "err_position_limit",
                "err_command_timeout", "err_bus_error")
-#: The control word that moves a drive one step towards OPERATION_ENABLED.
+#: The control word that moves a drive one step towards OPERATION_ENABLED (a drive in
+#: FAULT is reset: its firmware refuses while the cause persists, e.g. a hot winding).
 NEXT_WORD = {"SWITCH_ON_DISABLED": "ENABLE", "READY_TO_SWITCH_ON": "ENABLE",
-             "SWITCHED_ON": "OPERATE", "OPERATION_ENABLED": "NONE", "FAULT": "NONE",
+             "SWITCHED_ON": "OPERATE", "OPERATION_ENABLED": "NONE", "FAULT": "FAULT_RESET",
              "NOT_READY_TO_SWITCH_ON": "NONE"}
 
 
@@ -70,6 +71,7 @@ class DriveHealth:
     last_counter: int = -1
     state_frames: int = 0
     timeouts: int = 0  # ticks its STATE was missing when the loop needed it
+    missed_in_row: int = 0  # of those, in a row up to now (0: the last STATE came)
     temperature_c: float | None = None
 
 
@@ -79,6 +81,9 @@ class MasterCounters:
     frames_tx: int = 0
     decode_errors: int = 0
     foreign: int = 0  # decodable, but not a frame a master should receive
+    error_frames: int = 0  # CAN error frames (a receiver's failed CRC check, ...)
+    by_bus_errors: dict[str, int] = field(default_factory=lambda: dict.fromkeys(BUS_NAMES, 0))
+    by_bus_foreign: dict[str, int] = field(default_factory=lambda: dict.fromkeys(BUS_NAMES, 0))
     by_bus_rx: dict[str, int] = field(default_factory=lambda: dict.fromkeys(BUS_NAMES, 0))
 
 
@@ -130,6 +135,10 @@ class DriveMaster:
         c = self.counters
         c.frames_rx += 1
         c.by_bus_rx[bus] += 1
+        if msg.is_error_frame:
+            c.error_frames += 1
+            c.by_bus_errors[bus] += 1
+            return
         try:
             if msg.arbitration_id == self._sfd.frame_id:  # the cyclic frame: no dicts
                 self._take_state_fd(4 * _BUS_INDEX[bus], self._sfd.decode(msg))
@@ -142,6 +151,7 @@ class DriveMaster:
             return
         if f.kind not in (FrameKind.STATE, FrameKind.HEARTBEAT, FrameKind.ERROR):
             c.foreign += 1
+            c.by_bus_foreign[bus] += 1
             return
         j = 4 * BUS_NAMES.index(bus) + f.node - 1
         h = self.health[j]
@@ -200,6 +210,19 @@ class DriveMaster:
     def missing(self, counter: int) -> list[int]:
         """Joints whose STATE for ``counter`` has not arrived."""
         return [j for j, h in enumerate(self.health) if h.last_counter != counter & 0xFF]
+
+    def mark_timeouts(self, counter: int) -> list[int]:
+        """At the tick ``counter``'s deadline: the joints whose STATE did not come count a
+        timeout (and one more in a row); the others' rows end. Returns the missing."""
+        missing = self.missing(counter)
+        gone = set(missing)
+        for j, h in enumerate(self.health):
+            if j in gone:
+                h.timeouts += 1
+                h.missed_in_row += 1
+            else:
+                h.missed_in_row = 0
+        return missing
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q (16,) rad, dq (16,) rad/s, measured torque (16,) Nm, as last reported."""
@@ -272,6 +295,7 @@ class DriveMaster:
         c = self.counters
         return {
             "decode_errors": c.decode_errors, "foreign_frames": c.foreign,
+            "error_frames": c.error_frames,
             "frames_rx": c.frames_rx, "frames_tx": c.frames_tx,
             "drives": {joint_name(j): {"state": h.state, "mode": h.mode,
                                        "errors": list(h.errors), "timeouts": h.timeouts,

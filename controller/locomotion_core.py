@@ -27,11 +27,13 @@ import numpy as np
 from controller.command_profile import CommandProfile
 from controller.config import ImpedanceGains, LocomotionParams
 from controller.impedance import ImpedanceController
+from controller.safety import SafetyParams, SafetyPolicy
 from controller.step_hold import StepHold
 from controller.wbc import StanceGeometry, WbcInput, WbcParams, WholeBodyController, drive_reference
 from controller.wbc.dynamics import cross_rows
 from controller.wbc.references import WbcReference
 from estimator import EstimatorOutput, StateEstimator
+from estimator.imu_watchdog import ImuWatchdog
 from estimator.params import EstimatorParams
 from motion.gait import ContactScheduler, gait_by_name, swing_height
 from motion.plan_frame import PlanState, VelocityCommand
@@ -127,6 +129,8 @@ class LocomotionCore:
         self.step_hold = StepHold(self.params, self.geometry, desc.wheel.radius_m)
         self.timer = timer
         self.last_ms = (0.0, 0.0)
+        self.safety = SafetyPolicy(SafetyParams())
+        self.imu_watchdog = ImuWatchdog()
 
     @property
     def stalls(self) -> int:
@@ -146,12 +150,18 @@ class LocomotionCore:
 
     def step(self, t_s: float, dt_s: float, accel: np.ndarray | None, gyro: np.ndarray | None,
              q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
-             teleop: tuple[float, float] | None = None) -> LocomotionOutput:
+             teleop: tuple[float, float] | None = None, master=None) -> LocomotionOutput:  # noqa: ANN001
         """One tick. accel, gyro (3,) IMU frame (None/NaN: dropped sample); q, dq, tau (16,)
-        from the drives; teleop: a fresh live command (forward m/s, yaw rate rad/s)."""
+        from the drives; teleop: a fresh live command (forward m/s, yaw rate rad/s);
+        master: the drive master (controller.drive_master.DriveMaster) whose health the
+        safety policy watches (None: ideal actuators)."""
         q = np.asarray(q, dtype=float)
         clock = self.timer or (lambda: 0.0)
         t0 = clock()
+        imu = self.imu_watchdog.update(accel, gyro)
+        self.safety.observe(t_s, master, imu)
+        if imu is not None and self._initialized:  # the filter is not fed a bad IMU
+            accel = gyro = None
         if not self._initialized:
             s = self.start
             est = self.estimator.initialize(q, accel, (s.x_m, s.y_m), s.yaw_rad, 0.0, t_s)
@@ -180,6 +190,14 @@ class LocomotionCore:
     def _control(self, t_s: float, dt_s: float, q: np.ndarray, dq: np.ndarray,
                  est: EstimatorOutput, teleop: tuple[float, float] | None) -> LocomotionOutput:
         command = teleop if teleop is not None else self.profile.at(t_s)
+        reaction = self.safety.reaction
+        if reaction in ("stop", "safe_stop"):
+            command = (0.0, 0.0)
+            if reaction == "safe_stop" and (
+                    self.mode == "safe_hold" or not self.use_wbc
+                    or float(np.linalg.norm(est.base_linvel_mps[:2]))
+                    < self.safety.params.hold_below_mps):
+                return self._safe_hold(q, est, command)
         if not self.use_wbc or self.mode == "fallback" or t_s < self.params.stand_s:
             return self._hold(q, est, command, "fallback" if self.mode == "fallback" else "stand")
         qp, vp = pin_state(est, q, np.asarray(dq, dtype=float))
@@ -234,6 +252,20 @@ class LocomotionCore:
               mode: str) -> LocomotionOutput:
         o = self.hold.step(q)
         return LocomotionOutput(o.q_des, o.dq_des, o.tau_ff, o.kp, o.kd, mode, est, command,
+                                None, np.ones(4, dtype=bool), "")
+
+    def _safe_hold(self, q: np.ndarray, est: EstimatorOutput,
+                   command: tuple[float, float]) -> LocomotionOutput:
+        """The safe stop's hold: the legs' posture held, the wheels damped (kp 0, never
+        locked)."""
+        self.mode = "safe_hold"
+        o = self.hold.step(q)
+        kp, kd, q_des = o.kp.copy(), o.kd.copy(), o.q_des.copy()
+        kp[3::4] = 0.0
+        kd[3::4] = self.safety.params.wheel_damping_nms
+        q_des[3::4] = q[3::4]
+        dq_des = np.zeros_like(o.dq_des)
+        return LocomotionOutput(q_des, dq_des, o.tau_ff, kp, kd, "safe_hold", est, command,
                                 None, np.ones(4, dtype=bool), "")
 
     def _with_reach(self, ref: WbcReference, lost: np.ndarray, normal: np.ndarray,

@@ -37,15 +37,21 @@ from typing import Any, Literal, Protocol
 import numpy as np
 
 from actuator_emulator.bus_core import BusEmulator
+from actuator_emulator.faults import INJECTED as DRIVE_INJECTED
+from actuator_emulator.faults import DriveFaults
 from actuator_emulator.protocol.codec import BUS_NAMES, CanCodec
 from controller.drive_master import DriveMaster
 from controller.locomotion_core import LocomotionCore
 from controller.loop_shell import core_from_mission, state_message
+from faults.can_unit import FaultInsertionUnit
+from faults.spec import FaultSpec, parse_fault
 from mission.config import MissionConfig, load_mission
 from motion.plan import MpcPlan
 from motion.plan_message import from_message, to_message
 from planner.core import PlannerCore
 from robot_sim.falls import FallTracker
+from robot_sim.faults import INJECTED as PLANT_INJECTED
+from robot_sim.faults import PlantFaults
 from robot_sim.plant import JointTargets, Plant, Sensing, Truth
 from robot_sim.step_crossing import StepCrossings
 from robot_sim.terrain import Element
@@ -54,6 +60,10 @@ from rwlink.errors import ConfigError
 from rwlink.node_context import node_rng
 
 COMMAND_FIELDS = ("q_des", "dq_des", "tau_ff", "kp", "kd")
+#: The fault types the in-process loop injects.
+IN_PROCESS_FAULTS = (
+    "can.frame_loss", "can.delay", "can.duplicate", "can.corrupt", "can.stale_counter",
+    "can.bus_off", "can.babbling", "can.wrong_id", *DRIVE_INJECTED, *PLANT_INJECTED)
 #: The control words' counter of the drives' bring-up exchange.
 BRINGUP_COUNTER = 255
 
@@ -76,6 +86,9 @@ class HarnessConfig:
         take it at the next tick: 1 only.
     stop_after_fall_s: :meth:`ClosedLoop.run` ends this long [s] after the first fall
         (None: it runs on).
+    faults: faults to inject besides the mission's (FaultSpec or the text form), the
+        CAN (fault insertion unit on the in-process buses), drive, sensor and
+        environment types (``IN_PROCESS_FAULTS``).
     """
 
     mission: str | Path | MissionConfig = "stand"
@@ -87,6 +100,7 @@ class HarnessConfig:
     duration_s: float | None = None
     command_latency_ticks: Literal[0, 1] = 1
     stop_after_fall_s: float | None = 0.3
+    faults: tuple[FaultSpec | str, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.mission, str | Path | MissionConfig):
@@ -121,7 +135,18 @@ def resolve_mission(cfg: HarnessConfig) -> MissionConfig:
         changes["planner"] = dataclasses.replace(m.planner, enabled=cfg.planner)
     if cfg.terrain is not None:
         changes["plant"] = dataclasses.replace(m.plant, terrain=tuple(cfg.terrain))
+    if cfg.faults:
+        changes["faults"] = m.faults + tuple(
+            f if isinstance(f, FaultSpec) else parse_fault(f, f"faults[{i}]")
+            for i, f in enumerate(cfg.faults))
     m = dataclasses.replace(m, **changes)
+    for i, f in enumerate(m.faults):
+        if f.type not in IN_PROCESS_FAULTS:
+            raise ConfigError(f"faults[{i}] {f.type}: not injected in process; in-process "
+                              f"types: {', '.join(IN_PROCESS_FAULTS)}")
+        if m.actuators != "emulated" and f.kind.layer in ("can", "drive"):
+            raise ConfigError(f"faults[{i}] {f.type}: needs actuators: emulated (the drives "
+                              "and their buses)")
     if m.actuators == "emulated":
         if cfg.command_latency_ticks != 1:
             raise ConfigError("command_latency_ticks=0 with emulated actuators: the drives "
@@ -186,11 +211,13 @@ class LocomotionLoop:
 
     def __init__(self, mission: MissionConfig) -> None:
         self.core, self.cfg = core_from_mission(mission.to_dict())
+        self.master: DriveMaster | None = None  # the drive master, emulated actuators
 
     def step(self, inp: LoopInput) -> Any:
         s = inp.sensing
         return self.core.step(inp.t_s, inp.dt_s, s.imu_accel_mps2, s.imu_gyro_radps,
-                              inp.joint_pos_rad, inp.joint_vel_radps, inp.joint_tau_nm)
+                              inp.joint_pos_rad, inp.joint_vel_radps, inp.joint_tau_nm,
+                              master=self.master)
 
 
 class MissionPlanner:
@@ -232,8 +259,13 @@ class InProcessDrives:
     them (``node_rng(seed, "drives", bus index)``).
     """
 
-    def __init__(self, plant: Plant, rngs: Sequence[np.random.Generator]) -> None:
+    def __init__(self, plant: Plant, rngs: Sequence[np.random.Generator],
+                 fiu: FaultInsertionUnit | None = None,
+                 drive_faults: DriveFaults | None = None) -> None:
         self.plant = plant
+        self.fiu = fiu if fiu is not None and not fiu.empty else None
+        self.drive_faults = drive_faults if drive_faults is not None and not drive_faults.empty \
+            else None
         codec = CanCodec()
         d = plant.desc
         rngs = list(rngs)
@@ -246,17 +278,27 @@ class InProcessDrives:
         self.master = DriveMaster(codec)
         self.frames = 0
         self._outs: list[Any] = []
+        if self.drive_faults is not None:
+            self.drive_faults.attach(list(self.cores.values()))
 
     def _to_drives(self, counter: int, mode: str, q, dq, tau, kp, kd, t: float,  # noqa: ANN001
                    control: str | None = None) -> None:
+        fiu = self.fiu
         for b, core in self.cores.items():
-            for m in self.master.command_frames(b, counter, mode, q, dq, tau, kp, kd, t, control):
+            frames = self.master.command_frames(b, counter, mode, q, dq, tau, kp, kd, t, control)
+            if fiu is not None:
+                frames = fiu.pass_frames(b, "to_drives", frames, t)
+            for m in frames:
                 core.on_frame(m)
                 self.frames += 1
 
     def _to_master(self, counter: int, t: float) -> None:
+        fiu = self.fiu
         for b, core in self.cores.items():
-            for m in core.state_frames(counter, t):
+            frames = core.state_frames(counter, t)
+            if fiu is not None:
+                frames = fiu.pass_frames(b, "to_master", frames, t)
+            for m in frames:
                 self.master.on_frame(b, m)
                 self.frames += 1
 
@@ -277,12 +319,17 @@ class InProcessDrives:
 
     def state(self, k: int, t_s: float, truth: Truth) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Tick k at t_s with the joints' true state: the drives take COMMAND(k-1) and
-        send STATE(k); the master's joint readings (q, dq, tau) (16,) each."""
+        send STATE(k); the master's joint readings (q, dq, tau) (16,) each. A STATE(k)
+        missing then counts a timeout at the master (its deadline is the tick)."""
+        if self.drive_faults is not None:
+            self.drive_faults.begin_tick(t_s, list(self.cores.values()), truth.joint_pos_rad)
         for i, core in enumerate(self.cores.values()):
             j = slice(4 * i, 4 * i + 4)
             core.begin_tick(t_s, truth.joint_pos_rad[j], truth.joint_vel_radps[j], (k - 1) & 0xFF)
         self._to_master(k & 0xFF, t_s)
         self._outs = [core.finish_tick() for core in self.cores.values()]
+        self.master.mark_timeouts(k & 0xFF)
+        self._q_true = truth.joint_pos_rad
         return self.master.joint_state()
 
     def command(self, k: int, t_s: float, cmd: JointTargets) -> None:
@@ -292,8 +339,15 @@ class InProcessDrives:
 
     def applied(self) -> JointTargets:
         """What the drives apply to the plant over the tick (from :meth:`state`)."""
-        return JointTargets(*(np.concatenate([getattr(o, f) for o in self._outs])
-                              for f in COMMAND_FIELDS))
+        out = JointTargets(*(np.concatenate([getattr(o, f) for o in self._outs])
+                             for f in COMMAND_FIELDS))
+        if self.drive_faults is not None:
+            from actuator_emulator.drives import DriveCouplingOutput
+
+            o = self.drive_faults.output(DriveCouplingOutput(*(getattr(out, f) for f in
+                                                               COMMAND_FIELDS)), self._q_true)
+            out = JointTargets(*(getattr(o, f) for f in COMMAND_FIELDS))
+        return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -356,6 +410,9 @@ class ClosedLoop:
             loop = LocomotionLoop(m)
             onboard, self.core = loop, loop.core
         self.onboard = onboard
+        self.plant_faults = PlantFaults(m.faults, m.seed)
+        self.fiu = FaultInsertionUnit(m.faults, m.seed)
+        self.drive_faults = DriveFaults(m.faults, m.seed)
         if planner is None and m.planner.enabled and self.core is not None:
             planner = MissionPlanner(m, timer)
         if planner is not None and self.core is None:
@@ -366,8 +423,10 @@ class ClosedLoop:
         if m.actuators == "emulated":
             rngs = (drive_rngs if drive_rngs is not None
                     else [node_rng(m.seed, "drives", b) for b in range(len(BUS_NAMES))])
-            self.drives = InProcessDrives(self.plant, rngs)
+            self.drives = InProcessDrives(self.plant, rngs, self.fiu, self.drive_faults)
             self.drives.bring_up()
+            if isinstance(onboard, LocomotionLoop):
+                onboard.master = self.drives.master
         self.k = 0
         self.fall_tracker = FallTracker()
         self.first_fall_s: float | None = None
@@ -384,6 +443,12 @@ class ClosedLoop:
         t = k * dt
         truth0 = self._truth
         s = p.sense()
+        pf = self.plant_faults
+        if not pf.empty:
+            self._events(t, truth0)
+            a, g = pf.imu(t, s.imu_accel_mps2, s.imu_gyro_radps)
+            s = dataclasses.replace(s, imu_accel_mps2=a, imu_gyro_radps=g)
+            pf.before_step(t, p.model, p.data, dt)
         if self.drives is not None:
             q, dq, tau = self.drives.state(k, t, truth0)
         else:
@@ -419,6 +484,26 @@ class ClosedLoop:
                 if self.k in self._due:  # latency 1: due at the next tick already
                     self.core.use_plan(self._due.pop(self.k))
         return tick
+
+    def _events(self, t_s: float, truth: Truth) -> None:
+        """Trigger events the injectors watch for (in the world, not on the robot)."""
+        if float(np.linalg.norm(truth.base_linvel_mps[:2])) > 0.1:
+            self.fiu.start_event("first_motion", t_s)
+        if self.core is not None and self.core.stalls > 0:
+            self.fiu.start_event("first_stall", t_s)
+
+    def injections(self) -> dict[int, float]:
+        """The fault list's index -> sim time [s] each fault first acted."""
+        return {**self.fiu.injections(), **self.drive_faults.injections(),
+                **self.plant_faults.injections()}
+
+    def fault_report(self) -> list[dict[str, Any]]:
+        """report.json's ``faults[]`` of the run so far (mission.fault_report)."""
+        from mission.fault_report import fault_entries
+
+        policy = self.core.safety if self.core is not None else None
+        return fault_entries(self.mission.faults, self.injections(), policy,
+                             self.fall_tracker.summary(), self.k * self.tick_s, self.tick_s)
 
     @property
     def falls(self) -> int:

@@ -32,6 +32,9 @@ class WheelDriveBank(DriveBank):
         super().__init__(n, firmware, params.thermal, tick_s, params.torque_loop_rate_hz,
                          q_min_rad, q_max_rad, t0_s)
         self.params = p = params
+        # A wheel's safe reaction is damping, whatever the legs' is: a wheel that froze
+        # its angle at speed would lock and throw the robot over it.
+        self.fw.safe_freeze = False
         self.tau_m = np.zeros(n)
         self._alpha = 1.0 - math.exp(-2 * math.pi * p.current_bandwidth_hz * p.substep_s)
         self._t = np.arange(self.substeps) * p.substep_s
