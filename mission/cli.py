@@ -36,7 +36,7 @@ def run(
 ) -> None:
     """Launch a mission, supervise it, write its run folder; exit 0 if report.ok."""
     from mission.config import load_mission
-    from mission.fault_plan import check_faults, with_faults
+    from mission.fault_plan import check_faults, check_launchable, with_faults
     from mission.launcher import Launcher
     from mission.progress import Progress
 
@@ -46,6 +46,7 @@ def run(
                            actuators=actuators, dashboard=dashboard)
         cfg = with_faults(cfg, fault)
         check_faults(cfg)
+        check_launchable(cfg)
         from mission.launch import VIEWERS
         if viewer not in VIEWERS:
             raise ConfigError(f"--viewer {viewer!r}; valid: {', '.join(VIEWERS)}")

@@ -43,3 +43,14 @@ def check_faults(cfg: MissionConfig) -> None:
                     f"$.faults[{i}] {s.type}: process {s.target!r} cannot be restarted "
                     "(supervision.policy: restart); restartable processes: "
                     + ", ".join(p.name for p in launch.processes if p.restartable))
+
+
+def check_launchable(cfg: MissionConfig) -> None:
+    """A launched run injects no fault yet: its processes carry no injector, so a mission
+    with faults is refused rather than run as if none had been asked for. The harness
+    (``mission.harness``) injects them in process (docs/faults.md)."""
+    if cfg.faults:
+        raise ConfigError(
+            f"$.faults: {len(cfg.faults)} fault(s) ({', '.join(s.type for s in cfg.faults)}); a launched "
+            "run does not inject faults yet: run them in process with mission.harness "
+            "(docs/faults.md)")

@@ -127,3 +127,15 @@ def test_specs_are_frozen_hashable_records():
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.at_s = 3.0  # type: ignore[misc]
     assert set(BY_KEY) == {t.key for t in CATALOGUE}
+
+
+def test_a_launched_run_with_faults_is_refused_before_anything_starts(tmp_path):
+    """No process injects a fault yet: the CLI says so and starts nothing, instead of
+    running the mission as if no fault had been asked for."""
+    out = tmp_path / "runs"
+    r = CliRunner().invoke(app, ["run", "stand", "--out", str(out), "--quiet",
+                                 "--fault", "can.frame_loss bus=LF p=0.3 at=4 for=1"])
+    assert r.exit_code == 2, r.output
+    said = " ".join(r.output.split())
+    assert "does not inject faults" in said and "mission.harness" in said
+    assert not out.exists() or not any(out.iterdir())
