@@ -116,6 +116,15 @@ def test_imports_follow_the_layer_order():
     assert not bad, "imports against the layer order:\n" + "\n".join(bad)
 
 
+def test_no_onboard_package_reads_the_fault_list():
+    """The robot's software notices a fault from its own inputs: the injectors (world
+    side, harness) read the fault specs, the onboard packages never do."""
+    bad = [f"{src} -> faults ({', '.join(where)})" for (src, dst), where in sorted(_edges().items())
+           if dst == "faults" and src in ONBOARD]
+    assert ("robot_sim", "faults") in _edges()  # it sees the injectors' imports
+    assert not bad, "\n".join(bad)
+
+
 def test_the_package_graph_has_no_cycle():
     graph: dict[str, set[str]] = {}
     for src, dst in _edges():
