@@ -141,6 +141,7 @@ frames = st.one_of(
         st.binary(min_size=CODEC._by_id[i][2].length, max_size=CODEC._by_id[i][2].length))))
 
 
+@pytest.mark.timeout(600)  # 3000 examples per layout, each a fresh master and bus
 @settings(max_examples=3000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(msgs=st.lists(frames, min_size=1, max_size=8))
 def test_garbage_frames_never_crash_master_or_drives(msgs: list[can.Message], layout: str) -> None:
