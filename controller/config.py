@@ -10,7 +10,7 @@ and the scripted command (``controller.command_profile.CommandProfile``).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any
 
 import numpy as np
 
@@ -18,8 +18,14 @@ from controller.command_profile import CommandProfile
 from controller.stall import StallParams
 from motion.gait import gait_by_name
 from motion.plan_frame import DriveLimits
+from rwlink import plugins
 from rwlink.config import positive_fields
 from rwlink.errors import ConfigError
+
+#: The built-in choices of ``controller.type`` and ``estimator.type``; any other value
+#: names a user's class (``controller.plugin``).
+BUILTIN_CONTROLLERS: tuple[str, ...] = ("impedance", "wbc")
+BUILTIN_ESTIMATORS: tuple[str, ...] = ("ekf",)
 
 
 @dataclass(frozen=True)
@@ -131,15 +137,19 @@ class LocomotionParams:
 class ControllerConfig:
     """The locomotion loop on the LPC: EKF + controller.
 
-    type: ``impedance`` (joint impedance hold throughout) or ``wbc`` (the whole-body
-    controller after a short impedance stand). gains: the impedance hold's gains (also
-    the WBC's safe fallback). locomotion: stand time, gait, command rate limits.
+    type: ``impedance`` (joint impedance hold throughout), ``wbc`` (the whole-body
+    controller after a short impedance stand), or a user's controller that replaces
+    them in the loop: ``package.module:Class`` or an entry point of
+    ``rollerwalk.controllers`` (``controller.plugin``); params: its ``Config``'s
+    values (a user controller only). gains: the impedance hold's gains (also the WBC's
+    and a user controller's safe fallback). locomotion: stand time, gait, command rate limits.
     command: the scripted velocity command (keyframes); a live teleop command
     overrides it while fresh (``teleop_timeout_s``, wall time). state_every_ticks:
     how often the loop publishes its LocomotionState (evaluation, dashboard).
     """
 
-    type: Literal["impedance", "wbc"] = "impedance"
+    type: str = "impedance"
+    params: dict[str, Any] = field(default_factory=dict)
     period_ticks: int = 1
     latency_ticks: int = 1
     gains: ImpedanceGains = field(default_factory=ImpedanceGains)
@@ -149,6 +159,29 @@ class ControllerConfig:
     state_every_ticks: int = 4
 
     def __post_init__(self) -> None:
+        plugins.check_name(self.type, "controller", "type", BUILTIN_CONTROLLERS)
+        if self.params and self.type in BUILTIN_CONTROLLERS:
+            raise ConfigError(f"params are a user controller's; type={self.type!r} takes "
+                              "none (its settings are gains and locomotion)")
         if not 1 <= self.state_every_ticks <= 400:
             raise ConfigError(f"state_every_ticks={self.state_every_ticks}: must lie in [1, 400]")
         positive_fields(self, "teleop_timeout_s")
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """The loop's state estimator (the ``estimator`` section of a mission file).
+
+    type: ``ekf`` (the built-in filter, ``estimator.StateEstimator``) or a user's
+    estimator in its place: ``package.module:Class`` or an entry point of
+    ``rollerwalk.estimators`` (``controller.plugin``). params: its ``Config``'s values
+    (a user estimator only).
+    """
+
+    type: str = "ekf"
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        plugins.check_name(self.type, "estimator", "type", BUILTIN_ESTIMATORS)
+        if self.params and self.type in BUILTIN_ESTIMATORS:
+            raise ConfigError(f"params are a user estimator's; type={self.type!r} takes none")

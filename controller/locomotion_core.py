@@ -13,6 +13,10 @@ Modes: ``stand`` for the first ``stand_s`` (the joint impedance hold while the
 filter settles), then ``wbc``; a WBC step that is not usable (failed, invalid
 input, infeasible priority 1) is replaced by the impedance hold for that tick, and
 ``max_consecutive_failures`` in a row latch ``fallback`` for the rest of the run.
+
+A user's controller (``controller.plugin``) takes the place of all of this after the
+estimator, from the first tick (mode ``user``), with the impedance hold as its safe path
+the same way; a user's estimator takes the EKF's place.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ import numpy as np
 from controller.command_profile import CommandProfile
 from controller.config import ImpedanceGains, LocomotionParams
 from controller.impedance import ImpedanceController
+from controller.plugin import Controller, ControllerInputs, usable_command
 from controller.step_hold import StepHold
 from controller.wbc import StanceGeometry, WbcInput, WbcParams, WholeBodyController, drive_reference
 from controller.wbc.dynamics import cross_rows
@@ -92,26 +97,39 @@ class LocomotionCore:
         timer: a clock in seconds the shell lends for profiling (e.g. time.perf_counter);
             with it, ``last_ms`` holds (estimator ms, controller ms) of the last step.
             It never changes a result.
+        controller: a user's controller in place of the impedance hold and the WBC
+            (``controller.plugin``; ``use_wbc`` is then ignored).
+        estimator: a user's estimator in place of the EKF (the EKF's interface).
     """
 
     def __init__(self, desc: RobotDescription, gains: ImpedanceGains,
                  profile: CommandProfile | None = None,
                  params: LocomotionParams | None = None, wbc: WbcParams | None = None,
                  start: StartPose2D | None = None, use_wbc: bool = True,
-                 timer: Callable[[], float] | None = None) -> None:
+                 timer: Callable[[], float] | None = None, controller: Controller | None = None,
+                 estimator=None) -> None:  # noqa: ANN001 - the EKF's interface
         self.desc = desc
         self.params = params or LocomotionParams()
         self.profile = profile or CommandProfile()
         self.start = start or StartPose2D()
-        self.use_wbc = use_wbc
+        self.user = controller
+        self.use_wbc = use_wbc and controller is None
         self.hold = ImpedanceController(desc, gains)
-        est_params = None
-        if self.params.step_normal:  # the filter holds its normal across a whole step-up
-            est_params = EstimatorParams.from_imu()
-            est_params = dataclasses.replace(est_params, terrain=dataclasses.replace(
-                est_params.terrain, step_timeout_s=self.params.step_hold_s))
-        self.estimator = StateEstimator(est_params, desc=desc)
-        self.wbc = WholeBodyController(wbc, desc) if use_wbc else None
+        if estimator is None:
+            est_params = None
+            if self.params.step_normal:  # the filter holds its normal across a whole step-up
+                est_params = EstimatorParams.from_imu()
+                est_params = dataclasses.replace(est_params, terrain=dataclasses.replace(
+                    est_params.terrain, step_timeout_s=self.params.step_hold_s))
+            estimator = StateEstimator(est_params, desc=desc)
+        self.estimator = estimator
+        #: What runs, for the statistics: "wbc", "impedance" or the user class' reference;
+        #: "ekf" or the user estimator's.
+        self.controller_type = (_reference(controller) if controller is not None
+                                else "wbc" if self.use_wbc else "impedance")
+        self.estimator_type = ("ekf" if isinstance(estimator, StateEstimator)
+                               else _reference(estimator))
+        self.wbc = WholeBodyController(wbc, desc) if self.use_wbc else None
         self.geometry = StanceGeometry.from_description(desc, pin_model(desc.wheel))
         self.plan: PlanState | None = None
         self.scheduler: ContactScheduler | None = None
@@ -173,6 +191,8 @@ class LocomotionCore:
                 else:
                     est = dataclasses.replace(est, terrain_normal=self._step_n)
         try:
+            if self.user is not None:
+                return self._user_control(t_s, dt_s, q, dq, tau, est, teleop)
             return self._control(t_s, dt_s, q, dq, est, teleop)
         finally:
             self.last_ms = ((t1 - t0) * 1e3, (clock() - t1) * 1e3)
@@ -230,6 +250,26 @@ class LocomotionCore:
         return LocomotionOutput(cmd.q_des, cmd.dq_des, cmd.tau_ff, cmd.kp, cmd.kd, "wbc", est,
                                 command, ref, contact, cmd.status)
 
+    def _user_control(self, t_s: float, dt_s: float, q: np.ndarray, dq: np.ndarray,
+                      tau: np.ndarray, est: EstimatorOutput,
+                      teleop: tuple[float, float] | None) -> LocomotionOutput:
+        command = teleop if teleop is not None else self.profile.at(t_s)
+        if self.mode == "fallback":
+            return self._hold(q, est, command, "fallback")
+        out = usable_command(self.user.step(ControllerInputs(
+            t_s, dt_s, est, q, np.asarray(dq, dtype=float), np.asarray(tau, dtype=float),
+            command)))
+        if out is None:
+            self.unusable_steps += 1
+            self.consecutive_failures += 1
+            if self.consecutive_failures >= self.params.max_consecutive_failures:
+                self.mode = "fallback"
+            return self._hold(q, est, command, "fallback")
+        self.consecutive_failures = 0
+        self.mode = "user"
+        return LocomotionOutput(out.q_des, out.dq_des, out.tau_ff, out.kp, out.kd, "user", est,
+                                command, None, np.ones(4, dtype=bool), "")
+
     def _hold(self, q: np.ndarray, est: EstimatorOutput, command: tuple[float, float],
               mode: str) -> LocomotionOutput:
         o = self.hold.step(q)
@@ -281,6 +321,11 @@ class LocomotionCore:
 
 
 _COS_3DEG = math.cos(math.radians(3.0))
+
+
+def _reference(obj: object) -> str:
+    cls = type(obj)
+    return f"{cls.__module__}:{cls.__qualname__}"
 
 
 def _follow_terrain(plan: PlanState, terrain_height_m: float, rate: float) -> PlanState:

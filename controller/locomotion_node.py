@@ -40,6 +40,7 @@ from robot_model.robot import load_description
 from rwlink.keys import key
 from rwlink.messages import ImuSample
 from rwlink.node_context import NodeContext
+from rwlink.nodes import KEEP_FOR_RECOVERY
 from rwlink.participant import LoopStats
 from rwlink.session import NodeIO
 
@@ -63,7 +64,7 @@ class LocomotionLoop:
         self.core, self.cfg = core_from_mission(ctx.mission)
         self.parts = CoreStats(self.core)
         self.teleop = TeleopInbox(io, ctx.run_id, self.cfg.teleop_timeout_s)
-        self.publish_state = io.publisher("state")
+        self.publish_state = io.publisher("state", keep=KEEP_FOR_RECOVERY)  # nodes clocked on it
         self.plans = PlanInbox(io, ctx.run_id, plan_schedule(ctx.params), ctx.mode == "lockstep",
                                self.publish_state)
         self.mux = Multiplexer(buses)

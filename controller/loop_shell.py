@@ -13,8 +13,9 @@ import threading
 import time
 from typing import Any
 
-from controller.config import ControllerConfig
+from controller.config import BUILTIN_CONTROLLERS, BUILTIN_ESTIMATORS, ControllerConfig, EstimatorConfig
 from controller.locomotion_core import LocomotionCore, LocomotionOutput, StartPose2D
+from controller.plugin import LoopSetup, build_controller, build_estimator
 from robot_model.robot import load_description
 from rwlink.clock import Schedule
 from rwlink.config import from_dict
@@ -32,14 +33,24 @@ def teleop_key(run_id: str) -> str:
 
 
 def core_from_mission(mission: dict[str, Any]) -> tuple[LocomotionCore, ControllerConfig]:
-    """The locomotion core a mission asks for (its controller section, its start pose),
-    timed with ``time.perf_counter`` for the node statistics."""
+    """The locomotion core a mission asks for (its controller and estimator sections, a
+    user's controller or estimator built from them, its start pose), timed with
+    ``time.perf_counter`` for the node statistics."""
     cfg = from_dict(ControllerConfig, mission.get("controller"), "$.controller")
+    est = from_dict(EstimatorConfig, mission.get("estimator"), "$.estimator")
     start = (mission.get("plant") or {}).get("start") or {}
     pose = StartPose2D(float(start.get("x_m", 0.0)), float(start.get("y_m", 0.0)),
                        math.radians(float(start.get("yaw_deg", 0.0))))
-    core = LocomotionCore(load_description(), cfg.gains, cfg.command, cfg.locomotion,
-                          start=pose, use_wbc=cfg.type == "wbc", timer=time.perf_counter)
+    desc = load_description()
+    tick_s = float((mission.get("plant") or {}).get("tick_s", 0.0025))
+    setup = LoopSetup(desc, tick_s, int(mission.get("seed", 0)))
+    user_ctl = (None if cfg.type in BUILTIN_CONTROLLERS
+                else build_controller(cfg.type, cfg.params, setup))
+    user_est = (None if est.type in BUILTIN_ESTIMATORS
+                else build_estimator(est.type, est.params, setup))
+    core = LocomotionCore(desc, cfg.gains, cfg.command, cfg.locomotion, start=pose,
+                          use_wbc=cfg.type == "wbc", timer=time.perf_counter,
+                          controller=user_ctl, estimator=user_est)
     return core, cfg
 
 
@@ -81,17 +92,32 @@ class CoreStats:
 
     def controller(self, tick_s: float) -> dict[str, Any]:
         s = self.ctrl.summary(tick_s)
-        s.update(mode=self.core.mode, type="wbc" if self.core.use_wbc else "impedance",
+        s.update(mode=self.core.mode, type=self.core.controller_type,
                  wbc_unusable_steps=self.core.unusable_steps)
+        s.update(_plugin_summary(self.core.user))
         return s
 
     def estimator(self, tick_s: float) -> dict[str, Any]:
         s = self.est.summary(tick_s)
         e = self.core.estimator
         s.update(deadline_misses=0, decode_errors=0,
+                 type=self.core.estimator_type,
                  rejected_imu_samples=int(getattr(e, "rejected_imu", 0)),
                  rejected_joint_samples=int(getattr(e, "rejected_joints", 0)))
+        if self.core.estimator_type != "ekf":
+            s.update(_plugin_summary(e))
         return s
+
+
+def _plugin_summary(plugin: Any) -> dict[str, Any]:
+    """A user controller's or estimator's own figures (its ``summary()``, if any), as
+    plain data under ``plugin``."""
+    summary = getattr(plugin, "summary", None)
+    if not callable(summary):
+        return {}
+    from rwlink.nodes import _plain
+
+    return {"plugin": _plain(summary())}
 
 
 def plan_schedule(params: dict[str, Any]) -> Schedule | None:

@@ -21,6 +21,7 @@ from controller.loop_shell import (
 from rwlink.keys import key
 from rwlink.messages import JointCommand, SensorFrame
 from rwlink.node_context import NodeContext
+from rwlink.nodes import KEEP_FOR_RECOVERY
 from rwlink.participant import ClockedNode
 from rwlink.session import NodeIO
 
@@ -33,7 +34,7 @@ def run(ctx: NodeContext) -> None:
 
     with NodeIO(ctx.zenoh, ctx.run_id, ctx.host, ctx.node) as io:
         teleop = TeleopInbox(io, ctx.run_id, cfg.teleop_timeout_s)
-        publish_state = io.publisher("state")
+        publish_state = io.publisher("state", keep=KEEP_FOR_RECOVERY)  # nodes clocked on it
         plans = PlanInbox(io, ctx.run_id, plan_schedule(ctx.params), ctx.mode == "lockstep",
                           publish_state)
 

@@ -42,6 +42,8 @@ def run(
         from mission.launch import VIEWERS
         if viewer not in VIEWERS:
             raise ConfigError(f"--viewer {viewer!r}; valid: {', '.join(VIEWERS)}")
+        from mission.user_nodes import preflight
+        preflight(cfg)  # the mission's user classes load and implement their interface
     except ConfigError as e:
         console.print(f"[red]invalid mission:[/] {e}")
         raise typer.Exit(2) from None

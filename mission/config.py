@@ -18,7 +18,8 @@ from typing import Any, Literal
 
 import yaml
 
-from controller.config import ControllerConfig
+from controller.config import ControllerConfig, EstimatorConfig
+from mission.user_nodes import NodeEntry, check_nodes
 from planner.config import PlannerConfig
 from robot_sim.config import PlantConfig
 from rwlink.clock import Mode
@@ -92,7 +93,9 @@ class MissionConfig:
     subscription more, which costs the run real-time factor on a small machine).
     ``idle_participants`` extra clocked nodes that only acknowledge
     each tick (after busy work of ``idle_work_ms``) measure what the clock costs
-    per participant and how deadline misses are counted; 0 in real missions."""
+    per participant and how deadline misses are counted; 0 in real missions.
+    ``estimator``: the loop's estimator (the EKF, or a user's). ``nodes``: user nodes
+    added to the launch (``mission.user_nodes``)."""
 
     name: str
     description: str = ""
@@ -103,6 +106,7 @@ class MissionConfig:
     rtf_target: float = 1.0
     plant: PlantConfig = field(default_factory=PlantConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     supervision: SupervisionConfig = field(default_factory=SupervisionConfig)
     zenoh: ZenohOptions = field(default_factory=ZenohOptions)
@@ -111,6 +115,7 @@ class MissionConfig:
     dashboard_detail: bool = False
     idle_participants: int = 0
     idle_work_ms: float = 0.0
+    nodes: tuple[NodeEntry, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.name or not self.name.replace("_", "").replace("-", "").isalnum():
@@ -131,6 +136,7 @@ class MissionConfig:
                     f"planner.period_ticks={self.planner.period_ticks} must be a multiple of "
                     f"controller.state_every_ticks={self.controller.state_every_ticks} (the "
                     "planner plans from the loop's published states)")
+        check_nodes(self)
 
     @property
     def ticks(self) -> int:

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from mission.config import MissionConfig
+from mission.topics import declare_interfaces
+from mission.user_nodes import user_processes
 from rwlink.clock import Schedule
 from rwlink.config import from_dict, to_dict
 from rwlink.errors import ConfigError
@@ -26,11 +28,17 @@ PLANT_ENTRY = "mission.evaluation:run_plant"
 
 @dataclass(frozen=True)
 class NodeSpec:
+    """One node: its process entry, clock and launch parameters, and the keys (below the
+    run, ``host/node/topic``; wildcards allowed) it subscribes to and publishes, from
+    which access rules derive (``mission.topics.access_rules``)."""
+
     name: str
     host: str
     entry: str  # "package.module:function"
     schedule: Schedule | None = None
     params: dict[str, Any] = field(default_factory=dict)
+    subscribes: tuple[str, ...] = ()
+    publishes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.host not in HOSTS:
@@ -128,6 +136,9 @@ def describe(m: MissionConfig, viewer: str = "none") -> LaunchDescription:
             restartable=False, critical=False, stale_after_s=2.0))  # a restart would
         # overwrite recording.rrd; its loop may pause for a flush, which must not count
         # as hung the way a stalled control loop would.
+    user, user_participants = user_processes(m)  # the mission file's nodes, checked
+    processes += user
+    participants += user_participants
     # The plant starts the clock once every other node is up (non-critical ones: with a
     # time limit, so that one failing at start-up cannot hold the run).
     def others(critical: bool) -> list[str]:
@@ -142,4 +153,5 @@ def describe(m: MissionConfig, viewer: str = "none") -> LaunchDescription:
         restartable=False)
     if viewer not in VIEWERS:
         raise ConfigError(f"viewer={viewer!r}; valid: {', '.join(VIEWERS)}")
-    return LaunchDescription(tuple(processes), tuple(participants))
+    return LaunchDescription(tuple(declare_interfaces(m, processes, participants)),
+                             tuple(participants))

@@ -128,6 +128,7 @@ class Launcher:
         # From here on a second Ctrl-C must not leave children behind: ignore it.
         old_int = signal.signal(signal.SIGINT, signal.SIG_IGN)
         try:
+            final = sup.snapshot() if sup is not None else {}
             stats = self._collect_stats(hub, run_id) if hub is not None else {}
             if hub is not None:
                 ctl = key(run_id, "operator", "mission", "control")
@@ -141,7 +142,7 @@ class Launcher:
                 hub.close()
             signal.signal(signal.SIGINT, old_int)
         self._fill_report(report, stats, failure, time.monotonic() - t_wall0,
-                          sup.decode_errors if sup else 0)
+                          sup.decode_errors if sup else 0, final)
         write_report(run_dir / "report.json", report)
         return report, run_dir
 
@@ -173,7 +174,7 @@ class Launcher:
                 elif time.monotonic() - t_start > sv.startup_timeout_s:
                     missing = [n for n, s in snap.items() if s.last_beat_wall is None]
                     return f"startup timeout: no heartbeat from {', '.join(missing)}"
-            problems = self._process_problems() + [
+            problems = self._process_problems(snap) + [
                 (self._process_of(node), what)
                 for node, what in sup.problems(sv.stale_after_s, per_node)]
             if not problems:
@@ -214,13 +215,18 @@ class Launcher:
                 return
             time.sleep(POLL_S / 5)
 
-    def _process_problems(self) -> list[tuple[ManagedProcess, str]]:
+    def _process_problems(self, snap: dict[str, Any]) -> list[tuple[ManagedProcess, str]]:
+        """Processes that exited, each with what its failed nodes said (their last
+        heartbeat: the error, e.g. of a user node's step)."""
         out = []
         for p in self.procs:
             rc = p.returncode()
             if rc is not None:
                 nodes = ", ".join(n.name for n in p.spec.nodes)
-                out.append((p, f"process {p.spec.name} ({nodes}) exited with code {rc}"))
+                what = f"process {p.spec.name} ({nodes}) exited with code {rc}"
+                failed = [f"node {n.name} failed: {snap[n.name].detail}" for n in p.spec.nodes
+                          if n.name in snap and snap[n.name].state == "failed"]
+                out.append((p, "; ".join(failed) + f" ({what})" if failed else what))
         return out
 
     def _process_of(self, node: str) -> ManagedProcess:
@@ -243,7 +249,8 @@ class Launcher:
         return stats
 
     def _fill_report(self, report: dict[str, Any], stats: dict[str, dict[str, Any]],
-                     failure: str | None, wall_s: float, own_decode_errors: int) -> None:
+                     failure: str | None, wall_s: float, own_decode_errors: int,
+                     final: dict[str, Any] | None = None) -> None:
         plant = stats.get("plant", {})
         metrics = plant.get("plant_metrics", {})
         for k in ("sim_time_s", "ground_truth_digest", "distance_m", "mean_speed_mps",
@@ -282,6 +289,9 @@ class Launcher:
                 report["can"][bus["bus"]] = {k: v for k, v in bus.items() if k != "bus"}
         for producer, misses in plant.get("deadline_misses_by_producer", {}).items():
             report["nodes"].setdefault(producer, {})["deadline_misses"] = misses
+        for name, st in (final or {}).items():  # a node that failed has no stats to give
+            if st.state == "failed" and name != "plant":
+                merge_node(report, name, {"state": "failed", "error": st.detail})
         merge_node(report, "mission", {"decode_errors": own_decode_errors, "deadline_misses": 0})
         report["faults"] = [f.as_dict() for f in self.faults]
         if failure is None and not plant:

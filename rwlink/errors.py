@@ -23,3 +23,8 @@ class ModelError(RollerwalkError):
 
 class SimulationError(RollerwalkError):
     """The plant reached an invalid state (e.g. a NaN)."""
+
+
+class NodeError(RollerwalkError):
+    """A node broke its interface while running (e.g. its step returned a topic it does
+    not publish, or a message of another schema than the one it declared)."""

@@ -12,6 +12,9 @@ import re
 from rwlink.errors import ConfigError
 
 HOSTS = ("world", "lpc", "npc", "apc", "operator")
+#: Topics of every node that its shell writes (supervision, the clock's acknowledgement):
+#: a node's own code never publishes on them.
+RESERVED_TOPICS = ("heartbeat", "alive", "stats", "ack")
 _CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")
 
 

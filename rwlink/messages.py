@@ -208,7 +208,7 @@ class VelocityCommand(_Msg, tag="rw.VelocityCommand/1"):
         _finite(self, "forward_mps", "yaw_rate_radps")
 
 
-ControllerMode = Literal["stand", "wbc", "fallback"]
+ControllerMode = Literal["stand", "wbc", "fallback", "user"]
 Forces4x3 = Annotated[list[float], msgspec.Meta(min_length=12, max_length=12)]
 
 
@@ -220,7 +220,8 @@ class LocomotionState(_Msg, tag="rw.LocomotionState/2"):
     contact_force_n (12,) = (4, 3) W [N] row-major per leg; terrain_normal (3,) W.
     cmd_*: the velocity command in force (scripted or teleop) [m/s, rad/s];
     ref_linvel_mps (3,) W and ref_yaw_rate_radps: the reference the WBC tracks.
-    mode: stand (start-up hold), wbc, fallback (safe controller after a failed QP).
+    mode: stand (start-up hold), wbc, fallback (safe controller after a failed QP or
+    unusable commands), user (a user's controller, ``controller.type``).
     """
 
     tick: Tick
@@ -547,4 +548,32 @@ class ElevationMapMsg(_Msg, tag="rw.ElevationMap/1"):
 
 
 SCHEMAS = (*SCHEMAS, DepthScan, ArtifactDetections, ArtifactReport, ElevationMapMsg)
+SCHEMA_BY_NAME = {s.__name__: s for s in SCHEMAS}
+
+
+# -- Monitors ---------------------------------------------------------------------------------
+
+
+class Alarm(_Msg, tag="rw.Alarm/1"):
+    """A monitor's verdict on one watched quantity, published when it changes.
+
+    tick, sim_time_s: the input it was judged on. name: what is watched (e.g. ``roll``).
+    active: True when the value passed its limit (raised), False when it came back
+    within it (cleared). value, limit: the value and the limit, in the SI unit the
+    monitor names in ``text`` (angles in rad). text: one line for a human.
+    """
+
+    tick: Tick
+    sim_time_s: float
+    name: Name
+    active: bool
+    value: float
+    limit: float
+    text: str = ""
+
+    def __post_init__(self) -> None:
+        _finite(self, "sim_time_s", "value", "limit")
+
+
+SCHEMAS = (*SCHEMAS, Alarm)
 SCHEMA_BY_NAME = {s.__name__: s for s in SCHEMAS}

@@ -7,13 +7,20 @@ The same loop serves lockstep and realtime:
   while links came up), that output is re-sent; a re-sent input it never saw
   (it was restarted) is answered late rather than never, or the clock stalls.
 - realtime: only the newest input is processed; older ones are stale.
+
+A node publishes one message per step on one topic, or (``output_topic`` a sequence)
+a mapping of its topics to messages, any subset of them, per step.
+In lockstep a node whose inputs come from another node (not the plant, which re-sends
+its inputs while it waits) may be given ``recover``: called while no input has come
+for ``RECOVER_AFTER_S`` (wall), with the tick after which an input it triggers on has
+not been handled yet, to fetch inputs it may have missed (e.g. while it was restarted).
 """
 
 from __future__ import annotations
 
 import queue
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Generic, TypeVar
 
 import msgspec
@@ -23,6 +30,8 @@ from rwlink.clock import Mode, Schedule
 from rwlink.session import NodeIO
 
 In = TypeVar("In", bound=msgspec.Struct)
+#: Lockstep: how long without input (wall) before ``recover`` is asked, s.
+RECOVER_AFTER_S = 0.1
 
 
 def solve_ms_percentiles(solve_ms: list[float]) -> dict[str, float | None]:
@@ -69,14 +78,28 @@ class ClockedNode(Generic[In]):
         tick_s: float,
         input_key: str,
         input_schema: type[In],
-        output_topic: str,
-        step: Callable[[In, int], msgspec.Struct],
+        output_topic: str | Sequence[str],
+        step: Callable[[In, int], Any],
+        recover: Callable[[int], None] | None = None,
     ) -> None:
         self.io, self.mode, self.schedule, self.tick_s = io, mode, schedule, tick_s
         self.step = step
         self.stats = LoopStats()
         self._inbox: queue.SimpleQueue[In] = queue.SimpleQueue()
-        self._publish = io.publisher(output_topic)
+        if isinstance(output_topic, str):
+            self._publish = io.publisher(output_topic)
+        else:
+            pubs = {t: io.publisher(t) for t in output_topic}
+
+            def publish_all(out: Mapping[str, msgspec.Struct]) -> None:
+                for t, m in out.items():
+                    pubs[t](m)
+
+            self._publish = publish_all
+        self._recover = recover if mode == "lockstep" else None
+        self._handled_below = 0  # every triggering tick below it is handled
+        self._handled_ahead: set[int] = set()
+        self._recovered_from = 0  # set by post_recovered (another thread): read, never locked
         self._last_tick = -1
         self._answered: dict[int, msgspec.Struct] = {}  # recent outputs by input tick
         io.subscribe(input_key, input_schema, self._inbox.put)
@@ -98,16 +121,41 @@ class ClockedNode(Generic[In]):
             except queue.Empty:
                 return batch
 
+    def post_recovered(self, msgs: Sequence[In]) -> None:
+        """Inputs ``recover`` fetched (any order, any thread). Older inputs than the oldest
+        of them are taken to be gone for good: no later recovery asks for them again."""
+        if not msgs:
+            return
+        oldest = min(m.tick for m in msgs)  # type: ignore[attr-defined]
+        p = self.schedule.period_ticks
+        self._recovered_from = max(self._recovered_from, -(-oldest // p) * p)
+        for m in msgs:
+            self._inbox.put(m)
+
     def run(self) -> None:
         io = self.io
+        quiet_since = time.monotonic()
         while not io.stop_requested.is_set():
             io.heartbeat("running" if self._last_tick >= 0 else "ready", self._last_tick,
                          self.stats.last_sim_s)
             batch = self._next_batch(0.02)
+            if batch:
+                quiet_since = time.monotonic()
+            elif self._recover is not None and time.monotonic() - quiet_since > RECOVER_AFTER_S:
+                self._advance_handled(max(self._handled_below, self._recovered_from))
+                self._recover(self._handled_below - 1)
+                quiet_since = time.monotonic()
             if self.mode == "realtime" and batch:
                 batch = [max(batch, key=lambda m: m.tick)]  # type: ignore[attr-defined]
             for msg in sorted(batch, key=lambda m: m.tick):  # type: ignore[attr-defined]
                 self._handle(msg)
+
+    def _advance_handled(self, start: int) -> None:
+        self._handled_ahead = {t for t in self._handled_ahead if t >= start}
+        self._handled_below = start
+        while self._handled_below in self._handled_ahead:
+            self._handled_ahead.discard(self._handled_below)
+            self._handled_below += self.schedule.period_ticks
 
     def _handle(self, msg: In) -> None:
         tick: int = msg.tick  # type: ignore[attr-defined]
@@ -123,6 +171,8 @@ class ClockedNode(Generic[In]):
         solve_ms = (time.perf_counter() - t0) * 1e3
         self._publish(out)
         self._last_tick = max(self._last_tick, tick)
+        self._handled_ahead.add(tick)
+        self._advance_handled(self._handled_below)
         self._answered[tick] = out
         if len(self._answered) > 64:
             del self._answered[min(self._answered)]

@@ -10,6 +10,7 @@ endpoint is an option (``router``), for distributed setups.
 
 from __future__ import annotations
 
+import collections
 import json
 import logging
 import socket
@@ -127,19 +128,71 @@ class NodeIO:
         return key(self.run, self.host, self.node, topic)
 
     # -- publish / subscribe -------------------------------------------------
-    def publisher(self, topic_or_key: str) -> Callable[[msgspec.Struct], None]:
-        """A function publishing a message on this node's topic (or a full key)."""
+    def publisher(self, topic_or_key: str, keep: int = 0) -> Callable[[msgspec.Struct], None]:
+        """A function publishing a message on this node's topic (or a full key).
+
+        ``keep``: the last ``keep`` messages (which carry a ``tick``) are kept and served
+        to queries on the same key, ``<key>?after=<tick>`` giving those of later ticks, so
+        that a node clocked on them recovers inputs it missed (``recover_from``).
+        """
         k = topic_or_key if topic_or_key.startswith("rw/") else self.key(topic_or_key)
         pub = self.session.declare_publisher(
             k, express=True, congestion_control=zenoh.CongestionControl.BLOCK
         )
         self._decls.append(pub)
+        kept: collections.deque[tuple[int, bytes]] = collections.deque(maxlen=max(keep, 1))
+        lock = threading.Lock()
 
         def put(msg: msgspec.Struct) -> None:
-            pub.put(encode(msg))
+            payload = encode(msg)
+            if keep:
+                with lock:
+                    kept.append((msg.tick, payload))  # type: ignore[attr-defined]
+            pub.put(payload)
             self.counters.published += 1
 
+        if keep:
+            def on_query(query: zenoh.Query) -> None:
+                try:
+                    try:
+                        after = int(query.parameters.get("after") or -1)
+                    except ValueError:
+                        after = -1
+                    with lock:
+                        items = [p for t, p in kept if t > after]
+                    for payload in items:
+                        query.reply(k, payload)
+                finally:
+                    query.drop()  # see serve_stats
+
+            self._decls.append(self.session.declare_queryable(k, on_query))
         return put
+
+    def recover_from(self, k: str, after_tick: int, schema: type[T],
+                     callback: Callable[[list[T]], None], timeout_s: float = 0.5) -> None:
+        """Ask the publisher of ``k`` (one with ``keep``) for the messages it kept of ticks
+        after ``after_tick``; ``callback`` gets them, decoded, in one list, from a Zenoh
+        thread (malformed ones counted in ``decode_errors`` and dropped)."""
+        codec = Codec(schema)
+        got: list[T] = []
+
+        def on_reply(reply: zenoh.Reply) -> None:
+            if reply.ok is None:
+                return
+            try:
+                got.append(codec.decode(reply.ok.payload.to_bytes()))
+            except DecodeError as e:
+                self._count_decode_error(k, e)
+
+        def on_done() -> None:
+            if got:
+                callback(got)
+
+        try:
+            self.session.get(f"{k}?after={after_tick}", zenoh.handlers.Callback(on_reply, on_done),
+                             timeout=timeout_s)
+        except Exception:  # the session is closing
+            log.debug("%s: recovery query on %s failed", self.node, k, exc_info=True)
 
     def subscribe(self, k: str, schema: type[T], callback: Callable[[T], None]) -> None:
         codec = Codec(schema)

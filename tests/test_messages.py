@@ -20,6 +20,7 @@ from rwlink.messages import (
     ARTIFACT_CLASSES,
     N_JOINTS,
     SCHEMAS,
+    Alarm,
     ArtifactDetection,
     ArtifactDetections,
     ArtifactReport,
@@ -176,7 +177,7 @@ STRATEGIES: dict[type, st.SearchStrategy] = {
     LocomotionState: st.builds(
         LocomotionState, ticks, finite, vec(3), vec(4), vec(3), vec(3),
         st.lists(st.booleans(), min_size=4, max_size=4), vec(12), vec(3), finite, finite,
-        vec(3), finite, st.sampled_from(["stand", "wbc", "fallback"]),
+        vec(3), finite, st.sampled_from(["stand", "wbc", "fallback", "user"]),
         st.integers(min_value=0, max_value=2**62), finite, st.none() | joints,
         st.none() | joints),
     MpcPlanMsg: mpc_plans(),
@@ -186,6 +187,8 @@ STRATEGIES: dict[type, st.SearchStrategy] = {
     ArtifactReport: st.builds(ArtifactReport, ticks, finite, st.lists(artifact_tracks(),
                                                                       max_size=3)),
     ElevationMapMsg: elevation_maps(),
+    Alarm: st.builds(Alarm, ticks, finite, st.text(min_size=1, max_size=64), st.booleans(),
+                     finite, finite, st.text()),
 }
 
 any_message = st.one_of(*(STRATEGIES[s] for s in SCHEMAS))
@@ -220,6 +223,7 @@ EXAMPLES: dict[type, msgspec.Struct] = {
     ElevationMapMsg: ElevationMapMsg.from_layers(
         80, 0.2, "local", 0.04, (-0.04, -0.04),
         {"elevation": np.zeros((2, 2)), "variance": np.full((2, 2), 1e-4)}),
+    Alarm: Alarm(400, 1.0, "roll", True, 0.16, 0.14, "roll 9.2 deg past 8.0 deg"),
 }
 
 
