@@ -17,7 +17,9 @@ One tick k, sim time t_k = k * tick_s:
    judges them for report.json);
 6. the plan due at k+1 goes to the locomotion core (it has it for its next step);
 7. at k % period == 0 the planner plans from the loop's output of tick k; its plan is
-   due at k + latency.
+   due at k + latency;
+8. the mission's user nodes (``nodes:``) whose clock has a message of tick k step on it
+   (:class:`InProcessNodes`: the messages the launched nodes would get, built in process).
 
 With the launched nodes' generators (the default: :func:`node_rng` of the ``plant``
 and ``drives`` nodes) a run draws the numbers a launched lockstep run draws, in its
@@ -29,6 +31,7 @@ planner only see what they see on the robot.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,12 +48,16 @@ from mission.config import MissionConfig, load_mission
 from motion.plan import MpcPlan
 from motion.plan_message import from_message, to_message
 from planner.core import PlannerCore
+from robot_sim.metrics import hash_pose
 from robot_sim.plant import JointTargets, Plant, Sensing, Truth
 from robot_sim.step_crossing import StepCrossings
 from robot_sim.terrain import Element
+from rwlink import plugins
 from rwlink.config import positive
 from rwlink.errors import ConfigError
+from rwlink.messages import ImuSample, JointState, SensorFrame, TruthState
 from rwlink.node_context import node_rng
+from rwlink.nodes import Inputs, NodeSetup, check_outputs, resolve_schema
 
 COMMAND_FIELDS = ("q_des", "dq_des", "tau_ff", "kp", "kd")
 #: The control words' counter of the drives' bring-up exchange.
@@ -295,6 +302,93 @@ class InProcessDrives:
                               for f in COMMAND_FIELDS))
 
 
+class InProcessNodes:
+    """The mission's user nodes (``nodes:``) stepped in process on the loop's ticks.
+
+    Each node is built as its shell builds it (``rwlink.nodes``: its class, its parsed
+    Config, a NodeSetup). At tick k a node whose schedule triggers and whose clock
+    topic has a message of tick k steps on it; its other subscriptions get the newest
+    message of theirs so far (built-in topics and other user nodes' publications). The
+    messages are the launched run's: the loop's LocomotionState every
+    ``state_every_ticks`` (with the joints when a planner runs), the plant's
+    SensorFrame (ideal) or ImuSample and JointState (emulated), ground truth.
+    ``outputs[name]``: (tick, topic, message) of everything node ``name`` published.
+    """
+
+    def __init__(self, mission: MissionConfig) -> None:
+        from mission.user_nodes import preflight, schema_of
+
+        preflight(mission)
+        self.mission = mission
+        md = mission.to_dict()
+        self.nodes: list[tuple[Any, Any, dict[str, type]]] = []  # (entry, core, schemas)
+        self.outputs: dict[str, list[tuple[int, str, Any]]] = {}
+        self.latest: dict[str, Any] = {}  # key -> newest message
+        for i, n in enumerate(mission.nodes):
+            cls, cfg = plugins.resolve(n.entry, "node", f"$.nodes[{i}].entry", n.params,
+                                       params_where=f"$.nodes[{i}].params")
+            setup = NodeSetup(n.name, n.host, mission.mode, mission.plant.tick_s, n.schedule,
+                              mission.seed, cfg, md)
+            publishes = {t: resolve_schema(s) for t, s in n.publishes.items()}
+            for k in n.subscribes.values():
+                resolve_schema(schema_of(mission, k))
+            self.nodes.append((n, cls(setup), publishes))
+            self.outputs[n.name] = []
+        self.wanted = {k for n in mission.nodes for k in n.subscribes.values()}
+
+    def _builtin(self, k: int, inp: LoopInput, out: Any, core: LocomotionCore) -> dict[str, Any]:
+        m, t, want = self.mission, inp.t_s, self.wanted
+        msgs: dict[str, Any] = {}
+        s = inp.sensing
+        if "world/plant/sensors" in want and m.actuators == "ideal":
+            msgs["world/plant/sensors"] = SensorFrame(
+                k, t, s.imu_accel_mps2.tolist(), s.imu_gyro_radps.tolist(),
+                s.joint_pos_rad.tolist(), s.joint_vel_radps.tolist(), s.joint_tau_nm.tolist())
+        if "world/plant/imu" in want and m.actuators == "emulated":
+            msgs["world/plant/imu"] = ImuSample(k, t, s.imu_accel_mps2.tolist(),
+                                                s.imu_gyro_radps.tolist())
+        if "world/plant/joint_state" in want and m.actuators == "emulated":
+            msgs["world/plant/joint_state"] = JointState(
+                k, t, inp.truth.joint_pos_rad.tolist(), inp.truth.joint_vel_radps.tolist())
+        if want & {"world/truth/state", "world/truth/preview"}:
+            tr = inp.truth
+            truth = TruthState(k, t, tr.base_pos_m.tolist(), tr.base_quat_wxyz.tolist(),
+                               tr.base_linvel_mps.tolist(), tr.base_angvel_radps.tolist(),
+                               tr.joint_pos_rad.tolist(), tr.joint_vel_radps.tolist(),
+                               tr.joint_tau_nm.tolist(), tr.wheel_contact.tolist())
+            msgs["world/truth/state"] = truth
+            if k % 8 == 0:
+                msgs["world/truth/preview"] = truth
+        if "lpc/controller/state" in want and k % m.controller.state_every_ticks == 0:
+            joints = (inp.joint_pos_rad, inp.joint_vel_radps) if m.planner.enabled else ()
+            msgs["lpc/controller/state"] = state_message(out, k, t, core.unusable_steps, 0.0,
+                                                         *joints)
+        return msgs
+
+    def tick(self, k: int, inp: LoopInput, out: Any, core: LocomotionCore) -> None:
+        """Step the nodes due at tick ``k`` (after the loop's step of tick k)."""
+        fresh = self._builtin(k, inp, out, core)
+        self.latest.update(fresh)
+        for n, node, publishes in self.nodes:
+            clock_key = n.subscribes[n.clock_input]
+            msg = fresh.get(clock_key)
+            if msg is None or not n.schedule.triggers(k):
+                continue
+            messages = {name: self.latest.get(key) for name, key in n.subscribes.items()}
+            messages[n.clock_input] = msg
+            inputs = Inputs(k, msg.sim_time_s, n.schedule.due_tick(k), n.clock_input, messages)
+            for topic, m in check_outputs(node.step(inputs), publishes, n.name).items():
+                self.outputs[n.name].append((k, topic, m))
+                self.latest[f"{n.host}/{n.name}/{topic}"] = m
+
+    def core(self, name: str) -> Any:
+        """The core of user node ``name``."""
+        for n, node, _ in self.nodes:
+            if n.name == name:
+                return node
+        raise KeyError(f"no user node {name!r}; nodes: {', '.join(self.outputs)}")
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """Ground truth of the ticks run, one row per tick: at the end of tick k, i.e. at sim
@@ -320,6 +414,14 @@ class Trajectory:
     @property
     def ticks(self) -> int:
         return len(self.t_s)
+
+    def digest(self, every_ticks: int = 40) -> str:
+        """The ground-truth digest report.json gives for the same run (the plant hashes
+        the base pose at its ticks k % every_ticks == 0, k >= 1; row r is its tick r + 1)."""
+        h = hashlib.sha256()
+        for r in range(every_ticks - 1, self.ticks, every_ticks):
+            hash_pose(h, self.base_pos_m[r], self.base_quat_wxyz[r])
+        return h.hexdigest()
 
     def row_at(self, t_s: float) -> int:
         """The row of the truth sample at sim time ``t_s`` [s] (clipped to the run)."""
@@ -359,6 +461,7 @@ class ClosedLoop:
             raise ConfigError("a planner needs the mission's locomotion loop (its plans go to "
                               "the locomotion core)")
         self.planner = planner
+        self.nodes = (InProcessNodes(m) if m.nodes and self.core is not None else None)
         self.drives: InProcessDrives | None = None
         if m.actuators == "emulated":
             rngs = (drive_rngs if drive_rngs is not None
@@ -398,6 +501,8 @@ class ClosedLoop:
         else:
             p.step(self._held)
             self._held = cmd
+        if self.nodes is not None:
+            self.nodes.tick(k, inp, out, self.core)
         truth = p.truth()
         fallen = p.fallen(truth)
         if fallen and not self._was_fallen:
@@ -458,5 +563,6 @@ class ClosedLoop:
                           self.crossings.summary())
 
 
-__all__ = ["ClosedLoop", "HarnessConfig", "InProcessDrives", "LocomotionLoop", "LoopInput",
+__all__ = ["ClosedLoop", "HarnessConfig", "InProcessDrives", "InProcessNodes", "LocomotionLoop",
+           "LoopInput",
            "MissionPlanner", "Onboard", "Planner", "Tick", "Trajectory", "resolve_mission"]

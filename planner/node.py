@@ -14,7 +14,6 @@ from __future__ import annotations
 from typing import Any
 
 from controller.config import ControllerConfig
-from motion.plan_frame import DriveLimits
 from motion.plan_message import to_message
 from planner.config import PlannerConfig
 from planner.core import PlannerCore
@@ -33,13 +32,16 @@ PORTS = Ports(Subscription("state", "lpc/controller/state", "LocomotionState"),
 
 class PlannerNode:
     """The planner's node core: ``step`` plans from the clock's LocomotionState and
-    returns the plan due at ``inputs.due_tick`` (``setup.config``: the PlannerConfig;
-    ``limits``: the command's rate limits, from the loop's section)."""
+    returns the plan due at ``inputs.due_tick``. ``setup.config``: the PlannerConfig (the
+    mission's ``planner`` section); the command's rate limits come from the loop's section
+    (``controller.locomotion.limits``), which the plan frame shares."""
 
-    def __init__(self, setup: NodeSetup[PlannerConfig], limits: DriveLimits) -> None:
-        assert setup.config is not None
-        self.cfg = setup.config
-        self.core = PlannerCore(self.cfg, limits, setup.tick_s)
+    Config = PlannerConfig
+
+    def __init__(self, setup: NodeSetup[PlannerConfig]) -> None:
+        self.cfg = setup.config or PlannerConfig()
+        ctl = from_dict(ControllerConfig, setup.mission.get("controller"), "$.controller")
+        self.core = PlannerCore(self.cfg, ctl.locomotion.limits, setup.tick_s)
         self.timer = setup.timer
 
     def step(self, inputs: Inputs) -> dict[str, MpcPlanMsg]:
@@ -56,8 +58,7 @@ class PlannerNode:
 
 def run(ctx: NodeContext) -> None:
     cfg = from_dict(PlannerConfig, ctx.mission.get("planner"), "$.planner")
-    ctl = from_dict(ControllerConfig, ctx.mission.get("controller"), "$.controller")
-    serve(ctx, lambda setup: PlannerNode(setup, ctl.locomotion.limits), PORTS, config=cfg,
+    serve(ctx, PlannerNode, PORTS, config=cfg,
           schedule=Schedule(cfg.period_ticks, cfg.latency_ticks))
 
 

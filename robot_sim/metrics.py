@@ -17,6 +17,13 @@ G_MPS2 = 9.81
 COT_MIN_SPEED_MPS = 0.05
 
 
+def hash_pose(h: hashlib._Hash, base_pos_m: np.ndarray, base_quat_wxyz: np.ndarray) -> None:
+    """Add one base pose (3,) W [m] and quaternion wxyz (4,) to the digest ``h``: rounded to
+    1e-9, -0.0 folded into 0.0 so that equal poses hash equally."""
+    pose = np.concatenate([base_pos_m, base_quat_wxyz])
+    h.update(np.ascontiguousarray(np.round(pose, 9) + 0.0).tobytes())
+
+
 class TruthMetrics:
     """Accumulates per-tick ground truth.
 
@@ -60,9 +67,7 @@ class TruthMetrics:
         above the ground plus the terrain height under the base), None: not tracked."""
         self.n += 1
         if tick % self.every == 0:
-            pose = np.concatenate([base_pos_m, base_quat_wxyz])
-            # +0.0 folds -0.0 into 0.0 so that equal poses hash equally.
-            self._hash.update(np.ascontiguousarray(np.round(pose, 9) + 0.0).tobytes())
+            hash_pose(self._hash, base_pos_m, base_quat_wxyz)
         xy = np.asarray(base_pos_m[:2], dtype=float)
         if self._last_xy is not None:
             self.distance_m += float(np.hypot(*(xy - self._last_xy)))

@@ -189,8 +189,9 @@ class NodeIO:
                 callback(got)
 
         try:
+            # Every kept message, not the newest per key (the default consolidation).
             self.session.get(f"{k}?after={after_tick}", zenoh.handlers.Callback(on_reply, on_done),
-                             timeout=timeout_s)
+                             consolidation=zenoh.ConsolidationMode.NONE, timeout=timeout_s)
         except Exception:  # the session is closing
             log.debug("%s: recovery query on %s failed", self.node, k, exc_info=True)
 
