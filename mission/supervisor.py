@@ -86,7 +86,8 @@ class Supervisor:
 
     def problems(self, stale_after_s: float,
                  per_node: dict[str, float] | None = None) -> list[tuple[str, str]]:
-        """(node, what) for nodes that were up and are now silent or gone.
+        """(node, what) for nodes that said they failed (their last heartbeat's detail:
+        the error), and nodes that were up and are now silent or gone.
 
         ``per_node``: staleness thresholds that override ``stale_after_s``.
         """
@@ -96,7 +97,9 @@ class Supervisor:
         with self._lock:
             for st in self.nodes.values():
                 stale = per_node.get(st.name, stale_after_s)
-                if st.last_beat_wall is not None and now - st.last_beat_wall > stale:
+                if st.state == "failed":
+                    out.append((st.name, f"node {st.name} failed: {st.detail or 'no detail'}"))
+                elif st.last_beat_wall is not None and now - st.last_beat_wall > stale:
                     out.append((st.name, f"node {st.name} is hung or gone: no heartbeat for "
                                          f"{now - st.last_beat_wall:.2f} s"))
                 elif st.ever_alive and not st.alive:

@@ -15,9 +15,9 @@ import psutil
 ROLLERWALK = [sys.executable, "-m", "mission.cli"]
 
 
-def launch(out: Path, *args: str) -> subprocess.Popen[bytes]:
+def launch(out: Path, *args: str, env: dict[str, str] | None = None) -> subprocess.Popen[bytes]:
     return subprocess.Popen([*ROLLERWALK, "run", *args, "--out", str(out), "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env)
 
 
 def finish(proc: subprocess.Popen[bytes], timeout_s: float = 90.0) -> tuple[int, str]:
