@@ -247,3 +247,32 @@ def test_the_monitor_mission_raises_and_clears_its_alarm_on_the_side_ramp():
     z = tr.base_quat_wxyz[:, 3]
     true_roll = np.degrees(np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)))
     assert abs(np.abs(true_roll).max() - summary["max_abs_roll_deg"]) < 1.0
+
+
+def test_the_examples_load_nothing_of_the_plant_and_parsing_their_missions_loads_them_not():
+    """The PD controller runs in the LPC's loop and the monitor on the operator host: like
+    the onboard packages, they load no MuJoCo; a mission naming them is parsed without
+    importing them (they are imported once, before the launch)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    def fresh(code: str) -> list[str]:
+        out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                             text=True, timeout=110, env={**os.environ, "PYTHONPATH": str(ROOT)})
+        assert out.returncode == 0, out.stderr
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    assert fresh(f"""
+import json, sys
+from mission.config import load_mission
+for name in ("stand_joint_pd", "side_ramp_roll_monitor"):
+    load_mission("{ROOT}/examples/missions/" + name + ".yaml")
+print(json.dumps(sorted(m for m in sys.modules if m.split(".")[0] in ("examples", "pinocchio"))))
+""") == []
+    assert fresh("""
+import json, sys
+import examples.joint_pd, examples.roll_monitor
+print(json.dumps(sorted(m for m in sys.modules if m.split(".")[0] in ("mujoco", "robot_sim"))))
+""") == []

@@ -234,3 +234,27 @@ def test_node_entries_parse_their_own_key_as_a_topic():
     e = from_dict(NodeEntry, node(publishes={"operator/roll_monitor/alarm": "Alarm"}))
     assert e.publishes == {"alarm": "Alarm"} and e.keys() == {"operator/roll_monitor/alarm": "Alarm"}
     assert e.clock_input == "state"
+
+
+def test_a_user_node_shows_on_the_dashboards_nodes_tab(tmp_path):
+    from test_dashboard import DashboardConfig, close_recording, entity_rows, make_core, rrd_chunks
+
+    from rwlink.messages import Heartbeat
+
+    rrd = tmp_path / "recording.rrd"
+    rec, core = make_core(rrd, None, DashboardConfig(meshes=False))
+    for i, st in enumerate(("ready", "running", "failed")):  # its heartbeats, as they come
+        core.on_heartbeat(Heartbeat("roll_monitor", st, i + 1, 4 * i, 0.01 * i,
+                                    "ZeroDivisionError" if st == "failed" else ""))
+    stats = {"rate_hz": 100.0, "deadline_misses": 0, "solve_ms_p50": 0.02, "solve_ms_p99": 0.05,
+             "decode_errors": 0, "outputs": 951, "type": "user", "alarms_raised": 1}
+    core.on_stats("roll_monitor", stats, t=0.5)
+    core.on_stats("plant", {"rate_hz": 400.0,
+                            "deadline_misses_by_producer": {"roll_monitor": 3}}, t=0.5)
+    core.flush()
+    close_recording(rec)
+    rows = {p.lstrip("/"): n for p, n in entity_rows(rrd_chunks(rrd)).items()}
+    assert rows["nodes/roll_monitor"] == 3  # ready -> running -> failed on the state timeline
+    for k in ("rate_hz", "solve_ms_p50", "solve_ms_p99", "decode_errors", "deadline_misses",
+              "deadline_misses_at_plant"):
+        assert rows[f"ts/nodes/roll_monitor/{k}"] == 1, k
