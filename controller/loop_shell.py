@@ -115,9 +115,9 @@ def _plugin_summary(plugin: Any) -> dict[str, Any]:
     summary = getattr(plugin, "summary", None)
     if not callable(summary):
         return {}
-    from rwlink.nodes import _plain
+    from rwlink.nodes import plain_data
 
-    return {"plugin": _plain(summary())}
+    return {"plugin": plain_data(summary())}
 
 
 def plan_schedule(params: dict[str, Any]) -> Schedule | None:

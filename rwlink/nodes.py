@@ -51,6 +51,7 @@ from typing import Any, Generic, Protocol, TypeVar
 import msgspec
 import numpy as np
 
+from rwlink import plugins
 from rwlink.clock import Mode, Schedule
 from rwlink.errors import ConfigError, NodeError
 from rwlink.keys import RESERVED_TOPICS
@@ -184,12 +185,12 @@ class Ports:
                      dict(params.get("publishes") or {}), bool(params.get("recover", False)))
 
 
-def _plain(v: Any) -> Any:
+def plain_data(v: Any) -> Any:
     """JSON-ready data (numpy scalars and arrays to Python; NaN to None)."""
     if isinstance(v, Mapping):
-        return {str(k): _plain(x) for k, x in v.items()}
+        return {str(k): plain_data(x) for k, x in v.items()}
     if isinstance(v, (list, tuple, np.ndarray)):
-        return [_plain(x) for x in v]
+        return [plain_data(x) for x in v]
     if isinstance(v, np.generic):
         v = v.item()
     if isinstance(v, float) and not math.isfinite(v):
@@ -226,6 +227,10 @@ def serve(ctx: NodeContext, make: Callable[[NodeSetup[Any]], NodeCore], ports: P
     schedule = ctx.schedule or schedule
     if schedule is None:
         raise ConfigError(f"node {ctx.node}: a clocked node needs a schedule")
+    reserved = sorted(set(ports.publishes) & set(RESERVED_TOPICS))
+    if reserved:
+        raise ConfigError(f"node {ctx.node}: publishes {', '.join(reserved)}, which its shell "
+                          f"writes; reserved: {', '.join(RESERVED_TOPICS)}")
     clock_key = f"rw/{ctx.run_id}/{ports.clock.key}"
     clock_schema = resolve_schema(ports.clock.schema)
     publishes = {t: resolve_schema(s) for t, s in ports.publishes.items()}
@@ -274,7 +279,7 @@ def serve(ctx: NodeContext, make: Callable[[NodeSetup[Any]], NodeCore], ports: P
                      latency_ticks=schedule.latency_ticks, **(describe or {}))
             summary = getattr(core, "summary", None)
             if callable(summary):
-                s.update(_plain(summary()))
+                s.update(plain_data(summary()))
             return s
 
         io.serve_stats(stats)
@@ -285,8 +290,6 @@ def run(ctx: NodeContext) -> None:
     """A node named in a mission file (``nodes:``): ``ctx.params`` carry its class
     (``core``: a reference or an entry point of ``rollerwalk.nodes``), its ``config``
     and its :class:`Ports` (``Ports.to_params``)."""
-    from rwlink import plugins
-
     p = ctx.params
     cls, cfg = plugins.resolve(p["core"], "node", f"node {ctx.node}: core", p.get("config"),
                                params_where=f"node {ctx.node}: params")
@@ -294,5 +297,5 @@ def run(ctx: NodeContext) -> None:
           describe={"type": "user", "core": p["core"]})
 
 
-__all__ = ["KEEP_FOR_RECOVERY", "RESERVED_TOPICS", "Inputs", "NodeCore", "NodeSetup", "Ports",
+__all__ = ["KEEP_FOR_RECOVERY", "Inputs", "NodeCore", "NodeSetup", "Ports", "plain_data",
            "Subscription", "check_outputs", "is_clock_schema", "resolve_schema", "run", "serve"]
