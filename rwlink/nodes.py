@@ -31,8 +31,9 @@ inputs missed while it was restarted), heartbeats and liveliness for supervision
 the ``stats`` queryable the report's ``nodes.<name>`` entry comes from. When the launch
 makes the node a participant of the plant's clock it also acknowledges each step
 (``ack``: TickAck), so that in lockstep the plant waits for it as for the built-in
-nodes. A step that raises is reported (heartbeat ``failed`` with the error; the host
-process logs the traceback) and ends the node: supervision then acts by its policy.
+nodes. A step (or the constructor) that raises is reported (heartbeat ``failed`` with
+the error; the host process logs the traceback) and ends the node: supervision then acts
+by its policy.
 
 ``docs/nodes.md`` lists the messages a node may read and write on each host.
 """
@@ -239,7 +240,12 @@ def serve(ctx: NodeContext, make: Callable[[NodeSetup[Any]], NodeCore], ports: P
     with NodeIO(ctx.zenoh, ctx.run_id, ctx.host, ctx.node) as io:
         setup = NodeSetup(ctx.node, ctx.host, ctx.mode, ctx.tick_s, schedule, ctx.seed, config,
                           ctx.mission, time.perf_counter)
-        core = make(setup)
+        try:
+            core = make(setup)
+        except Exception as e:
+            io.heartbeat("failed", -1, 0.0, f"{type(e).__name__}: {e} (building the node)",
+                         force=True)
+            raise
         lock = threading.Lock()
         latest: dict[str, msgspec.Struct | None] = {s.name: None for s in ports.others}
 

@@ -184,3 +184,27 @@ def test_what_a_step_may_return():
         check_outputs({"alarm": TickAck(1, 0)}, publishes, "n")
     with pytest.raises(NodeError, match="returns a mapping"):
         check_outputs(a, publishes, "n")
+
+
+class FailsToBuild:
+    def __init__(self, setup: NodeSetup) -> None:
+        raise ValueError("no calibration file")
+
+    def step(self, inputs: Inputs) -> None:
+        return None
+
+
+def test_a_node_that_cannot_be_built_is_reported_failed(monkeypatch):
+    beats: list[tuple[str, str, str]] = []
+    original = NodeIO.heartbeat
+
+    def recorded(self, state, tick, sim_time_s, detail="", force=False):  # noqa: ANN001
+        beats.append((self.node, state, detail))
+        return original(self, state, tick, sim_time_s, detail, force)
+
+    monkeypatch.setattr(NodeIO, "heartbeat", recorded)
+    with hub_session() as (hub, settings):
+        node = NodeThread(hub, context(settings, "nobuild"), FailsToBuild, PORTS)
+        node.thread.join(20.0)
+        assert not node.thread.is_alive() and isinstance(node.error, ValueError)
+    assert beats == [("nobuild", "failed", "ValueError: no calibration file (building the node)")]
