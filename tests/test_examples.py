@@ -276,3 +276,17 @@ import json, sys
 import examples.joint_pd, examples.roll_monitor
 print(json.dumps(sorted(m for m in sys.modules if m.split(".")[0] in ("mujoco", "robot_sim"))))
 """) == []
+
+
+def test_the_loops_statistics_name_the_user_controller_and_carry_its_summary():
+    from controller.loop_shell import CoreStats
+
+    loop = ClosedLoop(HarnessConfig(mission=PD_MISSION, actuators="ideal", duration_s=0.05))
+    stats = CoreStats(loop.core)
+    for _ in range(3):
+        loop.step()
+        stats.add(0.0)
+    ctrl, est = stats.controller(0.0025), stats.estimator(0.0025)
+    assert (ctrl["type"], ctrl["mode"], ctrl["plugin"]) == ("examples.joint_pd:JointPd", "user",
+                                                            {"steps": 3})
+    assert est["type"] == "ekf" and "plugin" not in est
