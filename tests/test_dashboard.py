@@ -21,9 +21,10 @@ import pytest
 import zenoh
 from test_node_io import wait_for
 
-from mission.dashboard import core as c
+from mission.dashboard import paths as c
 from mission.dashboard.blueprint import dashboard_blueprint
-from mission.dashboard.core import DashboardConfig, DashboardCore, matrix_to_quat_xyzw
+from mission.dashboard.columns import matrix_to_quat_xyzw, quat_wxyz_to_matrix
+from mission.dashboard.core import DashboardConfig, DashboardCore
 from mission.dashboard.recording import close_recording, open_recording
 from mission.dashboard.robot_meshes import RobotPoser, load_robot_visual
 from mission.dashboard.terrain import elements_from_mission, terrain_shapes
@@ -526,8 +527,7 @@ def test_plan_decimation_follows_plan_hz(tmp_path):
     """plan_hz 0: every plan drawn; no kinematics: strips, no force arrows."""
     rrd = tmp_path / "recording.rrd"
     rec, core = make_core(rrd, None, DashboardConfig(meshes=False, plan_hz=0.0))
-    core.poser = None
-    core._stance_B = None
+    core.plan.stance_B = None
     plan_run(core, n=200)
     close_recording(rec)
     rows = entity_rows(rrd_chunks(rrd))
@@ -555,7 +555,7 @@ def test_locomotion_state_without_truth(tmp_path):
     rrd = tmp_path / "recording.rrd"
     rec, core = make_core(rrd, None, DashboardConfig(meshes=False))
     feed(core, [(core.on_locomotion, loco(k)) for k in range(0, 800, 4)])
-    assert len(core._err_pending) <= 2 * core.cfg.flush_s / (4 * TICK_S) + 1
+    assert len(core.locomotion.err_pending) <= 2 * core.cfg.flush_s / (4 * TICK_S) + 1
     close_recording(rec)
     rows = entity_rows(rrd_chunks(rrd))
     assert {f"/{c.BASE_ESTIMATE}", "/ts/locomotion/mode", "/contacts/estimated/LF"} <= set(rows)
@@ -651,7 +651,7 @@ def test_quaternion_conversion_round_trips():
     rng = np.random.default_rng(1)
     q = rng.normal(size=(200, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
-    R = c.quat_wxyz_to_matrix(q)
+    R = quat_wxyz_to_matrix(q)
     back = matrix_to_quat_xyzw(R)  # x, y, z, w
     ref = q[:, [1, 2, 3, 0]] * np.sign(q[:, :1])
     np.testing.assert_allclose(back, ref, atol=1e-9)

@@ -1,6 +1,9 @@
 """Live and recorded Rerun dashboard of a rollerwalk run.
 
-* :mod:`.core` — pure: decoded messages -> batched Rerun columns (entity path constants).
+* :mod:`.core` — pure: decoded messages -> batched Rerun columns, by source:
+  :mod:`.truth`, :mod:`.locomotion`, :mod:`.plan`, :mod:`.actuation`, :mod:`.health`
+  (helpers in :mod:`.columns`, entity paths and colours in :mod:`.paths`, the mission
+  panel's text in :mod:`.mission_text`).
 * :mod:`.robot_meshes` — the robot's visual meshes (loaded once) and their FK poses.
 * :mod:`.terrain` — the mission's terrain as static Rerun shapes.
 * :mod:`.blueprint` — the layout sent with every recording.

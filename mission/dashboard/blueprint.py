@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import rerun.blueprint as rrb
 
-from . import core as c
+from . import paths as c
 
 
 def _ts(name: str, *paths: str) -> rrb.TimeSeriesView:

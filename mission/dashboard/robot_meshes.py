@@ -292,3 +292,9 @@ class RobotPoser:
             c[i] = M.translation
             a[i] = M.rotation @ self.desc.wheel_axes_local[i]
         return c, a, wheel_contact_point(c, a, self.desc.wheel.radius_m, np.asarray(normal))
+
+    def nominal_stance_B(self) -> np.ndarray:
+        """Wheel contact points (4, 3) in the base frame at the nominal stance [m]: where
+        estimated and planned forces are drawn from (neither carries contact points)."""
+        self.poses(np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), self.desc.q_stand_joints)
+        return self.wheels()[2].copy()

@@ -1,0 +1,156 @@
+"""The batching helpers every logger shares: sampling on sim time, discrete states, one
+series' batch as one ``send_columns``, rotations between the wire's and Rerun's forms."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import rerun as rr
+
+from .paths import TIMELINE
+
+
+class Sampler:
+    """Keeps a sample when at least ``dt`` of sim time passed (always if dt = 0, or when
+    time went back, e.g. a restarted plant)."""
+
+    __slots__ = ("dt", "last")
+
+    def __init__(self, dt: float) -> None:
+        self.dt, self.last = dt, -math.inf
+
+    @staticmethod
+    def at_hz(hz: float) -> Sampler:
+        """A sampler at ``hz`` of sim time (0: every sample)."""
+        return Sampler(1.0 / hz if hz > 0 else 0.0)
+
+    def take(self, t: float) -> bool:
+        if self.dt <= 0.0 or t >= self.last + self.dt - 1e-9 or t < self.last:
+            self.last = t
+            return True
+        return False
+
+
+class States:
+    """Transitions of one discrete signal, flushed as ``StateChange`` columns."""
+
+    __slots__ = ("path", "t", "states", "current")
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+        self.t: list[float] = []
+        self.states: list[str] = []
+        self.current: str | None = None
+
+    def set(self, t: float, state: str) -> bool:
+        if state == self.current:
+            return False
+        self.current = state
+        self.t.append(t)
+        self.states.append(state)
+        return True
+
+    def flush(self, rec: rr.RecordingStream) -> int:
+        if not self.t:
+            return 0
+        n = len(self.t)
+        rec.send_columns(self.path, indexes=[time_column(self.t)],
+                         columns=rr.StateChange.columns(state=self.states))
+        self.t, self.states = [], []
+        return n
+
+
+def time_column(t: Sequence[float] | np.ndarray) -> rr.TimeColumn:
+    """Sim times [s] as a ``sim_time`` column (a duration)."""
+    return rr.TimeColumn(TIMELINE, duration=np.asarray(t, dtype=np.float64))
+
+
+@dataclass
+class CoreCounters:
+    messages: dict[str, int] = field(default_factory=dict)
+    flushes: int = 0
+    rows: int = 0
+
+    def count(self, kind: str) -> None:
+        self.messages[kind] = self.messages.get(kind, 0) + 1
+
+
+class Out:
+    """The recording stream with the series already declared (their static look is logged
+    once, on first use)."""
+
+    def __init__(self, rec: rr.RecordingStream) -> None:
+        self.rec = rec
+        self._declared: set[str] = set()
+
+    def series(self, path: str, names: Sequence[str], t: np.ndarray | rr.TimeColumn,
+               values: np.ndarray, style: Callable[[], rr.SeriesLines] | None = None) -> int:
+        """One series' batch. ``t``: times [s] or a prebuilt column (shared by a batch's
+        series); ``style``: the series' static look, built on first use only."""
+        if path not in self._declared:
+            self.rec.log(path, style() if style else rr.SeriesLines(names=list(names)),
+                         static=True)
+            self._declared.add(path)
+        tc = t if isinstance(t, rr.TimeColumn) else time_column(t)
+        self.rec.send_columns(path, indexes=[tc],
+                              columns=rr.Scalars.columns(scalars=np.ascontiguousarray(values)))
+        return len(values)
+
+
+def lane_style(name: str, rgba: tuple[int, int, int, int], width: float) -> rr.SeriesLines:
+    """A contact-schedule lane: a step line (a contact holds until the next sample)."""
+    return rr.SeriesLines(names=[name], colors=[rgba], widths=[width],
+                          interpolation_mode="StepAfter")
+
+
+def step_style(name: str) -> rr.SeriesLines:
+    """A discrete value plotted as a step line."""
+    return rr.SeriesLines(names=[name], interpolation_mode="StepAfter")
+
+
+def quat_wxyz_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (n, 3, 3) from quaternions (n, 4) w, x, y, z (normalized here)."""
+    q = np.asarray(q, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def matrix_to_quat_xyzw(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) x, y, z, w of rotation matrices (..., 3, 3) (w >= 0)."""
+    R = np.asarray(R, dtype=np.float64)
+    m00, m11, m22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]
+    q = np.empty(R.shape[:-2] + (4,))
+    # Shepperd: pick the largest of 4w^2, 4x^2, 4y^2, 4z^2 for stability
+    cand = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22,
+                     1 - m00 - m11 + m22], -1)
+    k = np.argmax(cand, axis=-1)
+    s = 2.0 * np.sqrt(np.maximum(np.take_along_axis(cand, k[..., None], -1)[..., 0], 1e-300))
+    r21_12 = R[..., 2, 1] - R[..., 1, 2]
+    r02_20 = R[..., 0, 2] - R[..., 2, 0]
+    r10_01 = R[..., 1, 0] - R[..., 0, 1]
+    r01_10 = R[..., 0, 1] + R[..., 1, 0]
+    r02_20p = R[..., 0, 2] + R[..., 2, 0]
+    r12_21 = R[..., 1, 2] + R[..., 2, 1]
+    w = np.select([k == 0, k == 1, k == 2, k == 3], [s / 4, r21_12 / s, r02_20 / s, r10_01 / s])
+    x = np.select([k == 0, k == 1, k == 2, k == 3], [r21_12 / s, s / 4, r01_10 / s, r02_20p / s])
+    y = np.select([k == 0, k == 1, k == 2, k == 3], [r02_20 / s, r01_10 / s, s / 4, r12_21 / s])
+    z = np.select([k == 0, k == 1, k == 2, k == 3], [r10_01 / s, r02_20p / s, r12_21 / s, s / 4])
+    q[..., 0], q[..., 1], q[..., 2], q[..., 3] = x, y, z, w
+    q *= np.where(q[..., 3:4] < 0, -1.0, 1.0)
+    return q
+
+
+def heading_frame(R: np.ndarray, v_W: np.ndarray) -> np.ndarray:
+    """World vectors ``v_W`` (n, 3) in the heading frame (yaw of ``R`` (n, 3, 3) only)."""
+    yaw = np.arctan2(R[:, 1, 0], R[:, 0, 0])
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    return np.stack([cy * v_W[:, 0] + sy * v_W[:, 1], -sy * v_W[:, 0] + cy * v_W[:, 1],
+                     v_W[:, 2]], -1)
