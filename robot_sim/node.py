@@ -41,10 +41,12 @@ from rwlink.participant import solve_ms_percentiles
 from rwlink.session import NodeIO
 
 log = logging.getLogger(__name__)
-RESEND_AFTER_S = 0.1
 #: ``truth/preview`` carries every 8th truth sample (50 Hz): enough for a dashboard, and
-#: each 400 Hz subscriber would cost the plant a delivery per tick.
-PREVIEW_EVERY_TICKS = 8  # lockstep: re-publish an input whose output is this late
+#: each 400 Hz subscriber would cost the plant a delivery per tick. ``imu_preview`` and
+#: ``command_preview`` (the joint rule the plant applies: the drives' output through CAN,
+#: the controller's command with ideal actuators) are decimated the same way.
+PREVIEW_EVERY_TICKS = 8
+RESEND_AFTER_S = 0.1  # lockstep: re-publish an input whose output is this late
 
 
 def _targets(cmd: JointCommand) -> JointTargets:
@@ -95,6 +97,9 @@ class PlantNode:
             self.pub_inputs = lambda msgs: pub_sensors(msgs[0])
         self.pub_truth = io.publisher(truth_key(ctx.run_id, "state"))
         self.pub_preview = io.publisher(truth_key(ctx.run_id, "preview"))
+        self.pub_imu_preview = io.publisher("imu_preview")
+        self.pub_command_preview = io.publisher("command_preview")
+        self.command: JointCommand | None = None  # the one applied this tick
         io.serve_stats(self.stats)
 
     # -- publishing ------------------------------------------------------------
@@ -127,6 +132,10 @@ class PlantNode:
         self.pub_truth(truth)
         if k % PREVIEW_EVERY_TICKS == 0:
             self.pub_preview(truth)
+            self.pub_imu_preview(msgs[0] if self.emulated else ImuSample(
+                k, p.sim_time_s, s.imu_accel_mps2.tolist(), s.imu_gyro_radps.tolist()))
+            if self.command is not None:
+                self.pub_command_preview(self.command)
         self.evaluation.on_truth(k, t)
         self.evaluation.on_com(k, p.data.subtree_com[self._root_body], t.base_quat_wxyz)
         if self.crossings.active:
@@ -207,6 +216,7 @@ class PlantNode:
                     continue
                 if p.role == "command":
                     self.targets = _targets(out)
+                    self.command = out
             ts = time.perf_counter()
             try:
                 plant.step(self.targets)

@@ -1,5 +1,6 @@
-"""The IMU (``SensorFrame`` or ``ImuSample``) and the joint rules (``JointCommand`` from the
-controller, ``BusDriveOutput`` per drive bus) -> the IMU and command / drive series.
+"""The IMU (``SensorFrame`` or ``ImuSample``) and the joint rules (``JointCommand``: the
+controller's command, or the drives' 16-joint output through CAN) -> the IMU and
+command / drive series (per leg, which is per CAN bus).
 
 Each stream is sampled at ``scalar_hz`` (sim time); a command is stamped at its due tick.
 """
@@ -11,10 +12,10 @@ from collections.abc import Sequence
 import numpy as np
 import rerun as rr
 
-from rwlink.messages import BusDriveOutput, ImuSample, JointCommand, SensorFrame
+from rwlink.messages import ImuSample, JointCommand, SensorFrame
 
 from . import paths as p
-from .columns import Out, Sampler, time_column
+from .columns import Out, Sampler, coloured, time_column
 
 
 class ActuationLog:
@@ -27,7 +28,7 @@ class ActuationLog:
         self._samplers: dict[str, Sampler] = {}
         self._imu: list[tuple[float, Sequence[float], Sequence[float]]] = []
         self._cmd: list[JointCommand] = []
-        self._drive: dict[str, list[BusDriveOutput]] = {}
+        self._drive: list[JointCommand] = []
 
     def _take(self, stream: str, t: float) -> bool:
         s = self._samplers.get(stream)
@@ -47,41 +48,39 @@ class ActuationLog:
         if self._take("command", m.due_tick * self.tick_s):
             self._cmd.append(m)
 
-    def on_drive(self, m: BusDriveOutput) -> None:
-        if self._take(f"drive_{m.bus}", m.due_tick * self.tick_s):
-            self._drive.setdefault(m.bus, []).append(m)
+    def on_drive_output(self, m: JointCommand) -> None:
+        """The drives' output (16 joints, the rule each drive applies)."""
+        if self._take("drives", m.due_tick * self.tick_s):
+            self._drive.append(m)
 
     def flush(self) -> int:
         n = 0
         send = self.out.series
         if self._imu:
             t = time_column(np.fromiter((s[0] for s in self._imu), float, len(self._imu)))
-            n += send(f"{p.TS_IMU}/accel", ("ax", "ay", "az"), t, np.array([s[1] for s in self._imu]))
-            n += send(f"{p.TS_IMU}/gyro", ("gx", "gy", "gz"), t, np.array([s[2] for s in self._imu]))
+            for name, i, names in (("accel", 1, ("ax", "ay", "az")), ("gyro", 2, ("gx", "gy", "gz"))):
+                n += send(f"{p.TS_IMU}/{name}", names, t, np.array([s[i] for s in self._imu]),
+                          coloured(names, p.XYZ_RGBA))
             self._imu = []
-        if self._cmd:
-            c = self._cmd
-            t = time_column(np.fromiter((m.due_tick for m in c), float, len(c)) * self.tick_s)
-            arrs = _rule_arrays(c)
+        for root, msgs in ((p.TS_COMMAND, self._cmd), (p.TS_DRIVES, self._drive)):
+            if not msgs:
+                continue
+            t = time_column(np.fromiter((m.due_tick for m in msgs), float, len(msgs)) * self.tick_s)
+            arrs = _rule_arrays(msgs)
             for i, leg in enumerate(p.LEGS):
-                n += self._send_rule(f"{p.TS_COMMAND}/{leg}", t, arrs, slice(4 * i, 4 * i + 4))
-            self._cmd = []
-        for bus, msgs in self._drive.items():
-            if msgs:
-                t = time_column(np.fromiter((m.due_tick for m in msgs), float, len(msgs))
-                                * self.tick_s)
-                n += self._send_rule(f"{p.TS_DRIVES}/{bus}", t, _rule_arrays(msgs), slice(0, 4))
-                self._drive[bus] = []
+                n += self._send_rule(f"{root}/{leg}", t, arrs, slice(4 * i, 4 * i + 4))
+        self._cmd, self._drive = [], []
         return n
 
     def _send_rule(self, root: str, t: rr.TimeColumn, arrs: tuple[np.ndarray, ...], j: slice) -> int:
         send = self.out.series
         q_des, dq_des, tau_ff, kp, kd = (a[:, j] for a in arrs)
-        n = send(f"{root}/q_des", p.LEG_JOINTS3, t, q_des[:, :3])
-        n += send(f"{root}/wheel_speed_des", ("wheel speed des",), t, dq_des[:, 3:4])
-        n += send(f"{root}/tau_ff", p.LEG_JOINTS4, t, tau_ff)
-        n += send(f"{root}/kp", p.LEG_JOINTS4, t, kp)
-        n += send(f"{root}/kd", p.LEG_JOINTS4, t, kd)
+        des = [f"{n} des" for n in p.LEG_JOINTS3]
+        n = send(f"{root}/q_des", des, t, q_des[:, :3], coloured(des, p.JOINT_DES_RGBA, 1.0))
+        n += send(f"{root}/wheel_speed_des", ("wheel speed des",), t, dq_des[:, 3:4],
+                  coloured(("wheel speed des",), p.JOINT_DES_RGBA[3:], 1.0))
+        for name, v in (("tau_ff", tau_ff), ("kp", kp), ("kd", kd)):
+            n += send(f"{root}/{name}", p.LEG_JOINTS4, t, v, coloured(p.LEG_JOINTS4, p.JOINT_RGBA))
         return n
 
 

@@ -29,7 +29,6 @@ import rerun as rr
 
 from robot_sim.terrain import Element
 from rwlink.messages import (
-    BusDriveOutput,
     Heartbeat,
     ImuSample,
     JointCommand,
@@ -63,7 +62,8 @@ class DashboardConfig:
     force_scale_m_per_n: drawn length of an estimated contact force [m/N];
     normal_length_m: drawn length of the estimated terrain normal [m];
     plan_hz: MPC plan drawing rate (sim time), 0 = every plan; plan_stale_s: a drawn plan
-    is cleared this long after the last plan (sim time) [s], 0 = never."""
+    is cleared this long after the last plan (sim time) [s], 0 = never; trail_hz: points
+    per second of the drawn base paths (truth, estimate)."""
 
     flush_s: float = 0.25
     pose_hz: float = 50.0
@@ -75,9 +75,10 @@ class DashboardConfig:
     normal_length_m: float = 0.4
     plan_hz: float = 5.0
     plan_stale_s: float = 0.5
+    trail_hz: float = 10.0
 
     def __post_init__(self) -> None:
-        for name in ("pose_hz", "scalar_hz", "plan_hz", "plan_stale_s"):
+        for name in ("pose_hz", "scalar_hz", "plan_hz", "plan_stale_s", "trail_hz"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"DashboardConfig.{name}={getattr(self, name)}: must be >= 0")
 
@@ -119,10 +120,11 @@ class DashboardCore:
         sdt, pdt = _period(cfg.scalar_hz), _period(cfg.pose_hz)
         stance_B = poser.nominal_stance_B() if poser is not None else None
         self.health = HealthLog(out)
-        self.truth = TruthLog(out, sdt, pdt, poser, self.terrain, cfg.arrow_horizon_s)
+        tdt = _period(cfg.trail_hz)
+        self.truth = TruthLog(out, sdt, pdt, poser, self.terrain, cfg.arrow_horizon_s, tdt)
         self.locomotion = LocomotionLog(out, sdt, pdt, cfg.flush_s, stance_B,
                                         cfg.force_scale_m_per_n, cfg.normal_length_m,
-                                        self.health.event)
+                                        self.health.event, tdt)
         self.plan = PlanLog(out, sdt, _period(cfg.plan_hz), cfg.plan_stale_s, stance_B,
                             cfg.force_scale_m_per_n, self.health.event)
         self.actuation = ActuationLog(out, self.tick_s, sdt)
@@ -190,9 +192,10 @@ class DashboardCore:
         self.counters.count("command")
         self.actuation.on_command(m)
 
-    def on_drive(self, m: BusDriveOutput) -> None:
-        self.counters.count("drive")
-        self.actuation.on_drive(m)
+    def on_drive_output(self, m: JointCommand) -> None:
+        """The drives' 16-joint output through CAN (plotted per leg, i.e. per bus)."""
+        self.counters.count("drives")
+        self.actuation.on_drive_output(m)
 
     def on_heartbeat(self, m: Heartbeat) -> None:
         self.counters.count("heartbeat")

@@ -1,7 +1,7 @@
 """The run's health: heartbeats -> node state timelines and the event log; the nodes' stats
 (queried every few seconds of wall time) -> rate, deadline misses, decode errors and solve
-times per node, CAN bus load and errors per bus, and state, errors and temperature per
-drive.
+times per node; per CAN bus its load, malformed frames and late commands, and its drives'
+worst state, active errors and hottest winding.
 
 Node states are logged on transitions only; stats are stamped at the latest sim time.
 """
@@ -59,25 +59,22 @@ class HealthLog:
                 vs.append(float(v))
 
         for k in p.STAT_KEYS:
-            put(f"{p.TS_NODES}/{node}/{k}", stats.get(k))
+            put(f"{p.TS_NODES}/{k}/{node}", stats.get(k))
         by = stats.get("deadline_misses_by_producer")
         if isinstance(by, dict):
             for producer, v in by.items():
-                put(f"{p.TS_NODES}/{producer}/deadline_misses_at_plant", v)
+                put(f"{p.TS_NODES}/deadline_misses_at_plant/{producer}", v)
         bus = stats.get("can_bus")
         if isinstance(bus, dict) and isinstance(bus.get("bus"), str):
+            name = bus["bus"]
             for k in ("load_pct", "errors", "dropped"):
-                put(f"{p.TS_CAN}/{bus['bus']}/{k}", bus.get(k))
-        drives = stats.get("drives")
-        if isinstance(drives, dict):
-            for joint, h in drives.items():
-                if not isinstance(h, dict):
-                    continue
-                put(f"{p.TS_HEALTH}/{joint}/state", p.DRIVE_STATE_CODE.get(str(h.get("state"))))
-                errors = h.get("errors")
-                put(f"{p.TS_HEALTH}/{joint}/errors", len(errors) if isinstance(errors, list)
-                    else None)
-                put(f"{p.TS_HEALTH}/{joint}/temperature_c", h.get("temperature_c"))
+                put(f"{p.TS_CAN}/{k}/{name}", bus.get(k))
+            # the drives as the emulator sees them (the drive master reports its own view,
+            # from their STATE frames, under "also")
+            drives = stats.get("drives")
+            if isinstance(drives, dict) and drives:
+                for k, v in _bus_health(drives).items():
+                    put(f"{p.TS_HEALTH}/{k}/{name}", v)
         also = stats.get("also")
         if isinstance(also, dict):  # nodes that share a loop (drive master + controller)
             for other, sub in also.items():
@@ -89,7 +86,7 @@ class HealthLog:
         for path, (ts, vs) in self._stats.items():
             if ts:
                 n += self.out.series(path, (path.rsplit("/", 1)[-1],), np.asarray(ts),
-                                     np.asarray(vs)[:, None])
+                                     np.asarray(vs)[:, None], self._style(path))
                 ts.clear()
                 vs.clear()
         for st in self._states.values():
@@ -101,3 +98,25 @@ class HealthLog:
             n += len(t)
             self._events = []
         return n
+
+    @staticmethod
+    def _style(path: str):  # noqa: ANN205 (a SeriesLines factory)
+        """A bus's series in its leg's colour; a node's in the default palette."""
+        name = path.rsplit("/", 1)[-1]
+        if name in p.LEGS:
+            return lambda: rr.SeriesLines(names=[name], colors=[p.LEG_RGBA[name]])
+        return None
+
+
+def _bus_health(drives: dict[str, Any]) -> dict[str, float | None]:
+    """One bus's drives in three numbers: the worst state (``DRIVE_STATE_CODE``; None if
+    one is unknown), the active errors, the hottest winding [degC]."""
+    states = [p.DRIVE_STATE_CODE.get(str(h.get("state"))) for h in drives.values()
+              if isinstance(h, dict)]
+    errors = [len(h["errors"]) for h in drives.values()
+              if isinstance(h, dict) and isinstance(h.get("errors"), list)]
+    temps = [h["temperature_c"] for h in drives.values() if isinstance(h, dict)
+             and isinstance(h.get("temperature_c"), (int, float))]
+    return {"state": None if not states or None in states else min(states),
+            "errors": sum(errors) if errors else None,
+            "temperature_c": max(temps) if temps else None}

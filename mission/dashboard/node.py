@@ -29,7 +29,6 @@ import zenoh
 
 from rwlink.keys import key, truth_key
 from rwlink.messages import (
-    BusDriveOutput,
     Heartbeat,
     ImuSample,
     JointCommand,
@@ -49,30 +48,36 @@ if TYPE_CHECKING:  # the heavy modules (rerun, trimesh, pinocchio) load after Ze
 
 log = logging.getLogger(__name__)
 LOOP_S = 0.01
-BUSES = ("LF", "RF", "LH", "RH")
 
 
 def topics(run: str, detail: bool = True) -> list[tuple[str, type, str]]:
     """(key, schema, kind) of everything the dashboard listens to.
 
-    ``detail`` False: ground truth at 50 Hz (``truth/preview``), the locomotion loop's
-    state, the MPC's plans and heartbeats only. Every 400 Hz topic the dashboard subscribes to costs its
-    publisher one more delivery per tick, which on a 2-core machine shows in the run's
-    real-time factor; the locomotion state comes every ``state_every_ticks`` (4: 100 Hz)
+    By default the plant's 50 Hz previews: ground truth (``truth/preview``), the IMU
+    (``imu_preview``) and the joint rule it applies (``command_preview``: the drives'
+    output through CAN, the controller's command with ideal actuators); the locomotion
+    loop's state, the MPC's plans and heartbeats. Every 400 Hz topic the dashboard
+    subscribes to costs its publisher one more delivery per tick, which on a 2-core
+    machine shows in the run's real-time factor: ``detail`` True takes the full-rate
+    topics instead. The locomotion state comes every ``state_every_ticks`` (4: 100 Hz)
     and only from the WBC (absent with the impedance controller: nothing is drawn); the
     plans (~22 kB at 50 Hz) only from a planner (absent without one).
     """
+    plant = ("world", "plant")
     out = [(truth_key(run, "state" if detail else "preview"), TruthState, "truth"),
            (key(run, "lpc", "controller", "state"), LocomotionState, "locomotion"),
            (key(run, "lpc", "planner", "plan"), MpcPlanMsg, "plan")]
     if detail:
         out += [
-            (key(run, "world", "plant", "sensors"), SensorFrame, "sensors"),
-            (key(run, "world", "plant", "imu"), ImuSample, "imu"),
-            (key(run, "world", "plant", "joint_state"), JointState, "joint_state"),
+            (key(run, *plant, "sensors"), SensorFrame, "sensors"),
+            (key(run, *plant, "imu"), ImuSample, "imu"),
+            (key(run, *plant, "joint_state"), JointState, "joint_state"),
             (key(run, "lpc", "controller", "joint_command"), JointCommand, "command"),
+            (key(run, "world", "drives", "output"), JointCommand, "drives"),
         ]
-        out.append((key(run, "world", "drives", "output"), JointCommand, "drives"))
+    else:
+        out += [(key(run, *plant, "imu_preview"), ImuSample, "imu"),
+                (key(run, *plant, "command_preview"), JointCommand, "applied")]
     out.append((f"rw/{run}/*/*/heartbeat", Heartbeat, "heartbeat"))
     return out
 
@@ -97,7 +102,7 @@ class DashboardNode:
         self.core: DashboardCore | None = None
         self._seen_decode_errors = 0
         self._closed = False
-        for k, schema, kind in topics(ctx.run_id, bool(p.get("detail", True))):
+        for k, schema, kind in topics(ctx.run_id, bool(p.get("detail", False))):
             io.subscribe(k, schema, self._enqueue(kind))
         io.serve_stats(self.stats)  # answers from the start (the launcher asks at the end)
 
@@ -150,21 +155,15 @@ class DashboardNode:
         except Exception:
             log.exception("stats query failed")
 
-    def _on_drives(self, m: JointCommand) -> None:
-        """The drives' 16-joint output, as the per-bus records the drives tab plots."""
-        for b, bus in enumerate(BUSES):
-            j = slice(4 * b, 4 * b + 4)
-            self.core.on_drive(BusDriveOutput(m.due_tick, m.source_tick, bus, m.q_des_rad[j],
-                                              m.dq_des_radps[j], m.tau_ff_nm[j],
-                                              m.kp_nm_per_rad[j], m.kd_nms_per_rad[j]))
-
     # -- loop -------------------------------------------------------------------------
     def _drain(self) -> None:
         core = self.core
+        emulated = (self.ctx.mission or {}).get("actuators", "emulated") == "emulated"
         handlers = {"truth": core.on_truth, "sensors": core.on_sensors, "imu": core.on_imu,
                     "joint_state": core.on_joint_state, "command": core.on_command,
-                    "drives": self._on_drives, "heartbeat": core.on_heartbeat,
-                    "locomotion": core.on_locomotion, "plan": core.on_plan}
+                    "drives": core.on_drive_output, "heartbeat": core.on_heartbeat,
+                    "locomotion": core.on_locomotion, "plan": core.on_plan,
+                    "applied": core.on_drive_output if emulated else core.on_command}
         t0 = time.perf_counter()
         n = 0
         while True:
@@ -217,7 +216,7 @@ class DashboardNode:
 
                 result["cfg"] = cfg = DashboardConfig.from_params(p)
                 result["rec"], result["url"] = open_recording(
-                    self.rrd_path, self.ctx.run_id, blueprint=dashboard_blueprint(),
+                    self.rrd_path, self.ctx.run_id, blueprint=dashboard_blueprint(self.ctx.mission),
                     viewer=str(p.get("viewer", "none")),
                     grpc_port=int(p.get("grpc_port", DEFAULT_GRPC_PORT)),
                     web_port=p.get("web_port"))

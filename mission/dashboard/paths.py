@@ -18,6 +18,7 @@ WORLD = "world"
 ROBOT = "world/robot"                    # /<body> Transform3D; /<body>/<mesh> Mesh3D (static)
 BASE_TRUTH = "world/base/truth"          # ground-truth base pose (Transform3D + axes)
 BASE_ESTIMATE = "world/base/estimate"    # the estimator's base pose (Transform3D, axes, ghost box)
+FOLLOW = "world/base/follow"             # what the follow camera tracks (see FOLLOW_DISTANCE_M)
 CONTACTS = "world/contacts"              # contact points of the wheels in contact (Points3D)
 CONTACT_FORCES_EST = "world/contact_forces/estimate"  # estimated contact forces (Arrows3D)
 TERRAIN_NORMAL_EST = "world/terrain_normal/estimate"  # estimated terrain normal (Arrows3D)
@@ -31,12 +32,15 @@ TERRAIN = "world/terrain"                # /<i>_<kind> Boxes3D / Cylinders3D (st
 TS = "ts"
 TS_BASE = "ts/base"        # velocity|yaw_rate|height/{truth,command}, attitude, position, angular_velocity
 TS_LEGS = "ts/legs"        # /<LEG>/{q, tau, wheel_speed}                         (truth)
-TS_COMMAND = "ts/command"  # /<LEG>/{q_des, wheel_speed_des, tau_ff, kp, kd}      (JointCommand)
-TS_DRIVES = "ts/drives"    # /<BUS>/{q_des, wheel_speed_des, tau_ff, kp, kd}      (BusDriveOutput)
+TS_COMMAND = "ts/command"  # /<LEG>/{q_des, wheel_speed_des, tau_ff, kp, kd}  (controller, ideal)
+TS_DRIVES = "ts/drives"    # /<BUS>/{q_des, wheel_speed_des, tau_ff, kp, kd}  (drives, via CAN)
 TS_IMU = "ts/imu"          # accel, gyro                        (SensorFrame or ImuSample)
-TS_NODES = "ts/nodes"      # /<node>/<stat>        (stats: rate_hz, deadline_misses, ...)
-TS_CAN = "ts/can"          # /<BUS>/{load_pct, errors, dropped}  (drive nodes' stats)
-TS_HEALTH = "ts/drive_health"  # /<JOINT>/{state, errors, temperature_c} (drive nodes' stats)
+# Statistics are grouped stat first, so that a plot selects one stat of every node (bus)
+# as one subtree (an entity filter has no wildcard but the trailing /**):
+TS_NODES = "ts/nodes"      # /<stat>/<node>  (rate_hz, deadline_misses, deadline_misses_at_plant, ...)
+TS_CAN = "ts/can"          # /{load_pct, errors, dropped}/<BUS>          (drive nodes' stats)
+TS_HEALTH = "ts/drive_health"  # /{state, errors, temperature_c}/<BUS>: worst state, active
+#                                errors, hottest winding of the bus's drives (drive nodes' stats)
 TS_LOCO = "ts/locomotion"  # estimator_error/{position, velocity}, solve_ms, qp_failures, mode
 TS_PLANNER = "ts/planner"  # status_ok (1/0), solve_ms, iterations              (MpcPlanMsg)
 # -- discrete and text -------------------------------------------------------------------
@@ -46,13 +50,16 @@ NODES = "nodes"            # /<node> StateChange (heartbeat state)
 MISSION_INFO = "mission/info"      # TextDocument (markdown), static
 MISSION_EVENTS = "mission/events"  # TextLog: node transitions, stop, dropped payloads
 
-BASE_VELOCITY_CMD = f"{TS_BASE}/velocity/command"      # forward speed command (LocomotionState)
-BASE_VELOCITY_REF = f"{TS_BASE}/velocity/reference"    # WBC reference, on the estimated heading
-BASE_VELOCITY_EST = f"{TS_BASE}/velocity/estimate"     # EKF velocity, estimated heading frame
-BASE_HEIGHT_CMD = f"{TS_BASE}/height/command"          # reserved
+BASE_FORWARD = f"{TS_BASE}/forward_speed"  # /{truth, estimate, command, reference} [m/s]
+BASE_VELOCITY_CMD = f"{BASE_FORWARD}/command"      # forward speed command (LocomotionState)
+BASE_VELOCITY_REF = f"{BASE_FORWARD}/reference"    # WBC reference, on the estimated heading
+BASE_VELOCITY_EST = f"{BASE_FORWARD}/estimate"     # EKF velocity on the estimated heading
+BASE_FORWARD_TRUTH = f"{BASE_FORWARD}/truth"
 BASE_YAW_RATE_CMD = f"{TS_BASE}/yaw_rate/command"
 BASE_YAW_RATE_REF = f"{TS_BASE}/yaw_rate/reference"
 BASE_YAW_RATE_EST = f"{TS_BASE}/yaw_rate/estimate"
+PATH_TRUTH = "world/paths/truth"        # the true base path (Trail: /done, /recent)
+PATH_ESTIMATE = "world/paths/estimate"  # the estimated base path (Trail)
 
 #: Plan statuses whose arrays are fresh (``planner.mpc.plan.MpcPlan.ok``).
 PLAN_OK_STATUSES = OK_STATUSES
@@ -64,6 +71,19 @@ STAT_KEYS = ("rate_hz", "deadline_misses", "decode_errors", "solve_ms_p50", "sol
              "messages")
 
 # -- colours -----------------------------------------------------------------------------
+#: Series colours by role, wherever a quantity is shown as truth, estimate, command and
+#: reference; by component (x, y, z; roll, pitch, yaw); by joint (HAA, HFE, KFE, WHEEL:
+#: the components' colours and grey). Desired joint values: the joint's colour, lighter.
+ROLE_RGBA = {"truth": (30, 30, 30, 255), "estimate": (0, 120, 215, 255),
+             "command": (150, 150, 150, 255), "reference": (235, 120, 0, 255)}
+XYZ_RGBA = ((214, 39, 40, 255), (44, 160, 44, 255), (31, 119, 180, 255))
+JOINT_RGBA = (*XYZ_RGBA, (110, 110, 110, 255))
+JOINT_DES_RGBA = ((240, 150, 150, 255), (150, 215, 150, 255), (150, 190, 235, 255),
+                  (185, 185, 185, 255))
+PATH_TRUTH_RGBA = (245, 245, 245, 255)
+#: One colour per leg (and so per CAN bus) wherever series are per leg.
+LEG_RGBA = {"LF": (31, 119, 180, 255), "RF": (255, 127, 14, 255), "LH": (44, 160, 44, 255),
+            "RH": (148, 103, 189, 255)}
 STANCE_RGBA = 0x2E9E4FFF
 SWING_RGBA = 0xD9822BFF
 NODE_STATES = ("starting", "ready", "running", "waiting", "stopping", "done", "failed")
@@ -75,13 +95,17 @@ ESTIMATE_RGBA = (0, 170, 255, 255)      # everything the estimator believes: blu
 FORCE_RGBA = (230, 60, 200, 255)        # estimated contact force, leg in contact
 NORMAL_RGBA = (255, 200, 0, 255)
 CONTACT_EST_RGBA = (0, 120, 215, 255)   # contact schedule lanes: estimate thin, truth wide
-CONTACT_TRUTH_RGBA = (120, 120, 120, 140)
+CONTACT_TRUTH_RGBA = (46, 158, 79, 150)  # the gait diagram's stance green
 CONTACT_PLAN_RGBA = (235, 120, 0, 255)  # planned contact lane: orange
 PLAN_BASE_RGBA = (235, 120, 0, 255)     # planned base trajectory (fresh plan)
 PLAN_COM_RGBA = (150, 60, 220, 255)     # planned CoM trajectory (fresh plan)
 PLAN_FORCE_RGBA = (235, 120, 0, 255)    # planned contact force, leg planned in contact
 PLAN_REJECTED_RGBA = (220, 30, 30, 255)  # a rejected solve's fallback plan: red
 
+#: How far the follow camera stays from the base [m]. Rerun's eye, tracking an entity,
+#: orbits it at 1.5 times its bounding sphere's radius: FOLLOW holds the true base
+#: position and two invisible points that make that sphere this size.
+FOLLOW_DISTANCE_M = 1.7
 #: Ghost box of the estimated base: the URDF's base collision box (0.58 x 0.14 x 0.18 m).
 BASE_BOX_HALF_M = (0.29, 0.07, 0.09)
 CONTACT_LANE = 0.8  # height of a leg's contact lane (leg i: i .. i + 0.8)
