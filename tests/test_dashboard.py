@@ -22,7 +22,14 @@ import zenoh
 from test_node_io import wait_for
 
 from mission.dashboard import paths as c
-from mission.dashboard.blueprint import dashboard_blueprint
+from mission.dashboard.blueprint import (
+    TAB_NAMES,
+    RunLayout,
+    commanded_path,
+    dashboard_blueprint,
+    layout_blueprint,
+    views,
+)
 from mission.dashboard.columns import matrix_to_quat_xyzw, quat_wxyz_to_matrix
 from mission.dashboard.core import DashboardConfig, DashboardCore
 from mission.dashboard.recording import close_recording, open_recording
@@ -35,7 +42,6 @@ from robot_sim.description import LEGS, load_description, pin_model, wheel_link_
 from rwlink.codec import encode
 from rwlink.keys import key, truth_key
 from rwlink.messages import (
-    BusDriveOutput,
     Control,
     Heartbeat,
     ImuSample,
@@ -206,9 +212,10 @@ def command(k: int) -> JointCommand:
     return JointCommand(k + 1, k, [0.1] * 16, [0.0] * 16, [0.5] * 16, [80.0] * 16, [2.0] * 16)
 
 
-def drive(k: int, bus: str) -> BusDriveOutput:
-    return BusDriveOutput(k, k - 1 if k else 0, bus, [0.1] * 4, [0.0] * 4, [0.2] * 4, [300.0] * 4,
-                          [1.0] * 4)
+def drive_output(k: int) -> JointCommand:
+    """The drives' 16-joint output; bus b's feed-forward torques are 0.2 + b."""
+    return JointCommand(k, k - 1 if k else 0, [0.1] * 16, [0.0] * 16,
+                        np.repeat(0.2 + np.arange(4), 4).tolist(), [300.0] * 16, [1.0] * 16)
 
 
 @pytest.fixture(scope="module")
@@ -245,7 +252,7 @@ def test_core_turns_a_message_stream_into_a_recording_rerun_reads(tmp_path, visu
     events: list = []
     for k in range(n):
         events += [(core.on_truth, truth(k)), (core.on_sensors, sensors(k)),
-                   (core.on_command, command(k)), (core.on_drive, drive(k, "LF"))]
+                   (core.on_command, command(k)), (core.on_drive_output, drive_output(k))]
         if k % 20 == 0:
             events.append((core.on_heartbeat, Heartbeat("plant", "running" if k else "starting",
                                                         k // 20 + 1, k, k * TICK_S)))
@@ -264,15 +271,17 @@ def test_core_turns_a_message_stream_into_a_recording_rerun_reads(tmp_path, visu
         "/ts/base/velocity/truth", "/ts/base/height/truth", "/ts/base/yaw_rate/truth",
         *(f"/ts/legs/{leg}/{s}" for leg in LEGS for s in ("q", "tau", "wheel_speed")),
         "/ts/imu/accel", "/ts/imu/gyro", "/ts/command/RH/q_des", "/ts/command/LF/kp",
-        "/ts/drives/LF/tau_ff", "/ts/drives/LF/q_des",
-        "/ts/nodes/plant/rate_hz", "/ts/nodes/controller/deadline_misses_at_plant",
+        "/ts/drives/LF/tau_ff", "/ts/drives/LF/q_des", "/ts/drives/RH/kd",
+        "/ts/nodes/rate_hz/plant", "/ts/nodes/deadline_misses_at_plant/controller",
+        f"/{c.PATH_TRUTH}/done", f"/{c.PATH_TRUTH}/recent", f"/{c.BASE_FORWARD_TRUTH}",
         *(f"/gait/{leg}" for leg in LEGS), "/nodes/plant", f"/{c.MISSION_INFO}",
         f"/{c.MISSION_EVENTS}",
     }
     missing = expected - set(rows)
     assert not missing, f"entities missing from the recording: {sorted(missing)}"
     assert f"/{c.BASE_ESTIMATE}" not in rows  # reserved for the estimator, stays empty
-    assert "/ts/drives/RF/tau_ff" not in rows  # no messages from that bus
+    _, tau_ff = series(rrd, "/ts/drives/LH/tau_ff")  # each bus its own joints
+    np.testing.assert_allclose(np.array(tau_ff), 2.2)
     # meshes in the body frames, logged once
     assert sum(1 for p in rows if p.startswith("/world/robot/base/")) > 5
     # full-rate series: every truth sample, batched (one chunk per flush, not per message)
@@ -671,14 +680,114 @@ def test_terrain_shapes_from_the_mission():
     assert len(bumps.cyl_centers) >= 5 and not bumps.box_centers
 
 
-def test_blueprint_and_view_helpers(tmp_path):
-    dashboard_blueprint()  # builds
+def test_view_helpers(tmp_path):
     with pytest.raises(FileNotFoundError):
         recording_path(tmp_path)
     (tmp_path / "recording.rrd").write_bytes(b"")
     assert recording_path(tmp_path) == tmp_path / "recording.rrd"
     cmd = viewer_command(tmp_path / "recording.rrd")
     assert cmd[-1].endswith("recording.rrd")
+
+
+# -- the blueprint ------------------------------------------------------------------------
+def _mission(name: str, **over: Any) -> dict[str, Any]:
+    from mission.config import load_mission
+    from rwlink.config import to_dict
+
+    return {**to_dict(load_mission(name)), **over}
+
+
+def test_each_run_gets_the_panels_it_can_fill():
+    """No MPC panels without a planner, no locomotion tab without the WBC, no drives or CAN
+    tab with ideal actuators."""
+    def names(mission):
+        return {v.name for v in views(dashboard_blueprint(mission).root_container)}
+
+    hybrid, course = _mission("hybrid_trot"), _mission("drive_course")
+    assert RunLayout.of(hybrid).tabs() == TAB_NAMES
+    assert {"MPC solve [ms]", "MPC plan ok, SQP iterations"} <= names(hybrid)
+    assert not {"MPC solve [ms]", "MPC plan ok, SQP iterations"} & names(course)
+    assert RunLayout.of(_mission("stand")).tabs() == ("base", "legs", "IMU", "drives", "CAN",
+                                                      "nodes")
+    ideal = RunLayout.of(_mission("hybrid_trot", actuators="ideal"))
+    assert ideal.tabs() == ("locomotion", "base", "legs", "IMU", "nodes")
+    # the legs tab plots the rule the plant applies: the drives' or the controller's
+    def rule_paths(mission):
+        bp = layout_blueprint(RunLayout.of(mission), "legs")
+        return {r for v in views(bp.root_container) if v.name.endswith("q_des [rad]")
+                for r in v.contents}
+    assert all("/ts/drives/" in r or "/ts/legs/" in r for r in rule_paths(hybrid))
+    assert any("/ts/command/" in r for r in rule_paths(_mission("hybrid_trot",
+                                                                 actuators="ideal")))
+    with pytest.raises(ValueError, match="drives"):
+        layout_blueprint(ideal, "drives")
+    with pytest.raises(ValueError, match="valid"):
+        layout_blueprint(ideal, 9)
+    assert layout_blueprint(ideal, "nodes").root_container.contents[1].contents[0] \
+        .active_tab == 4
+
+
+def test_commanded_path_and_course_box():
+    """The course box holds the terrain's features and where the command drives to."""
+    course = _mission("drive_course")
+    run = RunLayout.of(course)
+    # 1 m/s from 2 s to 22 s, ramps of 1 s: ~20 m along x, a slight curve to the left
+    path = commanded_path(course["controller"]["command"], (0.0, 0.0, 0.0), 24.0)
+    assert path[-1, 0] == pytest.approx(20.0, abs=0.6) and 0.0 < path[-1, 1] < 3.0
+    assert run.course_lo_m[0] < -3.0 and run.course_hi_m[0] > path[-1, 0]  # the step at -3 m
+    assert run.start_m[2] == pytest.approx(0.20 + 0.55)  # on the 0.2 m block
+    # a circle: the yaw rate turns the path back
+    circ = commanded_path({"keyframes": [{"t_s": 0.0, "forward_mps": 1.0, "yaw_rate_radps": 1.0},
+                                         {"t_s": 10.0, "forward_mps": 1.0,
+                                          "yaw_rate_radps": 1.0}]}, (0.0, 0.0, 0.0), 2 * math.pi)
+    np.testing.assert_allclose(circ[-1], [0.0, 0.0], atol=0.15)
+    assert circ[:, 1].max() == pytest.approx(2.0, abs=0.1)
+    assert len(commanded_path({}, (1.0, 2.0, 0.0), 5.0)) == 1
+
+
+def test_every_panel_selects_recorded_data(tmp_path, visual):
+    """Every view of the full layout selects at least one entity that a run with every
+    source (truth, locomotion state, plans, IMU, drives, heartbeats, stats, events) fills;
+    selectors use no wildcard but the subtree suffix ``/**`` (an entity filter has no
+    other)."""
+    rrd = tmp_path / "recording.rrd"
+    rec, core = make_core(rrd, visual)
+    stats = {"rate_hz": 400.0, "deadline_misses": 0, "decode_errors": 0, "solve_ms_p50": 1.0,
+             "solve_ms_p99": 2.0, "deadline_misses_by_producer": {"drives": 0},
+             "can_bus": {"bus": "LF", "load_pct": 20.0, "errors": 0, "dropped": 0},
+             "drives": {"LF_HAA": {"state": "OPERATIONAL", "errors": [], "temperature_c": 30.0}}}
+    events: list = []
+    for k in range(400):
+        events.append((core.on_truth, truth(k)))
+        if k % 4 == 0:
+            events.append((core.on_locomotion, loco(k)))
+        if k % 8 == 0:
+            events += [(core.on_plan, plan_msg(k)), (core.on_drive_output, drive_output(k)),
+                       (core.on_imu, ImuSample(k, k * TICK_S, [0.0, 0.0, 9.8], [0.0] * 3))]
+        if k % 40 == 0:
+            events.append((core.on_heartbeat, Heartbeat("plant", "running", k, k, k * TICK_S)))
+        if k % 100 == 0:
+            events.append((lambda s: core.on_stats("drives_LF", s), stats))
+    feed(core, events)
+    close_recording(rec)
+    recorded = {p for p, n in entity_rows(rrd_chunks(rrd)).items() if n > 0}
+    layout = RunLayout()
+    for tab in layout.tabs():
+        for view in views(layout_blueprint(layout, tab).root_container):
+            contents = [view.contents] if isinstance(view.contents, str) else view.contents
+            rules = [r if r[:1] in "+-" else f"+ {r}" for r in contents]
+            rules = [r.replace("$origin", str(view.origin).rstrip("/")) for r in rules]
+            assert all("*" not in r.replace("/**", "") for r in rules), (view.name, rules)
+            selected = {p for p in recorded for r in rules if r.startswith("+ ")
+                        and _matches(r[2:].strip(), p)}
+            assert selected, f"{tab}: view {view.name!r} selects nothing: {rules}"
+
+
+def _matches(rule: str, path: str) -> bool:
+    if rule.endswith("/**"):
+        root = rule[:-3]
+        return path == root or path.startswith(root + "/")
+    return path == rule
 
 
 # -- the node over real Zenoh -------------------------------------------------------------
@@ -723,15 +832,21 @@ def test_node_records_a_run_over_zenoh_and_stops_on_control(tmp_path):
         th.start()
         try:
             wait_for(lambda: "running" in states, 15.0, what="the dashboard to run")
-            pub_truth = hub.declare_publisher(truth_key(run_id, "state"))
-            pub_imu = hub.declare_publisher(key(run_id, "world", "plant", "imu"))
+            # the default feed: the plant's 50 Hz previews (truth, IMU, applied command)
+            pub_truth = hub.declare_publisher(truth_key(run_id, "preview"))
+            pub_imu = hub.declare_publisher(key(run_id, "world", "plant", "imu_preview"))
+            pub_cmd = hub.declare_publisher(key(run_id, "world", "plant", "command_preview"))
+            pub_full = hub.declare_publisher(truth_key(run_id, "state"))  # not listened to
             pub_hb = hub.declare_publisher(key(run_id, "world", "plant", "heartbeat"))
             pub_loco = hub.declare_publisher(key(run_id, "lpc", "controller", "state"))
             pub_plan = hub.declare_publisher(key(run_id, "lpc", "planner", "plan"))
             time.sleep(0.2)  # let the subscriptions meet
             for k in range(240):
-                pub_truth.put(encode(truth(k)))
-                pub_imu.put(encode(ImuSample(k, k * TICK_S, [0.0, 0.0, 9.8], [0.0] * 3)))
+                pub_full.put(encode(truth(k)))
+                if k % 8 == 0:
+                    pub_truth.put(encode(truth(k)))
+                    pub_imu.put(encode(ImuSample(k, k * TICK_S, [0.0, 0.0, 9.8], [0.0] * 3)))
+                    pub_cmd.put(encode(command(k)))
                 if k % 4 == 0:
                     pub_loco.put(encode(loco(k)))
                 if k % 8 == 0:
@@ -747,8 +862,15 @@ def test_node_records_a_run_over_zenoh_and_stops_on_control(tmp_path):
                         return json.loads(reply.ok.payload.to_bytes())
                 return None
 
-            stats = wait_for(lambda: (s := dash_stats()) and s["decode_errors"] >= 1
-                             and s["messages"] >= 570 and s, 10.0, what="the messages to arrive")
+            def arrived(s: dict) -> bool:
+                by = s["messages_by_kind"]
+                return s["decode_errors"] >= 1 and all(
+                    by.get(kind, 0) >= n for kind, n in (("truth", 30), ("imu", 30),
+                                                         ("command", 30), ("plan", 30),
+                                                         ("locomotion", 60)))
+
+            stats = wait_for(lambda: (s := dash_stats()) and arrived(s) and s, 10.0,
+                             what="the messages to arrive")
             assert stats["deadline_misses"] == 0
             assert {"rate_hz", "solve_ms_p50", "solve_ms_p99", "decode_errors"} <= set(stats)
             hub.put(key(run_id, "operator", "mission", "control"),
@@ -766,15 +888,16 @@ def test_node_records_a_run_over_zenoh_and_stops_on_control(tmp_path):
     rrd = tmp_path / "recording.rrd"
     assert rrd.is_file()
     rows = entity_rows(rrd_chunks(rrd))
-    assert rows["/ts/legs/LF/q"] == 240
+    assert rows["/ts/legs/LF/q"] == 30  # the preview: every 8th tick
+    assert rows["/ts/imu/accel"] == 30 and rows["/ts/command/RH/kp"] == 30  # ideal actuators
+    assert not any(p.startswith("/ts/drives") for p in rows)
     assert {"/world/robot/base", "/ts/imu/accel", "/nodes/plant", "/gait/LH",
-            "/ts/nodes/dashboard/messages", f"/{c.MISSION_EVENTS}",
+            "/ts/nodes/messages/dashboard", f"/{c.MISSION_EVENTS}",
             "/ts/locomotion/estimator_error/position", "/contacts/estimated/RH",
             f"/{c.BASE_VELOCITY_REF}"} <= set(rows)
     assert rows["/ts/locomotion/solve_ms"] == 60
     assert rows[f"/{c.TS_PLANNER}/solve_ms"] == 30 and rows["/contacts/planned/LF"] == 30
     assert rows[f"/{c.PLAN_BASE}"] == 3  # t0 = 0, 0.2, 0.4 (plans until 0.58 s)
-    assert not any(p.startswith("/ts/command") for p in rows)  # no controller in this run
 
 
 def test_stats_feed_can_load_and_drive_health(tmp_path: Path) -> None:
@@ -793,7 +916,10 @@ def test_stats_feed_can_load_and_drive_health(tmp_path: Path) -> None:
     core.flush()
     close_recording(rec)
     rows = {p.lstrip("/"): n for p, n in entity_rows(rrd_chunks(rrd)).items()}
-    assert rows["ts/can/LF/load_pct"] == 2
-    assert rows["ts/drive_health/LF_WHEEL/state"] == 1
-    assert rows["ts/drive_health/LF_HAA/state"] == 1  # an unknown state is not plotted
-    assert rows["ts/nodes/drive_master/solve_ms_p50"] == 2  # from "also", both times
+    assert rows["ts/can/load_pct/LF"] == 2
+    # the bus's drives in three numbers: worst state, active errors, hottest winding
+    for stat, want in (("state", -1.0), ("errors", 1.0), ("temperature_c", 31.0)):
+        t, v = series(rrd, f"/ts/drive_health/{stat}/LF")
+        assert len(t) == 1 and v[0][0] == want, stat  # an unknown state is not plotted
+    assert rows["ts/nodes/solve_ms_p50/drive_master"] == 2  # from "also", both times
+    assert not any(k.startswith("ts/drive_health") and not k.endswith("/LF") for k in rows)

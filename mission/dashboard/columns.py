@@ -111,6 +111,22 @@ def step_style(name: str) -> rr.SeriesLines:
     return rr.SeriesLines(names=[name], interpolation_mode="StepAfter")
 
 
+def coloured(names: Sequence[str], colours: Sequence[tuple[int, int, int, int]],
+             width: float = 1.5) -> Callable[[], rr.SeriesLines]:
+    """The style of a series whose components have fixed colours (:mod:`.paths`)."""
+    return lambda: rr.SeriesLines(names=list(names), colors=list(colours[:len(names)]),
+                                  widths=[width] * len(names))
+
+
+def role(name: str, which: str, step: bool = False) -> Callable[[], rr.SeriesLines]:
+    """The style of a truth / estimate / command / reference series."""
+    from .paths import ROLE_RGBA
+
+    return lambda: rr.SeriesLines(names=[name], colors=[ROLE_RGBA[which]],
+                                  widths=[2.5 if which == "truth" else 1.5],
+                                  interpolation_mode="StepAfter" if step else None)
+
+
 def quat_wxyz_to_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrices (n, 3, 3) from quaternions (n, 4) w, x, y, z (normalized here)."""
     q = np.asarray(q, dtype=np.float64)
@@ -154,3 +170,54 @@ def heading_frame(R: np.ndarray, v_W: np.ndarray) -> np.ndarray:
     cy, sy = np.cos(yaw), np.sin(yaw)
     return np.stack([cy * v_W[:, 0] + sy * v_W[:, 1], -sy * v_W[:, 0] + cy * v_W[:, 1],
                      v_W[:, 2]], -1)
+
+
+class Trail:
+    """A path that grows with sim time, drawn as line strips under ``path``.
+
+    Points are kept at ``dt`` of sim time. Rerun shows an entity's latest row at the time
+    cursor, so a row holding the whole path so far at every point would grow the recording
+    quadratically. Instead ``path/done`` gets one row per flush (the path before the
+    batch, thinned to at most ``max_points`` by dropping every other old point) and
+    ``path/recent`` one row per new point (the batch's points up to it, joined to the
+    last done point): together, the path up to the cursor at any time.
+    """
+
+    def __init__(self, path: str, rgba: tuple[int, int, int, int], radius_m: float, dt: float,
+                 max_points: int = 600) -> None:
+        self.path, self.rgba, self.radius = path, rgba, radius_m
+        self.sampler = Sampler(dt)
+        self.max_points = max_points
+        self._done: list[tuple[float, float, float]] = []
+        self._new_t: list[float] = []
+        self._new: list[tuple[float, float, float]] = []
+
+    def add(self, t: float, xyz) -> None:  # noqa: ANN001 (a 3-sequence)
+        if self.sampler.take(t):
+            self._new_t.append(t)
+            self._new.append((float(xyz[0]), float(xyz[1]), float(xyz[2])))
+
+    def flush(self, rec: rr.RecordingStream) -> int:
+        if not self._new:
+            return 0
+        n = 0
+        if len(self._done) >= 2:
+            rec.send_columns(f"{self.path}/done", indexes=[time_column(self._new_t[:1])],
+                             columns=rr.LineStrips3D.columns(
+                                 strips=[np.array(self._done)], radii=[self.radius],
+                                 colors=[self.rgba]))
+            n += 1
+        head = self._done[-1:]
+        strips = [np.array(head + self._new[:i + 1]) for i in range(len(self._new))]
+        k = len(strips)
+        rec.send_columns(f"{self.path}/recent", indexes=[time_column(self._new_t)],
+                         columns=rr.LineStrips3D.columns(
+                             strips=strips, radii=np.full(k, self.radius),
+                             colors=np.tile(np.array(self.rgba, dtype=np.uint8), (k, 1)),
+                         ).partition(np.ones(k, dtype=np.int64)))
+        self._done += self._new
+        if len(self._done) > self.max_points:  # thin the old half, keep the recent half
+            half = len(self._done) // 2
+            self._done = self._done[:half:2] + self._done[half:]
+        self._new_t, self._new = [], []
+        return n + k

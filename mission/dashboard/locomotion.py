@@ -1,6 +1,6 @@
 """The locomotion loop's own view (``LocomotionState``, ~100 Hz, only from the WBC) -> the
 command / reference / estimate series, the WBC's status, the estimated contact lanes and,
-in 3D, the estimated base, contact forces and terrain normal.
+in 3D, the estimated base, its path, contact forces and terrain normal.
 
 Series at ``scalar_hz``, 3D at ``pose_hz`` (sim time). Estimator errors pair each sampled
 state with the ground truth of the same tick (either may arrive first; a pair whose truth
@@ -17,7 +17,17 @@ import rerun as rr
 from rwlink.messages import LocomotionState, TruthState
 
 from . import paths as p
-from .columns import Out, Sampler, heading_frame, lane_style, quat_wxyz_to_matrix, step_style, time_column
+from .columns import (
+    Out,
+    Sampler,
+    Trail,
+    heading_frame,
+    lane_style,
+    quat_wxyz_to_matrix,
+    role,
+    step_style,
+    time_column,
+)
 
 
 class LocomotionLog:
@@ -28,7 +38,8 @@ class LocomotionLog:
 
     def __init__(self, out: Out, scalar_dt: float, pose_dt: float, flush_s: float,
                  stance_B: np.ndarray | None, force_scale_m_per_n: float,
-                 normal_length_m: float, event: Callable[[float, str, str], None]) -> None:
+                 normal_length_m: float, event: Callable[[float, str, str], None],
+                 trail_dt: float = 0.1) -> None:
         self.out = out
         self.flush_s = flush_s
         self.stance_B = stance_B
@@ -44,6 +55,7 @@ class LocomotionLog:
         self._latest_truth_tick = -1
         self._mode: str | None = None
         self._styled = False
+        self.trail = Trail(p.PATH_ESTIMATE, p.ESTIMATE_RGBA, 0.008, trail_dt)
 
     def on_truth(self, m: TruthState) -> None:
         self._truth_by_tick[m.tick] = m
@@ -61,6 +73,7 @@ class LocomotionLog:
             self._series.append(m)
         if self._pose_sampler.take(t):
             self._poses.append(m)
+        self.trail.add(t, m.est_pos_m)
 
     def flush(self, latest_t: float) -> int:
         n = 0
@@ -74,7 +87,7 @@ class LocomotionLog:
         if self._poses:
             n += self._flush_poses(self._poses)
             self._poses = []
-        return n
+        return n + self.trail.flush(self.out.rec)
 
     def _flush_series(self, ms: list[LocomotionState]) -> int:
         send = self.out.series
@@ -87,17 +100,18 @@ class LocomotionLog:
         scal = np.array([(m.cmd_forward_mps, m.cmd_yaw_rate_radps, m.ref_yaw_rate_radps,
                           m.solve_ms, m.qp_failures, p.MODE_CODE.get(m.mode, -1)) for m in ms],
                         dtype=np.float64)
-        n = send(p.BASE_VELOCITY_CMD, ("vx command",), t, scal[:, 0:1])
-        n += send(p.BASE_VELOCITY_REF, ("vx reference",), t, ref_fwd[:, None])
-        n += send(p.BASE_VELOCITY_EST, ("vx (estimate)", "vy (estimate)", "vz (estimate)"), t, v_h)
-        n += send(p.BASE_YAW_RATE_CMD, ("yaw rate command",), t, scal[:, 1:2])
-        n += send(p.BASE_YAW_RATE_REF, ("yaw rate reference",), t, scal[:, 2:3])
-        n += send(p.BASE_YAW_RATE_EST, ("yaw rate (estimate)",), t,
-                  np.einsum("nj,nj->n", R[:, 2, :], omega_b)[:, None])
+        n = send(p.BASE_VELOCITY_CMD, ("command",), t, scal[:, 0:1], role("command", "command"))
+        n += send(p.BASE_VELOCITY_REF, ("reference",), t, ref_fwd[:, None],
+                  role("reference", "reference"))
+        n += send(p.BASE_VELOCITY_EST, ("estimate",), t, v_h[:, :1], role("estimate", "estimate"))
+        n += send(p.BASE_YAW_RATE_CMD, ("command",), t, scal[:, 1:2], role("command", "command"))
+        n += send(p.BASE_YAW_RATE_REF, ("reference",), t, scal[:, 2:3],
+                  role("reference", "reference"))
+        n += send(p.BASE_YAW_RATE_EST, ("estimate",), t,
+                  np.einsum("nj,nj->n", R[:, 2, :], omega_b)[:, None], role("estimate", "estimate"))
         n += send(f"{p.TS_LOCO}/solve_ms", ("WBC solve [ms]",), t, scal[:, 3:4])
         n += send(f"{p.TS_LOCO}/qp_failures", ("QP failures",), t, scal[:, 4:5])
-        n += send(f"{p.TS_LOCO}/mode", ("mode (0 stand, 1 wbc, 2 fallback)",), t, scal[:, 5:6],
-                  lambda: step_style("mode (0 stand, 1 wbc, 2 fallback)"))
+        n += send(f"{p.TS_LOCO}/mode", ("mode",), t, scal[:, 5:6], lambda: step_style("mode"))
         contact = np.array([m.contact for m in ms], dtype=np.float64)
         for i, leg in enumerate(p.LEGS):
             n += send(f"{p.CONTACT_SCHEDULE}/estimated/{leg}", (f"{leg} estimated",), t,
@@ -120,10 +134,10 @@ class LocomotionLog:
         t = time_column(np.fromiter((m.sim_time_s for m, _ in pairs), float, k))
         dp = np.array([np.subtract(m.est_pos_m, g.base_pos_m) for m, g in pairs])
         dv = np.array([np.subtract(m.est_linvel_mps, g.base_linvel_mps) for m, g in pairs])
-        n = self.out.series(f"{p.TS_LOCO}/estimator_error/position", ("|p_est - p_truth| [m]",),
+        n = self.out.series(f"{p.TS_LOCO}/estimator_error/position", ("position [m]",),
                             t, np.linalg.norm(dp, axis=1)[:, None])
-        n += self.out.series(f"{p.TS_LOCO}/estimator_error/velocity",
-                             ("|v_est - v_truth| [m/s]",), t, np.linalg.norm(dv, axis=1)[:, None])
+        n += self.out.series(f"{p.TS_LOCO}/estimator_error/velocity", ("velocity [m/s]",), t,
+                             np.linalg.norm(dv, axis=1)[:, None])
         return n
 
     def _prune_truth_by_tick(self, latest_t: float) -> None:

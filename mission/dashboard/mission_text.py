@@ -26,27 +26,31 @@ def mission_markdown(mission: dict[str, Any] | None, run_id: str = "") -> str:
                 args = ", ".join(f"{k}={v}" for k, v in el.items() if k != "type")
                 lines.append(f"{i}. **{el.get('type')}** {args}")
     lines += ["", "## Reading the dashboard", "",
-              "* 3D: the robot posed from ground truth (`world/robot`), ground-truth base axes "
-              "(`world/base/truth`), wheel contacts (green dots) and rolling directions "
-              "(arrows: green in contact, grey in the air; length: distance rolled in 0.5 s).",
-              "* The locomotion loop's belief (runs with the WBC only): estimated base "
-              "(`world/base/estimate`, blue wireframe box and axes), estimated contact forces "
-              "(magenta arrows, `force_scale_m_per_n`: 2 mm/N by default, from the nominal "
-              "stance's wheel contact points under the *estimated* base, not from the true "
-              "wheels) and the estimated terrain "
-              "normal (yellow).",
-              "* The MPC plan (runs with a planner only), a plan every 0.2 s, in the estimator's "
-              "world frame: the planned base (orange) and CoM (purple) trajectories over the "
-              "horizon (`world/plan`; red: a "
-              "rejected solve's fallback plan) and the first node's contact forces (orange "
-              "arrows, from the nominal stance under the planned base); cleared when plans stop.",
-              "* Gait: per-leg wheel contact (stance / swing) from ground truth; the contact "
-              "schedule plots, per leg, estimated contact (thin blue), the contact planned for "
-              "the plan's first node (orange) and true contact (wide grey): leg i's lane is i "
-              "(no contact) .. i + 0.8 (contact), LF = 0 ... RH = 3.",
-              "* Locomotion tab: forward speed and yaw rate command vs WBC reference vs truth, "
-              "estimator errors (same tick), WBC solve time, QP failures, controller mode, "
-              "MPC planner status (1 ok, 0 rejected), solve time and SQP iterations.",
+              "* **robot**: the camera follows the true base. "
+              "The robot posed from ground truth, its base axes, wheel "
+              "contacts (green dots) and rolling directions (arrows: green in contact, grey "
+              "in the air; length: distance rolled in 0.5 s); the true base path (white).",
+              "* The locomotion loop's belief (runs with the WBC): the estimated base (blue "
+              "wireframe box and axes) and its path (blue), estimated contact forces (magenta, "
+              "2 mm/N, from the nominal stance under the estimated base) and the estimated "
+              "terrain normal (yellow).",
+              "* The MPC plan (runs with a planner), one every 0.2 s: the planned base "
+              "(orange) and CoM (purple) over the horizon, the first node's contact forces "
+              "(orange arrows); red: a rejected solve's fallback plan; cleared when plans stop.",
+              "* **course**: the whole course from above.",
+              "* **gait**: per-leg wheel contact from ground truth. **contacts**: leg i's "
+              "lane runs from i (no contact) to i + 0.8 (contact), LF 0, RF 1, LH 2, RH 3: "
+              "true contact (wide green), planned for the plan's first node (orange), "
+              "estimated (thin blue).",
+              "* Colours: truth black, estimate blue, command grey, reference orange; x, y, z "
+              "(roll, pitch, yaw; HAA, HFE, KFE) red, green, blue, the wheel grey; a desired "
+              "joint value the same colour, lighter and thinner. Legends sit right of the "
+              "time cursor; plots coloured this way have none.",
+              "* Tabs: locomotion (command, reference, estimate and truth; WBC and MPC "
+              "status), base and legs (truth), IMU, drives (the joint rule each drive "
+              "applies), CAN (per bus: load, errors, its drives' worst state and hottest "
+              "winding), nodes (states, rates, deadline misses, decode errors, solve times).",
               "* Time series on the `sim_time` timeline (seconds of simulated time).",
-              "* Events: node state changes, stop requests, dropped payloads."]
+              "* Events: node state changes, controller and planner status, stop requests, "
+              "dropped payloads."]
     return "\n".join(lines)

@@ -3,11 +3,15 @@
 Boxes and planes become ``rr.Boxes3D`` (a plane: a 2 cm slab under its surface, clamped to
 ``plane_half_extent_m`` so that the 3D view does not zoom out to a 200 m field), cylinders
 (bumps) ``rr.Cylinders3D``. One entity per element: ``world/terrain/<index>_<kind>``.
+
+Colours are the dashboard's, chosen to set the robot (light grey and black) apart: the
+ground dark slate, obstacles a lighter blue-grey, alternating in shade from one element to
+the next; mud and walls keep the plant's colours (they mean something).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -15,10 +19,14 @@ import numpy as np
 import rerun as rr
 
 from robot_sim.description import rot_from_wxyz
-from robot_sim.terrain import Element, terrain_from_config
+from robot_sim.terrain import Element, height_at, terrain_from_config
 
 TERRAIN_ROOT = "world/terrain"
 PLANE_SLAB_M = 0.02
+GROUND_RGBA = (52, 62, 74, 255)
+OBSTACLE_RGBA = ((104, 118, 134, 255), (124, 136, 150, 255))
+#: Element kinds drawn in the plant's own colours.
+OWN_COLOUR_KINDS = ("mud", "wall")
 
 
 @dataclass
@@ -47,13 +55,24 @@ def _xyzw(q_wxyz: tuple[float, float, float, float]) -> tuple[float, float, floa
     return (x, y, z, w)
 
 
+def _colour(kind: str, shape: str, rgba: tuple[float, float, float, float], obstacle: int,
+            ) -> tuple[int, int, int, int]:
+    if kind in OWN_COLOUR_KINDS:
+        return _rgba(rgba)
+    return GROUND_RGBA if shape == "plane" else OBSTACLE_RGBA[obstacle % 2]
+
+
 def terrain_shapes(elements: Iterable[Element], plane_half_extent_m: float = 25.0,
                    ) -> list[TerrainShapes]:
     """The drawable shapes of each element (pure)."""
     out = []
+    obstacle = -1
     for i, el in enumerate(elements):
         s = TerrainShapes(f"{TERRAIN_ROOT}/{i}_{el.kind}")
-        for p in el.primitives():
+        prims = el.primitives()
+        if any(q.shape != "plane" for q in prims):
+            obstacle += 1
+        for p in prims:
             if p.shape == "plane":
                 hx = min(p.size[0] or plane_half_extent_m, plane_half_extent_m)
                 hy = min(p.size[1] or plane_half_extent_m, plane_half_extent_m)
@@ -70,12 +89,12 @@ def terrain_shapes(elements: Iterable[Element], plane_half_extent_m: float = 25.
                 s.cyl_radii.append(p.size[0])
                 s.cyl_lengths.append(2 * p.size[1])
                 s.cyl_quats.append(_xyzw(p.quat))
-                s.cyl_colors.append(_rgba(p.rgba))
+                s.cyl_colors.append(_colour(el.kind, p.shape, p.rgba, obstacle))
                 continue
             else:  # an unknown shape is not drawn
                 continue
             s.box_quats.append(_xyzw(p.quat))
-            s.box_colors.append(_rgba(p.rgba))
+            s.box_colors.append(_colour(el.kind, p.shape, p.rgba, obstacle))
             s.box_labels.append(p.part)
         out.append(s)
     return out
@@ -87,6 +106,33 @@ def elements_from_mission(mission: dict[str, Any] | None) -> tuple[Element, ...]
     if items is None:
         items = [{"type": "flat"}]
     return terrain_from_config(items)
+
+
+def course_box(elements: Sequence[Element], path_xy: np.ndarray, start_xy: tuple[float, float],
+               margin_m: tuple[float, float] = (1.0, 0.5),
+               ) -> tuple[tuple[float, float], tuple[float, float], float]:
+    """The course's (x, y) box: its features (every primitive but ground planes) and the
+    path ``path_xy`` (n, 2) [m], ``margin_m`` (x, y) around; and the ground height at the
+    start."""
+    pts = [np.asarray(path_xy, dtype=float).reshape(-1, 2), np.array([start_xy], dtype=float)]
+    for el in elements:
+        for p in el.primitives():
+            if p.shape == "plane":
+                continue
+            R = rot_from_wxyz(p.quat)
+            if p.shape == "cylinder":  # radius and half length, the axis any way
+                half = np.full(2, max(p.size[0], p.size[1]))
+            else:
+                half = np.asarray(p.size[:2], dtype=float)
+            corners = np.array([[sx * half[0], sy * half[1], 0.0]
+                                for sx in (-1, 1) for sy in (-1, 1)])
+            pts.append((np.asarray(p.pos) + corners @ R.T)[:, :2])
+    allp = np.concatenate(pts)
+    lo = allp.min(0) - np.asarray(margin_m)
+    hi = allp.max(0) + np.asarray(margin_m)
+    z0 = height_at(tuple(elements), *start_xy) if elements else 0.0
+    return (float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1])), (
+        float(z0) if np.isfinite(z0) else 0.0)
 
 
 def log_terrain(rec: rr.RecordingStream, elements: Iterable[Element],

@@ -1,8 +1,8 @@
 """Ground truth (``TruthState``) -> the base and leg series, the true contact lanes, the gait
-diagram, and in 3D the posed robot, its wheel contacts and rolling directions.
+diagram, and in 3D the posed robot, its wheel contacts, rolling directions and path.
 
-Series are sampled at ``scalar_hz``, the 3D poses at ``pose_hz`` (sim time); the gait
-diagram takes every transition of every message.
+Series are sampled at ``scalar_hz``, the 3D poses at ``pose_hz``, the path at
+``trail_hz`` (sim time); the gait diagram takes every transition of every message.
 """
 
 from __future__ import annotations
@@ -20,10 +20,13 @@ from .columns import (
     Out,
     Sampler,
     States,
+    Trail,
+    coloured,
     heading_frame,
     lane_style,
     matrix_to_quat_xyzw,
     quat_wxyz_to_matrix,
+    role,
     time_column,
 )
 from .robot_meshes import RobotPoser
@@ -36,7 +39,8 @@ class TruthLog:
     time (clipped to 0.05..1 m)."""
 
     def __init__(self, out: Out, scalar_dt: float, pose_dt: float, poser: RobotPoser | None,
-                 terrain: Iterable[Element] = (), arrow_horizon_s: float = 0.5) -> None:
+                 terrain: Iterable[Element] = (), arrow_horizon_s: float = 0.5,
+                 trail_dt: float = 0.1) -> None:
         self.out = out
         self.poser = poser
         self.terrain = tuple(terrain)
@@ -47,10 +51,14 @@ class TruthLog:
         self._poses: list[TruthState] = []
         self.gait = [States(f"{p.GAIT}/{leg}") for leg in p.LEGS]
         self._last_contact: tuple[bool, ...] | None = None
+        self.trail = Trail(p.PATH_TRUTH, p.PATH_TRUTH_RGBA, 0.01, trail_dt)
 
     def start(self) -> None:
         rec = self.out.rec
         rec.log(p.BASE_TRUTH, rr.TransformAxes3D(0.3), static=True)
+        h = p.FOLLOW_DISTANCE_M / 1.5 / np.sqrt(3.0)  # the corners of a cube of that sphere
+        rec.log(p.FOLLOW, rr.Points3D([[-h, -h, -h], [h, h, h]], radii=[1e-4, 1e-4],
+                                      colors=[(0, 0, 0, 0), (0, 0, 0, 0)]), static=True)
         for g in self.gait:
             rec.log(g.path, rr.StateConfiguration(values=["stance", "swing"],
                                                   labels=["stance", "swing"],
@@ -68,6 +76,7 @@ class TruthLog:
             self._series.append(m)
         if self.poser is not None and self._pose_sampler.take(t):
             self._poses.append(m)
+        self.trail.add(t, m.base_pos_m)
 
     def flush(self) -> int:
         n = 0
@@ -79,7 +88,7 @@ class TruthLog:
             self._poses = []
         for g in self.gait:
             n += g.flush(self.out.rec)
-        return n
+        return n + self.trail.flush(self.out.rec)
 
     def _flush_series(self, ms: list[TruthState]) -> int:
         send = self.out.series
@@ -101,15 +110,20 @@ class TruthLog:
         else:
             ground = np.zeros(k)
         b = p.TS_BASE
+        xyz, rpy, joints = p.XYZ_RGBA, p.XYZ_RGBA, p.JOINT_RGBA
         t = time_column(np.fromiter((m.sim_time_s for m in ms), float, k))
-        n = send(f"{b}/velocity/truth", ("vx (heading)", "vy (heading)", "vz"), t,
-                 heading_frame(R, vel))
-        n += send(f"{b}/yaw_rate/truth", ("yaw rate",), t, yaw_rate[:, None])
-        n += send(f"{b}/height/truth", ("height above terrain",), t, (pos[:, 2] - ground)[:, None])
+        v_h = heading_frame(R, vel)
+        n = send(f"{b}/velocity/truth", ("vx (heading)", "vy (heading)", "vz"), t, v_h,
+                 coloured(("vx (heading)", "vy (heading)", "vz"), xyz))
+        n += send(p.BASE_FORWARD_TRUTH, ("truth",), t, v_h[:, :1], role("truth", "truth"))
+        n += send(f"{b}/yaw_rate/truth", ("truth",), t, yaw_rate[:, None], role("truth", "truth"))
+        n += send(f"{b}/height/truth", ("height above terrain",), t, (pos[:, 2] - ground)[:, None],
+                  role("height above terrain", "truth"))
         n += send(f"{b}/attitude", ("roll", "pitch", "yaw"), t,
-                  np.degrees(np.stack([roll, pitch, yaw], -1)))
-        n += send(f"{b}/position", ("x", "y", "z"), t, pos)
-        n += send(f"{b}/angular_velocity", ("wx (base)", "wy (base)", "wz (base)"), t, omega_b)
+                  np.degrees(np.stack([roll, pitch, yaw], -1)), coloured(("roll", "pitch", "yaw"), rpy))
+        n += send(f"{b}/position", ("x", "y", "z"), t, pos, coloured(("x", "y", "z"), xyz))
+        names = ("wx (base)", "wy (base)", "wz (base)")
+        n += send(f"{b}/angular_velocity", names, t, omega_b, coloured(names, xyz))
         wc = np.array([m.wheel_contact for m in ms], dtype=np.float64)
         for i, leg in enumerate(p.LEGS):
             n += send(f"{p.CONTACT_SCHEDULE}/truth/{leg}", (f"{leg} truth",), t,
@@ -117,9 +131,12 @@ class TruthLog:
                       lambda leg=leg: lane_style(f"{leg} truth", p.CONTACT_TRUTH_RGBA, 6.0))
         for i, leg in enumerate(p.LEGS):
             j = 4 * i
-            n += send(f"{p.TS_LEGS}/{leg}/q", p.LEG_JOINTS3, t, q[:, j:j + 3])
-            n += send(f"{p.TS_LEGS}/{leg}/tau", p.LEG_JOINTS4, t, tau[:, j:j + 4])
-            n += send(f"{p.TS_LEGS}/{leg}/wheel_speed", ("wheel speed",), t, dq[:, j + 3:j + 4])
+            n += send(f"{p.TS_LEGS}/{leg}/q", p.LEG_JOINTS3, t, q[:, j:j + 3],
+                      coloured(p.LEG_JOINTS3, joints, 2.0))
+            n += send(f"{p.TS_LEGS}/{leg}/tau", p.LEG_JOINTS4, t, tau[:, j:j + 4],
+                      coloured(p.LEG_JOINTS4, joints))
+            n += send(f"{p.TS_LEGS}/{leg}/wheel_speed", ("wheel speed",), t, dq[:, j + 3:j + 4],
+                      coloured(("wheel speed",), joints[3:], 2.0))
         return n
 
     def _flush_poses(self, ms: list[TruthState]) -> int:
@@ -140,8 +157,10 @@ class TruthLog:
             rec.send_columns(f"{p.ROBOT}/{body}", indexes=idx,
                              columns=rr.Transform3D.columns(translation=T[:, b], quaternion=Q[:, b]))
         quat = np.array([m.base_quat_wxyz for m in ms])
+        base = np.array([m.base_pos_m for m in ms])
         rec.send_columns(p.BASE_TRUTH, indexes=idx, columns=rr.Transform3D.columns(
-            translation=np.array([m.base_pos_m for m in ms]), quaternion=quat[:, [1, 2, 3, 0]]))
+            translation=base, quaternion=quat[:, [1, 2, 3, 0]]))
+        rec.send_columns(p.FOLLOW, indexes=idx, columns=rr.Transform3D.columns(translation=base))
         flags = np.array([m.wheel_contact for m in ms], dtype=bool)
         rec.send_columns(p.CONTACTS, indexes=idx, columns=rr.Points3D.columns(
             positions=contacts[flags].reshape(-1, 3), radii=np.full(int(flags.sum()), 0.025),
