@@ -9,6 +9,9 @@
   each with and without the dashboard; the emulated tick broken down into plant
   step, drive step and the locomotion loop's cycle (SYNC -> STATE -> COMMAND).
 
+``python -m benchmarks.run dashboard`` measures the dashboard's cost alone: stand and
+drive_flat through CAN, with and without it, alternating, RTF side by side.
+
 Results are printed and written to ``runs/bench-<stamp>.json``.
 """
 
@@ -132,6 +135,41 @@ def launch_figures(idle: int, duration_s: float, actuators: str = "ideal",
     return out
 
 
+def dashboard_cost(mission: str = "drive_flat", duration_s: float = 5.0, pairs: int = 5,
+                   ) -> dict[str, object]:
+    """RTF through CAN with and without the dashboard, alternating (off, on, off, on ...)
+    so that the machine's other load falls on both alike; the cost is 1 - on / off of the
+    medians, and per pair; with the dashboard's CPU per tick as a share of the run's other
+    processes' (what it takes from them on a saturated machine)."""
+    from benchmarks.stand_pair import CpuSampler
+
+    off: list[float] = []
+    on: list[float] = []
+    cpu_share: list[float] = []
+    for i in range(pairs):
+        for dash, out in ((False, off), (True, on)):
+            with CpuSampler() as cpu:
+                r = launch_figures(0, duration_s, "emulated", dash, mission)
+            out.append(float(r["rtf"]))  # type: ignore[arg-type]
+            line = (f"  {mission} pair {i + 1}/{pairs} dashboard {'on ' if dash else 'off'}: "
+                    f"rtf {out[-1]:.3f}")
+            if dash:  # the dashboard's CPU per tick against the run's other processes'
+                ms = cpu.per_tick_ms(float(r["ticks_per_s"]))  # type: ignore[arg-type]
+                dash_ms = ms.get("operator-dashboard", 0.0)
+                rest = sum(v for k, v in ms.items() if k != "operator-dashboard")
+                if rest > 0:
+                    cpu_share.append(dash_ms / rest)
+                    line += f", dashboard CPU {dash_ms:.3f} ms/tick ({dash_ms / rest:.1%} of the run's)"
+            print(line, flush=True)
+    per_pair = [1.0 - b / a for a, b in zip(off, on, strict=True)]
+    return {"mission": mission, "duration_s": duration_s, "rtf_off": off, "rtf_on": on,
+            "rtf_off_median": float(np.median(off)), "rtf_on_median": float(np.median(on)),
+            "cost_median": 1.0 - float(np.median(on)) / float(np.median(off)),
+            "cost_per_pair": per_pair, "cost_per_pair_median": float(np.median(per_pair)),
+            "dashboard_cpu_share": cpu_share,
+            "dashboard_cpu_share_median": float(np.median(cpu_share)) if cpu_share else None}
+
+
 def can_costs(n: int = 2000) -> dict[str, float]:
     """CPU per frame on one udp_multicast bus pair, and per DBC encode/decode, in µs."""
     from actuator_emulator.protocol.buses import open_run_bus
@@ -237,5 +275,33 @@ def main() -> None:
     print(f"written: {path}")
 
 
+def dashboard_main(argv: list[str]) -> None:
+    """``python -m benchmarks.run dashboard [--mission M] [--duration S] [--pairs N]``"""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="benchmarks.run dashboard",
+                                 description="the dashboard's cost in RTF, side by side")
+    ap.add_argument("--mission", action="append", help="default: stand and drive_flat")
+    ap.add_argument("--duration", type=float, default=5.0)
+    ap.add_argument("--pairs", type=int, default=5)
+    args = ap.parse_args(argv)
+    results = {}
+    for m in args.mission or ["stand", "drive_flat"]:
+        print(f"{m} through CAN, dashboard off / on alternating, {args.pairs} pairs ...",
+              flush=True)
+        r = results[m] = dashboard_cost(m, args.duration, args.pairs)
+        print(f"  rtf off {r['rtf_off_median']:.3f}, on {r['rtf_on_median']:.3f}: dashboard "
+              f"cost {r['cost_median']:+.1%} of RTF (medians), {r['cost_per_pair_median']:+.1%} "
+              f"(median of pairs)", flush=True)
+    out = Path("runs")
+    out.mkdir(exist_ok=True)
+    path = out / f"bench-dashboard-{datetime.now(UTC).strftime('%Y%m%d-%H%M%S')}.json"
+    path.write_text(json.dumps(results, indent=2) + "\n")
+    print(f"written: {path}")
+
+
 if __name__ == "__main__":
-    main()
+    if sys.argv[1:2] == ["dashboard"]:
+        dashboard_main(sys.argv[2:])
+    else:
+        main()

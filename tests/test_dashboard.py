@@ -310,21 +310,21 @@ def test_missing_topics_still_record(tmp_path):
     # no LocomotionState (impedance controller): none of its paths, the truth lanes stay
     assert not set(LOCO_PATHS) & set(rows)
     assert not any(p.startswith(("/contacts/estimated", f"/{c.TS_LOCO}")) for p in rows)
-    assert {f"/contacts/truth/{leg}" for leg in LEGS} <= set(rows)
+    assert "/contacts/truth" in rows
     assert not any(p.startswith(PLAN_PREFIXES) for p in rows)  # no planner either
 
 
 PLAN_PREFIXES = (f"/{c.PLAN}", f"/{c.TS_PLANNER}", f"/{c.CONTACT_SCHEDULE}/planned")
 PLAN_PATHS = (f"/{c.PLAN_BASE}", f"/{c.PLAN_COM}", f"/{c.PLAN_FORCES}",
               *(f"/{c.TS_PLANNER}/{s}" for s in ("status_ok", "solve_ms", "iterations")),
-              *(f"/contacts/planned/{leg}" for leg in LEGS))
+              "/contacts/planned")
 LOCO_PATHS = (
     f"/{c.BASE_ESTIMATE}", f"/{c.CONTACT_FORCES_EST}", f"/{c.TERRAIN_NORMAL_EST}",
     f"/{c.BASE_VELOCITY_CMD}", f"/{c.BASE_VELOCITY_REF}", f"/{c.BASE_VELOCITY_EST}",
     f"/{c.BASE_YAW_RATE_CMD}", f"/{c.BASE_YAW_RATE_REF}", f"/{c.BASE_YAW_RATE_EST}",
     "/ts/locomotion/estimator_error/position", "/ts/locomotion/estimator_error/velocity",
     "/ts/locomotion/solve_ms", "/ts/locomotion/qp_failures", "/ts/locomotion/mode",
-    *(f"/contacts/estimated/{leg}" for leg in LEGS),
+    "/contacts/estimated",
 )
 
 
@@ -350,12 +350,12 @@ def test_locomotion_state_is_recorded(tmp_path, visual):
     rows = entity_rows(rrd_chunks(rrd))
     missing = set(LOCO_PATHS) - set(rows)
     assert not missing, f"entities missing from the recording: {sorted(missing)}"
-    assert {f"/contacts/truth/{leg}" for leg in LEGS} <= set(rows)
+    assert "/contacts/truth" in rows
     assert "/ts/legs/LF/q" in rows and "/world/robot/base" in rows  # the old paths stay
     assert not any(p.startswith(PLAN_PREFIXES) for p in rows)  # a WBC run without a planner
     # series: every LocomotionState (scalar_hz 0); 3D at pose_hz (50 of 100 Hz)
     assert rows["/ts/locomotion/solve_ms"] == 100
-    assert rows["/contacts/estimated/RF"] == 100
+    assert rows["/contacts/estimated"] == 100
     t_pose, _ = series(rrd, f"/{c.BASE_ESTIMATE}", "Transform3D:translation")
     assert 45 <= len(t_pose) <= 55
     assert rows[f"/{c.CONTACT_FORCES_EST}"] == len(t_pose)
@@ -380,13 +380,13 @@ def test_locomotion_state_is_recorded(tmp_path, visual):
     want = [c.MODE_CODE[mode_at(round(x / TICK_S))] for x in t]
     assert [x[0] for x in v] == want and set(want) == {0, 1, 2}
     # gait lanes: leg i at i + 0.8 * contact, estimate and truth each from its own source
-    for i, leg in enumerate(LEGS):
-        t, v = series(rrd, f"/contacts/estimated/{leg}")
+    for i in range(len(LEGS)):
+        t, v = series(rrd, "/contacts/estimated")
         want = [i + 0.8 * est_contact(round(x / TICK_S))[i] for x in t]
-        np.testing.assert_allclose(np.array(v)[:, 0], want, atol=1e-9)
-        t, v = series(rrd, f"/contacts/truth/{leg}")
+        np.testing.assert_allclose(np.array(v)[:, i], want, atol=1e-9)
+        t, v = series(rrd, "/contacts/truth")
         want = [i + 0.8 * truth(round(x / TICK_S)).wheel_contact[i] for x in t]
-        np.testing.assert_allclose(np.array(v)[:, 0], want, atol=1e-9)
+        np.testing.assert_allclose(np.array(v)[:, i], want, atol=1e-9)
     # forces drawn from the nominal stance under the estimated base: on the ground
     # (the estimate stands at stand height, level), 0.24 m up for 120 N, 4 per sample
     t, origins = series(rrd, f"/{c.CONTACT_FORCES_EST}", "Arrows3D:origins")
@@ -446,13 +446,13 @@ def test_mpc_plans_are_recorded(tmp_path, visual):
     _, v = series(rrd, f"/{c.TS_PLANNER}/iterations")
     np.testing.assert_allclose(np.array(v)[:, 0], [1 + k % 3 for k in ks])
     # planned contact lanes: the plan's first node, leg i at i + 0.8 * contact
-    for i, leg in enumerate(LEGS):
-        t, v = series(rrd, f"/contacts/planned/{leg}")
+    for i in range(len(LEGS)):
+        t, v = series(rrd, "/contacts/planned")
         assert len(t) == 50
-        np.testing.assert_allclose(np.array(v)[:, 0],
+        np.testing.assert_allclose(np.array(v)[:, i],
                                    [i + 0.8 * plan_contact(round(x / TICK_S))[i] for x in t],
                                    atol=1e-9)
-        assert len(set(np.array(v)[:, 0])) == 2  # the lane switches
+        assert len(set(np.array(v)[:, i])) == 2  # the lane switches
 
     # 3D: one plan every 0.2 s of sim time (plan_hz 5), each the whole horizon
     t3, strips = series(rrd, f"/{c.PLAN_BASE}", "LineStrips3D:strips")
@@ -518,9 +518,9 @@ def test_a_solved_plan_is_drawn_as_planned(tmp_path, visual, solved_plan):
     # the legs in contact carry the weight, the others none
     fz = plan.forces_W[0][:, 2]
     assert np.all(fz[plan.contact[0]] > 50.0) and np.allclose(fz[~plan.contact[0]], 0.0)
-    for i, leg in enumerate(LEGS):
-        _, v = series(rrd, f"/contacts/planned/{leg}")
-        assert v[0][0] == pytest.approx(i + 0.8 * plan.contact[0][i])
+    _, v = series(rrd, "/contacts/planned")
+    for i in range(len(LEGS)):
+        assert v[0][i] == pytest.approx(i + 0.8 * plan.contact[0][i])
     _, v = series(rrd, f"/{c.TS_PLANNER}/solve_ms")
     assert v[0][0] == pytest.approx(17.5)
 
@@ -567,7 +567,7 @@ def test_locomotion_state_without_truth(tmp_path):
     assert len(core.locomotion.err_pending) <= 2 * core.cfg.flush_s / (4 * TICK_S) + 1
     close_recording(rec)
     rows = entity_rows(rrd_chunks(rrd))
-    assert {f"/{c.BASE_ESTIMATE}", "/ts/locomotion/mode", "/contacts/estimated/LF"} <= set(rows)
+    assert {f"/{c.BASE_ESTIMATE}", "/ts/locomotion/mode", "/contacts/estimated"} <= set(rows)
     assert "/ts/locomotion/estimator_error/position" not in rows
     assert not any(p.startswith(("/contacts/truth", "/ts/base/velocity/truth")) for p in rows)
 
@@ -893,10 +893,10 @@ def test_node_records_a_run_over_zenoh_and_stops_on_control(tmp_path):
     assert not any(p.startswith("/ts/drives") for p in rows)
     assert {"/world/robot/base", "/ts/imu/accel", "/nodes/plant", "/gait/LH",
             "/ts/nodes/messages/dashboard", f"/{c.MISSION_EVENTS}",
-            "/ts/locomotion/estimator_error/position", "/contacts/estimated/RH",
+            "/ts/locomotion/estimator_error/position", "/contacts/estimated",
             f"/{c.BASE_VELOCITY_REF}"} <= set(rows)
     assert rows["/ts/locomotion/solve_ms"] == 60
-    assert rows[f"/{c.TS_PLANNER}/solve_ms"] == 30 and rows["/contacts/planned/LF"] == 30
+    assert rows[f"/{c.TS_PLANNER}/solve_ms"] == 30 and rows["/contacts/planned"] == 30
     assert rows[f"/{c.PLAN_BASE}"] == 3  # t0 = 0, 0.2, 0.4 (plans until 0.58 s)
 
 

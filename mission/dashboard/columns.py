@@ -100,10 +100,22 @@ class Out:
         return len(values)
 
 
-def lane_style(name: str, rgba: tuple[int, int, int, int], width: float) -> rr.SeriesLines:
-    """A contact-schedule lane: a step line (a contact holds until the next sample)."""
-    return rr.SeriesLines(names=[name], colors=[rgba], widths=[width],
-                          interpolation_mode="StepAfter")
+def lanes_style(source: str, rgba: tuple[int, int, int, int], width: float,
+                ) -> Callable[[], rr.SeriesLines]:
+    """The contact schedule's four lanes of one source (one series per leg): step lines
+    (a contact holds until the next sample)."""
+    from .paths import LEGS
+
+    return lambda: rr.SeriesLines(names=[f"{leg} {source}" for leg in LEGS],
+                                  colors=[rgba] * len(LEGS), widths=[width] * len(LEGS),
+                                  interpolation_mode="StepAfter")
+
+
+def lanes(contact: np.ndarray) -> np.ndarray:
+    """Contact flags (n, 4) as lane heights: leg i at i (no contact) .. i + 0.8."""
+    from .paths import CONTACT_LANE
+
+    return np.arange(contact.shape[1]) + CONTACT_LANE * np.asarray(contact, dtype=np.float64)
 
 
 def step_style(name: str) -> rr.SeriesLines:

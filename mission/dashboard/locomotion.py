@@ -22,7 +22,8 @@ from .columns import (
     Sampler,
     Trail,
     heading_frame,
-    lane_style,
+    lanes,
+    lanes_style,
     quat_wxyz_to_matrix,
     role,
     step_style,
@@ -112,11 +113,9 @@ class LocomotionLog:
         n += send(f"{p.TS_LOCO}/solve_ms", ("WBC solve [ms]",), t, scal[:, 3:4])
         n += send(f"{p.TS_LOCO}/qp_failures", ("QP failures",), t, scal[:, 4:5])
         n += send(f"{p.TS_LOCO}/mode", ("mode",), t, scal[:, 5:6], lambda: step_style("mode"))
-        contact = np.array([m.contact for m in ms], dtype=np.float64)
-        for i, leg in enumerate(p.LEGS):
-            n += send(f"{p.CONTACT_SCHEDULE}/estimated/{leg}", (f"{leg} estimated",), t,
-                      (i + p.CONTACT_LANE * contact[:, i])[:, None],
-                      lambda leg=leg: lane_style(f"{leg} estimated", p.CONTACT_EST_RGBA, 1.5))
+        n += send(f"{p.CONTACT_SCHEDULE}/estimated", (), t,
+                  lanes(np.array([m.contact for m in ms])),
+                  lanes_style("estimated", p.CONTACT_EST_RGBA, 1.5))
         return n
 
     def _flush_estimator_error(self, latest_t: float) -> int:

@@ -45,7 +45,7 @@ TS_LOCO = "ts/locomotion"  # estimator_error/{position, velocity}, solve_ms, qp_
 TS_PLANNER = "ts/planner"  # status_ok (1/0), solve_ms, iterations              (MpcPlanMsg)
 # -- discrete and text -------------------------------------------------------------------
 GAIT = "gait"              # /<LEG> StateChange "stance" | "swing" (wheel contact, truth)
-CONTACT_SCHEDULE = "contacts"  # /{estimated,truth,planned}/<LEG> Scalars: i + 0.8 * contact
+CONTACT_SCHEDULE = "contacts"  # /{estimated,truth,planned}: Scalars, leg i at i + 0.8 * contact
 NODES = "nodes"            # /<node> StateChange (heartbeat state)
 MISSION_INFO = "mission/info"      # TextDocument (markdown), static
 MISSION_EVENTS = "mission/events"  # TextLog: node transitions, stop, dropped payloads

@@ -19,7 +19,7 @@ from planner.plan_message import from_message
 from rwlink.messages import MpcPlanMsg
 
 from . import paths as p
-from .columns import Out, Sampler, lane_style, quat_wxyz_to_matrix, step_style, time_column
+from .columns import Out, Sampler, lanes, lanes_style, quat_wxyz_to_matrix, step_style, time_column
 from .locomotion import stance_points
 
 
@@ -82,11 +82,9 @@ class PlanLog:
                  lambda: step_style("plan ok (1) / rejected (0)"))
         n += send(f"{p.TS_PLANNER}/solve_ms", ("MPC solve [ms]",), t, scal[:, 1:2])
         n += send(f"{p.TS_PLANNER}/iterations", ("SQP iterations",), t, scal[:, 2:3])
-        contact0 = np.array([m.contact[:4] for m in ms], dtype=np.float64)  # node 0
-        for i, leg in enumerate(p.LEGS):
-            n += send(f"{p.CONTACT_SCHEDULE}/planned/{leg}", (f"{leg} planned",), t,
-                      (i + p.CONTACT_LANE * contact0[:, i])[:, None],
-                      lambda leg=leg: lane_style(f"{leg} planned", p.CONTACT_PLAN_RGBA, 3.0))
+        n += send(f"{p.CONTACT_SCHEDULE}/planned", (), t,
+                  lanes(np.array([m.contact[:4] for m in ms])),  # the first node's
+                  lanes_style("planned", p.CONTACT_PLAN_RGBA, 3.0))
         return n
 
     def _flush_drawings(self, ms: list[MpcPlanMsg]) -> int:

@@ -23,7 +23,8 @@ from .columns import (
     Trail,
     coloured,
     heading_frame,
-    lane_style,
+    lanes,
+    lanes_style,
     matrix_to_quat_xyzw,
     quat_wxyz_to_matrix,
     role,
@@ -124,11 +125,9 @@ class TruthLog:
         n += send(f"{b}/position", ("x", "y", "z"), t, pos, coloured(("x", "y", "z"), xyz))
         names = ("wx (base)", "wy (base)", "wz (base)")
         n += send(f"{b}/angular_velocity", names, t, omega_b, coloured(names, xyz))
-        wc = np.array([m.wheel_contact for m in ms], dtype=np.float64)
-        for i, leg in enumerate(p.LEGS):
-            n += send(f"{p.CONTACT_SCHEDULE}/truth/{leg}", (f"{leg} truth",), t,
-                      (i + p.CONTACT_LANE * wc[:, i])[:, None],
-                      lambda leg=leg: lane_style(f"{leg} truth", p.CONTACT_TRUTH_RGBA, 6.0))
+        n += send(f"{p.CONTACT_SCHEDULE}/truth", (), t,
+                  lanes(np.array([m.wheel_contact for m in ms])),
+                  lanes_style("truth", p.CONTACT_TRUTH_RGBA, 6.0))
         for i, leg in enumerate(p.LEGS):
             j = 4 * i
             n += send(f"{p.TS_LEGS}/{leg}/q", p.LEG_JOINTS3, t, q[:, j:j + 3],
