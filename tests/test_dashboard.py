@@ -698,8 +698,7 @@ def _mission(name: str, **over: Any) -> dict[str, Any]:
 
 
 def test_each_run_gets_the_panels_it_can_fill():
-    """No MPC panels without a planner, no locomotion tab without the WBC, no drives or CAN
-    tab with ideal actuators."""
+    """No MPC panels without a planner, no drives or CAN tab with ideal actuators."""
     def names(mission):
         return {v.name for v in views(dashboard_blueprint(mission).root_container)}
 
@@ -707,8 +706,7 @@ def test_each_run_gets_the_panels_it_can_fill():
     assert RunLayout.of(hybrid).tabs() == TAB_NAMES
     assert {"MPC solve [ms]", "MPC plan ok, SQP iterations"} <= names(hybrid)
     assert not {"MPC solve [ms]", "MPC plan ok, SQP iterations"} & names(course)
-    assert RunLayout.of(_mission("stand")).tabs() == ("base", "legs", "IMU", "drives", "CAN",
-                                                      "nodes")
+    assert RunLayout.of(_mission("stand")).tabs() == TAB_NAMES  # impedance: the loop's state too
     ideal = RunLayout.of(_mission("hybrid_trot", actuators="ideal"))
     assert ideal.tabs() == ("locomotion", "base", "legs", "IMU", "nodes")
     # the legs tab plots the rule the plant applies: the drives' or the controller's

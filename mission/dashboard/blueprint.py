@@ -9,9 +9,9 @@ contact schedule (estimated vs planned vs true contact per leg). Right: tabs of 
 (locomotion, open by default; base, legs, IMU, drives, CAN, nodes) and, under them, the
 mission panel and its event log.
 
-A panel is left out only when the run cannot have its data: the locomotion loop's panels
-without the WBC (impedance controller), the MPC's without a planner, the drives and CAN
-tabs with ideal actuators.
+A panel is left out only when the run cannot have its data: the MPC's without a planner,
+the drives and CAN tabs with ideal actuators. (The locomotion loop publishes its state
+with either controller.)
 
 Every time axis ends ``legend_margin`` of the run's duration after the time cursor, the
 same for all plots so that they line up: the legends sit in that empty strip on the
@@ -46,13 +46,11 @@ COURSE_MIN_HALF_M = (4.0, 1.5)  # the course view spans at least 8 m x 3 m
 class RunLayout:
     """What a run can show, and where its cameras look.
 
-    wbc: the locomotion loop publishes its state (whole-body controller); planner: an MPC
-    plans; can: the drives are emulated behind CAN (not ideal actuators); duration_s: the
+    planner: an MPC plans; can: the drives are emulated behind CAN (not ideal actuators); duration_s: the
     run's sim time; start_m: the base's start position (on the ground under it, plus the
     stand height); start_yaw_rad; course_lo_m / course_hi_m: the (x, y) box of the
     course (terrain features and the commanded path from the start)."""
 
-    wbc: bool = True
     planner: bool = True
     can: bool = True
     duration_s: float = 10.0
@@ -77,16 +75,13 @@ class RunLayout:
         elements = elements_from_mission(mission)
         lo, hi, z0 = course_box(elements, path, (x0, y0))
         return RunLayout(
-            wbc=controller.get("type", "impedance") == "wbc",
             planner=bool((mission.get("planner") or {}).get("enabled", False)),
             can=mission.get("actuators", "emulated") == "emulated", duration_s=duration,
             start_m=(x0, y0, z0 + 0.55), start_yaw_rad=yaw0, course_lo_m=lo, course_hi_m=hi)
 
     def tabs(self) -> tuple[str, ...]:
         """The tabs this run shows, in order."""
-        return tuple(t for t in TAB_NAMES
-                     if not ((t == "locomotion" and not self.wbc)
-                             or (t in ("drives", "CAN") and not self.can)))
+        return tuple(t for t in TAB_NAMES if self.can or t not in ("drives", "CAN"))
 
 
 def commanded_path(command: dict[str, Any], start: tuple[float, float, float],
@@ -273,6 +268,9 @@ COLUMNS = (1.05, 1.0)
 COURSE_ASPECT = 4.9
 
 
+BOTTOM_TABS = ("mission", "events")
+
+
 def dashboard_blueprint(mission: dict[str, Any] | None = None,
                         active_tab: int | str = 0) -> rrb.Blueprint:
     """The layout of a run (``None``: every panel); ``active_tab``: the tab shown, by index
@@ -280,8 +278,12 @@ def dashboard_blueprint(mission: dict[str, Any] | None = None,
     return layout_blueprint(RunLayout.of(mission), active_tab)
 
 
-def layout_blueprint(run: RunLayout, active_tab: int | str = 0) -> rrb.Blueprint:
-    """The layout of a :class:`RunLayout` (see :func:`dashboard_blueprint`)."""
+def layout_blueprint(run: RunLayout, active_tab: int | str = 0,
+                     bottom_tab: str = "mission") -> rrb.Blueprint:
+    """The layout of a :class:`RunLayout` (see :func:`dashboard_blueprint`);
+    ``bottom_tab``: the panel under the tabs, one of :data:`BOTTOM_TABS`."""
+    if bottom_tab not in BOTTOM_TABS:
+        raise ValueError(f"bottom_tab={bottom_tab!r}; valid: {', '.join(BOTTOM_TABS)}")
     tabs = run.tabs()
     if isinstance(active_tab, str):
         if active_tab not in tabs:
@@ -297,7 +299,8 @@ def layout_blueprint(run: RunLayout, active_tab: int | str = 0) -> rrb.Blueprint
     right = rrb.Vertical(
         rrb.Tabs(*(TABS[t](run, plots) for t in tabs), active_tab=active_tab),
         rrb.Tabs(rrb.TextDocumentView(origin=f"/{c.MISSION_INFO}", name="mission"),
-                 rrb.TextLogView(origin=f"/{c.MISSION_EVENTS}", name="events")),
+                 rrb.TextLogView(origin=f"/{c.MISSION_EVENTS}", name="events"),
+                 active_tab=BOTTOM_TABS.index(bottom_tab)),
         row_shares=[3.2, 1])
     return rrb.Blueprint(
         rrb.Horizontal(left, right, column_shares=list(COLUMNS)),
