@@ -25,8 +25,10 @@ def run(
     out: Path = typer.Option(Path("runs"), help="Folder for run folders."),
     actuators: str | None = typer.Option(None, help="emulated | ideal"),
     quiet: bool = typer.Option(False, help="No progress display."),
-    viewer: str = typer.Option("none", help="Live dashboard: none | spawn | serve "
-                               "(a Rerun gRPC server on 127.0.0.1:9876 to connect a viewer to)."),
+    viewer: str = typer.Option("none", help="Live dashboard: none | spawn (a native viewer) "
+                               "| serve (a Rerun gRPC server on 127.0.0.1:9876 to connect a "
+                               "viewer to) | web (that server and a web viewer on "
+                               "127.0.0.1:9090 to open in a browser)."),
     dashboard: bool | None = typer.Option(None, "--dashboard/--no-dashboard",
                                              help="Record recording.rrd (default: on)."),
 ) -> None:
@@ -45,6 +47,16 @@ def run(
     except ConfigError as e:
         console.print(f"[red]invalid mission:[/] {e}")
         raise typer.Exit(2) from None
+    if viewer == "spawn":
+        from mission.view import has_display, no_display_message
+
+        if not has_display():
+            console.print(f"[red]{no_display_message('rollerwalk run ... --viewer web')}[/]")
+            raise typer.Exit(2)
+    elif viewer == "web":
+        from mission.launch import WEB_VIEWER_URL
+
+        console.print(f"live dashboard: open {WEB_VIEWER_URL} once the run starts")
     with Progress(cfg.name, cfg.duration_s, enabled=not quiet) as progress:
         report, run_dir = Launcher(cfg, out, progress, viewer).run()
     status = "[green]ok[/]" if report["ok"] else f"[red]failed:[/] {report['failure_reason']}"
@@ -70,15 +82,58 @@ def missions() -> None:
 
 
 @app.command()
-def view(run_dir: Path = typer.Argument(..., help="A run folder (or its recording.rrd).")) -> None:
-    """Open a run's Rerun recording in the viewer."""
+def view(
+    run_dir: Path = typer.Argument(..., help="A run folder (or its recording.rrd)."),
+    web: bool = typer.Option(False, "--web", help="Serve it to Rerun's web viewer and print "
+                             "the address to open (no display needed); Ctrl-C stops it."),
+    screenshot: Path | None = typer.Option(
+        None, "--screenshot", metavar="DIR", help="Write PNGs of the dashboard (default "
+        "layout and each tab) to DIR with headless Chromium; no display needed."),
+    web_port: int = typer.Option(9090, help="--web: the web viewer's port (127.0.0.1)."),
+    grpc_port: int = typer.Option(9876, help="--web: the recording's gRPC port (127.0.0.1)."),
+) -> None:
+    """Open a run's Rerun recording in the viewer (native, --web, or --screenshot DIR)."""
+    from mission.view import NoDisplayError, WebViewer, recording_path, screenshots
     from mission.view import view as open_view
 
     try:
+        rrd = recording_path(run_dir)
+        if screenshot is not None:
+            from mission.dashboard.screenshot import ScreenshotError
+
+            try:
+                paths = screenshots(run_dir, screenshot)
+            except ScreenshotError as e:
+                console.print(f"[red]screenshots failed:[/] {e}")
+                raise typer.Exit(1) from None
+            for path in paths:
+                console.print(str(path))
+            return
+        if web:
+            import signal
+
+            def _interrupt(*_: object) -> None:
+                raise KeyboardInterrupt
+
+            signal.signal(signal.SIGTERM, _interrupt)  # a kill stops the viewer too
+            with WebViewer(rrd, web_port, grpc_port) as server:
+                console.print(f"serving {rrd} to the Rerun web viewer: open {server.url}\n"
+                              "(Ctrl-C stops it)")
+                try:
+                    server.wait()
+                except KeyboardInterrupt:
+                    console.print("stopped")
+            return
         open_view(run_dir)
     except FileNotFoundError as e:
         console.print(f"[red]{e}[/]")
         raise typer.Exit(2) from None
+    except NoDisplayError as e:
+        console.print(f"[red]{e}[/]")
+        raise typer.Exit(2) from None
+    except RuntimeError as e:  # the web viewer did not start (e.g. a port in use)
+        console.print(f"[red]{e}[/]")
+        raise typer.Exit(1) from None
 
 
 @app.command()

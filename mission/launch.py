@@ -19,7 +19,11 @@ from rwlink.errors import ConfigError
 from rwlink.keys import HOSTS
 from rwlink.node_context import Participant
 
-VIEWERS = ("none", "spawn", "serve")
+VIEWERS = ("none", "spawn", "serve", "web")
+#: ``--viewer web``: the dashboard serves the live recording to Rerun's web viewer here.
+WEB_VIEWER_PORT = 9090
+WEB_VIEWER_URL = (f"http://127.0.0.1:{WEB_VIEWER_PORT}/"
+                  "?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A9876%2Fproxy")
 
 
 @dataclass(frozen=True)
@@ -68,7 +72,8 @@ class LaunchDescription:
 
 
 def describe(m: MissionConfig, viewer: str = "none") -> LaunchDescription:
-    """The launch description of a mission. ``viewer``: none | spawn | serve (dashboard)."""
+    """The launch description of a mission. ``viewer``: none | spawn | serve | web
+    (dashboard)."""
     ctrl_sched = Schedule(m.controller.period_ticks, m.controller.latency_ticks)
     processes = [ProcessSpec("world-plant", "world",
                              (NodeSpec("plant", "world", "robot_sim.node:run"),),
@@ -117,7 +122,9 @@ def describe(m: MissionConfig, viewer: str = "none") -> LaunchDescription:
             (NodeSpec("dashboard", "operator", "mission.dashboard.node:run",
                       # Decimated (signals 50 Hz, poses 25 Hz sim time) and flushed once
                       # per sim second: what keeps the dashboard's cost small on 2 cores.
-                      params={"viewer": viewer, "flush_s": 1.0, "pose_hz": 25.0,
+                      params={"viewer": "serve" if viewer == "web" else viewer,
+                              **({"web_port": WEB_VIEWER_PORT} if viewer == "web" else {}),
+                              "flush_s": 1.0, "pose_hz": 25.0,
                               "scalar_hz": 50.0, "stats_period_s": 2.0,
                               "detail": m.dashboard_detail}),),
             restartable=False, critical=False, stale_after_s=2.0))  # a restart would
