@@ -890,7 +890,7 @@ def test_node_records_a_run_over_zenoh_and_stops_on_control(tmp_path):
     assert rows["/ts/imu/accel"] == 30 and rows["/ts/command/RH/kp"] == 30  # ideal actuators
     assert not any(p.startswith("/ts/drives") for p in rows)
     assert {"/world/robot/base", "/ts/imu/accel", "/nodes/plant", "/gait/LH",
-            "/ts/nodes/messages/dashboard", f"/{c.MISSION_EVENTS}",
+            "/ts/nodes/rate_hz/dashboard", f"/{c.MISSION_EVENTS}",
             "/ts/locomotion/estimator_error/position", "/contacts/estimated",
             f"/{c.BASE_VELOCITY_REF}"} <= set(rows)
     assert rows["/ts/locomotion/solve_ms"] == 60
@@ -907,7 +907,7 @@ def test_stats_feed_can_load_and_drive_health(tmp_path: Path) -> None:
         "drives": {"LF_HAA": {"state": "OPERATIONAL", "errors": [], "temperature_c": 31.0},
                    "LF_WHEEL": {"state": "FAULT", "errors": ["COMMAND_TIMEOUT"],
                                 "temperature_c": 30.0}},
-        "also": {"drive_master": {"rate_hz": 400.0, "solve_ms_p50": 1.5}},
+        "also": {"drive_master": {"rate_hz": 400.0, "solve_ms_p99": 1.5}},
     }
     core.on_stats("drives_LF", stats, t=0.5)
     core.on_stats("drives_LF", {**stats, "drives": {"LF_HAA": {"state": "???"}}}, t=1.0)
@@ -919,5 +919,5 @@ def test_stats_feed_can_load_and_drive_health(tmp_path: Path) -> None:
     for stat, want in (("state", -1.0), ("errors", 1.0), ("temperature_c", 31.0)):
         t, v = series(rrd, f"/ts/drive_health/{stat}/LF")
         assert len(t) == 1 and v[0][0] == want, stat  # an unknown state is not plotted
-    assert rows["ts/nodes/solve_ms_p50/drive_master"] == 2  # from "also", both times
+    assert rows["ts/nodes/solve_ms_p99/drive_master"] == 2  # from "also", both times
     assert not any(k.startswith("ts/drive_health") and not k.endswith("/LF") for k in rows)

@@ -67,8 +67,8 @@ PLAN_OK_STATUSES = OK_STATUSES
 MODE_CODE = {"stand": 0, "wbc": 1, "fallback": 2}
 #: Drive firmware states as numbers for plotting (higher is better).
 DRIVE_STATE_CODE = {"FAULT": -1, "DISABLED": 0, "READY": 1, "OPERATIONAL": 2}
-STAT_KEYS = ("rate_hz", "deadline_misses", "decode_errors", "solve_ms_p50", "solve_ms_p99",
-             "messages")
+#: The per-node statistics plotted (the nodes tab); the rest stay in report.json.
+STAT_KEYS = ("rate_hz", "deadline_misses", "decode_errors", "solve_ms_p99")
 
 # -- colours -----------------------------------------------------------------------------
 #: Series colours by role, wherever a quantity is shown as truth, estimate, command and
