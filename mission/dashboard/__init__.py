@@ -9,4 +9,7 @@
 * :mod:`.blueprint` — the layout sent with every recording.
 * :mod:`.recording` — the recording stream (``.rrd`` file, optional live viewer).
 * :mod:`.node` — the process shell ``run(ctx)`` (operator host).
+* :mod:`.screenshot` — PNGs of the dashboard without a display: the recording served
+  (:mod:`.serve`) to Rerun's web viewer in headless Chromium; :mod:`.panels` — where each
+  view lands in a screenshot and whether it shows data.
 """
