@@ -12,7 +12,8 @@ recording again each time.)
 Loading: the viewer takes in data between frames, and under the software rasterizer a
 frame of the full dashboard is expensive, so the recording streams in under a one-image
 loading layout at a small page size; the server turns that image green after the last
-chunk (the stream is in order), and only then are the page resized and the layouts sent.
+chunk (the stream is in order); the first layout is drawn at that size too, and only then
+is the page resized to the screenshot size.
 
 Chromium under the software rasterizer: WebGPU fails there ("createBuffer ... too
 large"), so the viewer runs with ``renderer=webgl`` on ANGLE's SwiftShader.
@@ -339,7 +340,7 @@ def loaded_fraction(png: bytes) -> float:
 
 
 def capture(rrd: str | Path | None, out_dir: str | Path, shots: Sequence[Shot], *,
-            load_timeout_s: float = 300.0, shot_timeout_s: float = 60.0,
+            load_timeout_s: float = 600.0, shot_timeout_s: float = 240.0,
             chromium: str | None = None) -> list[Path]:
     """Serve ``rrd`` (``None``: no data) to the web viewer and write ``out_dir/<name>.png``
     for each shot, at :data:`SIZE`.
@@ -362,18 +363,28 @@ def capture(rrd: str | Path | None, out_dir: str | Path, shots: Sequence[Shot], 
                 raise ScreenshotError(f"{rrd} did not load in the web viewer within "
                                       f"{load_timeout_s:.0f} s")
             time.sleep(1.0)
-        page.set_size(*SIZE)
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
         rec.set_log_time_enabled(False)
         rec.set_log_tick_enabled(False)
         try:
             rec.connect_grpc(server.grpc_url.replace("/relay", "/proxy"))
             before = page.screenshot()
-            for shot in shots:
+            for i, shot in enumerate(shots):
                 rec.send_blueprint(shot.blueprint, make_active=True)
                 rec.flush(timeout_sec=10.0)
-                page.changed(before, shot_timeout_s)
+                if i == 0:  # the first frame of the dashboard is the dearest: at the small size
+                    if not page.changed(before, shot_timeout_s):
+                        raise ScreenshotError(f"the layout {shot.name!r} did not show within "
+                                              f"{shot_timeout_s:.0f} s")
+                    before = page.screenshot()
+                    page.set_size(*SIZE)
+                if not page.changed(before, shot_timeout_s):
+                    raise ScreenshotError(f"the layout {shot.name!r} did not show within "
+                                          f"{shot_timeout_s:.0f} s")
                 png = before = page.settled(shot_timeout_s, period_s=0.5, repeats=2)
+                if loaded_fraction(png) > 0.2:  # still the loading page
+                    raise ScreenshotError(f"the layout {shot.name!r} did not replace the "
+                                          "loading page")
                 path = out / f"{shot.name}.png"
                 path.write_bytes(png)
                 paths.append(path)
