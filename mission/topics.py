@@ -68,6 +68,8 @@ def builtin_topics(m: MissionConfig) -> dict[str, Topic]:
                 Topic("world/drives/output", "JointCommand", 1)]
     out += [Topic("world/truth/state", "TruthState", 1),
             Topic("world/truth/preview", "TruthState", 8),
+            Topic("world/plant/imu_preview", "ImuSample", 8),
+            Topic("world/plant/command_preview", "JointCommand", 8),
             Topic("lpc/controller/state", "LocomotionState", m.controller.state_every_ticks,
                   clock=True),
             Topic("operator/teleop/cmd_vel", "VelocityCommand", None)]
@@ -91,6 +93,8 @@ def dashboard_topics(detail: bool) -> tuple[str, ...]:
     if detail:
         out += ["world/plant/sensors", "world/plant/imu", "world/plant/joint_state",
                 "lpc/controller/joint_command", "world/drives/output"]
+    else:
+        out += ["world/plant/imu_preview", "world/plant/command_preview"]
     return (*out, "*/*/heartbeat")
 
 

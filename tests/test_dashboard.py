@@ -30,7 +30,6 @@ from mission.dashboard.blueprint import (
     layout_blueprint,
     views,
 )
-from mission.dashboard.columns import matrix_to_quat_xyzw, quat_wxyz_to_matrix
 from mission.dashboard.core import DashboardConfig, DashboardCore
 from mission.dashboard.recording import close_recording, open_recording
 from mission.dashboard.robot_meshes import RobotPoser, load_robot_visual
@@ -40,7 +39,7 @@ from motion.plan import STATUSES, MpcPlan
 from motion.plan_message import to_message
 from robot_model import LEGS, wheel_link_name
 from robot_model.robot import load_description, pin_model
-from robot_model.so3 import quat_xyzw_from_rot_batch
+from robot_model.so3 import quat_xyzw_from_rot_batch, rot_from_wxyz_batch
 from rwlink.codec import encode
 from rwlink.keys import key, truth_key
 from rwlink.messages import (
@@ -662,8 +661,8 @@ def test_quaternion_conversion_round_trips():
     rng = np.random.default_rng(1)
     q = rng.normal(size=(200, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
-    R = quat_wxyz_to_matrix(q)
-    back = matrix_to_quat_xyzw(R)  # x, y, z, w
+    R = rot_from_wxyz_batch(q)
+    back = quat_xyzw_from_rot_batch(R)  # x, y, z, w
     ref = q[:, [1, 2, 3, 0]] * np.sign(q[:, :1])
     np.testing.assert_allclose(back, ref, atol=1e-9)
 

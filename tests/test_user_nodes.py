@@ -255,6 +255,6 @@ def test_a_user_node_shows_on_the_dashboards_nodes_tab(tmp_path):
     close_recording(rec)
     rows = {p.lstrip("/"): n for p, n in entity_rows(rrd_chunks(rrd)).items()}
     assert rows["nodes/roll_monitor"] == 3  # ready -> running -> failed on the state timeline
-    for k in ("rate_hz", "solve_ms_p50", "solve_ms_p99", "decode_errors", "deadline_misses",
-              "deadline_misses_at_plant"):
-        assert rows[f"ts/nodes/roll_monitor/{k}"] == 1, k
+    for k in ("rate_hz", "solve_ms_p99", "decode_errors", "deadline_misses",
+              "deadline_misses_at_plant"):  # what the nodes tab plots, one series per node
+        assert rows[f"ts/nodes/{k}/roll_monitor"] == 1, k

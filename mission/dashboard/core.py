@@ -41,7 +41,7 @@ from rwlink.messages import (
 
 from . import paths as p
 from .actuation import ActuationLog
-from .columns import CoreCounters, Out, matrix_to_quat_xyzw, quat_wxyz_to_matrix
+from .columns import CoreCounters, Out
 from .health import HealthLog
 from .locomotion import LocomotionLog
 from .mission_text import mission_markdown
@@ -50,7 +50,7 @@ from .robot_meshes import RobotPoser, RobotVisual
 from .terrain import log_terrain
 from .truth import TruthLog
 
-__all__ = ["DashboardConfig", "DashboardCore", "matrix_to_quat_xyzw", "quat_wxyz_to_matrix"]
+__all__ = ["DashboardConfig", "DashboardCore"]
 
 
 @dataclass(frozen=True)

@@ -14,21 +14,11 @@ from collections.abc import Callable
 import numpy as np
 import rerun as rr
 
+from robot_model.so3 import rot_from_wxyz_batch
 from rwlink.messages import LocomotionState, TruthState
 
 from . import paths as p
-from .columns import (
-    Out,
-    Sampler,
-    Trail,
-    heading_frame,
-    lanes,
-    lanes_style,
-    quat_wxyz_to_matrix,
-    role,
-    step_style,
-    time_column,
-)
+from .columns import Out, Sampler, Trail, heading_frame, lanes, lanes_style, role, step_style, time_column
 
 
 class LocomotionLog:
@@ -93,7 +83,7 @@ class LocomotionLog:
     def _flush_series(self, ms: list[LocomotionState]) -> int:
         send = self.out.series
         k = len(ms)
-        R = quat_wxyz_to_matrix(np.array([m.est_quat_wxyz for m in ms]))
+        R = rot_from_wxyz_batch(np.array([m.est_quat_wxyz for m in ms]))
         omega_b = np.array([m.est_angvel_radps for m in ms])
         v_h = heading_frame(R, np.array([m.est_linvel_mps for m in ms]))
         ref_fwd = heading_frame(R, np.array([m.ref_linvel_mps for m in ms]))[:, 0]
@@ -170,7 +160,7 @@ class LocomotionLog:
         normal = np.array([m.terrain_normal for m in ms])
         normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
         if self.stance_B is not None:
-            feet = stance_points(self.stance_B, pos, quat_wxyz_to_matrix(quat))  # (k, 4, 3)
+            feet = stance_points(self.stance_B, pos, rot_from_wxyz_batch(quat))  # (k, 4, 3)
             force = np.array([m.contact_force_n for m in ms]).reshape(k, 4, 3)
             flags = np.array([m.contact for m in ms], dtype=bool)
             col = np.where(flags[..., None], np.array(p.FORCE_RGBA), np.array(p.IN_AIR_RGBA))

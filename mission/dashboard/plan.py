@@ -16,10 +16,11 @@ import numpy as np
 import rerun as rr
 
 from motion.plan_message import from_message
+from robot_model.so3 import rot_from_wxyz_batch
 from rwlink.messages import MpcPlanMsg
 
 from . import paths as p
-from .columns import Out, Sampler, lanes, lanes_style, quat_wxyz_to_matrix, step_style, time_column
+from .columns import Out, Sampler, lanes, lanes_style, step_style, time_column
 from .locomotion import stance_points
 
 
@@ -106,7 +107,7 @@ class PlanLog:
         n = 2 * k
         if self.stance_B is not None:
             pos = np.array([q.base_pos_W[0] for q in plans])
-            R = quat_wxyz_to_matrix(np.array([q.base_quat_xyzw[0] for q in plans])[:, [3, 0, 1, 2]])
+            R = rot_from_wxyz_batch(np.array([q.base_quat_xyzw[0] for q in plans])[:, [3, 0, 1, 2]])
             feet = stance_points(self.stance_B, pos, R)
             force = np.array([q.forces_W[0] for q in plans])  # (k, 4, 3)
             flags = np.array([q.contact[0] for q in plans], dtype=bool)

@@ -12,6 +12,7 @@ from collections.abc import Iterable
 import numpy as np
 import rerun as rr
 
+from robot_model.so3 import quat_xyzw_from_rot_batch, rot_from_wxyz_batch
 from robot_sim.terrain import Element, height_at
 from rwlink.messages import TruthState
 
@@ -25,8 +26,6 @@ from .columns import (
     heading_frame,
     lanes,
     lanes_style,
-    matrix_to_quat_xyzw,
-    quat_wxyz_to_matrix,
     role,
     time_column,
 )
@@ -100,7 +99,7 @@ class TruthLog:
         q = np.array([m.joint_pos_rad for m in ms])
         dq = np.array([m.joint_vel_radps for m in ms])
         tau = np.array([m.joint_tau_nm for m in ms])
-        R = quat_wxyz_to_matrix(np.array([m.base_quat_wxyz for m in ms]))
+        R = rot_from_wxyz_batch(np.array([m.base_quat_wxyz for m in ms]))
         yaw = np.arctan2(R[:, 1, 0], R[:, 0, 0])
         pitch = np.arcsin(np.clip(-R[:, 2, 0], -1.0, 1.0))
         roll = np.arctan2(R[:, 2, 1], R[:, 2, 2])
@@ -149,7 +148,7 @@ class TruthLog:
         for s, m in enumerate(ms):
             T[s], Rb[s] = poser.poses(m.base_pos_m, m.base_quat_wxyz, m.joint_pos_rad)
             _, axes[s], contacts[s] = poser.wheels()
-        Q = matrix_to_quat_xyzw(Rb)
+        Q = quat_xyzw_from_rot_batch(Rb)
         idx = [time_column(np.fromiter((m.sim_time_s for m in ms), float, k))]
         rec = self.out.rec
         for b, body in enumerate(poser.bodies):
