@@ -89,7 +89,8 @@ def machine() -> dict[str, str]:
         mem = f"{kb / 1024 ** 2:.0f} GiB"
     except (OSError, StopIteration, ValueError):
         pass
-    return {"cpu": cpu, "cores": str(os.cpu_count()), "memory": mem,
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg()) if hasattr(os, "getloadavg") else "unknown"
+    return {"cpu": cpu, "cores": str(os.cpu_count()), "memory": mem, "load": load,
             "os": f"{platform.system()} {platform.release()}",
             "python": platform.python_version()}
 
@@ -102,6 +103,8 @@ def render(results: dict[str, Any], when: datetime | None = None) -> str:
         "",
         f"Measured by `make bench` on {when:%Y-%m-%d} (UTC), on one machine:",
         f"{m['cpu']}, {m['cores']} cores, {m['memory']}, {m['os']}, Python {m['python']}.",
+        f"Load average when the run ended (1, 5, 15 min): {m['load']}: other work on the",
+        "machine slows every figure alike, so read the ratios.",
         "",
         "Machines of one kind differ by about 2x from one to the next: compare only",
         "figures measured side by side in one run, as the ratios in this table are.",
