@@ -373,10 +373,12 @@ def capture(rrd: str | Path | None, out_dir: str | Path, shots: Sequence[Shot], 
                 rec.send_blueprint(shot.blueprint, make_active=True)
                 rec.flush(timeout_sec=10.0)
                 if i == 0:  # the first frame of the dashboard is the dearest: at the small size
-                    if not page.changed(before, shot_timeout_s):
-                        raise ScreenshotError(f"the layout {shot.name!r} did not show within "
-                                              f"{shot_timeout_s:.0f} s")
-                    before = page.screenshot()
+                    t_end = time.monotonic() + shot_timeout_s
+                    while loaded_fraction(before := page.screenshot()) > 0.05:
+                        if time.monotonic() > t_end:
+                            raise ScreenshotError(f"the layout {shot.name!r} did not replace "
+                                                  f"the loading page in {shot_timeout_s:.0f} s")
+                        time.sleep(1.0)
                     page.set_size(*SIZE)
                 if not page.changed(before, shot_timeout_s):
                     raise ScreenshotError(f"the layout {shot.name!r} did not show within "
