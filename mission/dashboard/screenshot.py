@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import base64
 import contextlib
-import hashlib
 import itertools
 import json
 import logging
@@ -250,34 +249,20 @@ class HeadlessChromium:
                 time.sleep(0.5)
         raise AssertionError("unreachable")
 
-    def changed(self, png: bytes, timeout_s: float, period_s: float = 0.5) -> bool:
-        """Wait until the page no longer looks like ``png``; False if it still does after
+    def settled_change(self, png: bytes, timeout_s: float, period_s: float = 0.3,
+                       ) -> bytes | None:
+        """The page once it no longer looks like ``png`` and two screenshots in a row agree
+        (each one renders a frame, the dear part under a software rasterizer); None after
         ``timeout_s``."""
         t_end = time.monotonic() + timeout_s
-        while self.screenshot() == png:
-            if time.monotonic() > t_end:
-                log.warning("the page did not change in %.0f s", timeout_s)
-                return False
+        prev = None
+        while time.monotonic() < t_end:
+            now = self.screenshot()
+            if now != png and now == prev:
+                return now
+            prev = now
             time.sleep(period_s)
-        return True
-
-    def settled(self, timeout_s: float, period_s: float = 1.0, repeats: int = 2,
-                min_s: float = 0.0) -> bytes:
-        """A screenshot once ``repeats`` consecutive ones (``period_s`` apart, after at
-        least ``min_s``) are identical; the last one if ``timeout_s`` runs out."""
-        t0 = time.monotonic()
-        last, same, png = None, 0, b""
-        while True:
-            png = self.screenshot()
-            digest = hashlib.sha1(png).digest()
-            same = same + 1 if digest == last else 0
-            last = digest
-            if same >= repeats - 1 and time.monotonic() - t0 >= min_s:
-                return png
-            if time.monotonic() - t0 > timeout_s:
-                log.warning("the page did not settle in %.0f s", timeout_s)
-                return png
-            time.sleep(period_s)
+        return None
 
     def close(self) -> None:
         if self.ws is not None:
@@ -380,10 +365,10 @@ def capture(rrd: str | Path | None, out_dir: str | Path, shots: Sequence[Shot], 
                                                   f"the loading page in {shot_timeout_s:.0f} s")
                         time.sleep(1.0)
                     page.set_size(*SIZE)
-                if not page.changed(before, shot_timeout_s):
+                png = before = page.settled_change(before, shot_timeout_s)
+                if png is None:
                     raise ScreenshotError(f"the layout {shot.name!r} did not show within "
                                           f"{shot_timeout_s:.0f} s")
-                png = before = page.settled(shot_timeout_s, period_s=0.5, repeats=2)
                 if loaded_fraction(png) > 0.2:  # still the loading page
                     raise ScreenshotError(f"the layout {shot.name!r} did not replace the "
                                           "loading page")
