@@ -172,11 +172,11 @@ def window(p: Placed) -> Rect:
 
 def coverage(data: np.ndarray, empty: np.ndarray, r: Rect, threshold: int = 40) -> float:
     """The fraction of ``r``'s columns where ``data`` differs from ``empty`` (by more than
-    ``threshold`` in a channel) in at least two pixels."""
+    ``threshold`` in a channel) in at least one pixel: a flat line one pixel thick counts."""
     d = np.abs(data[r.y0:r.y1, r.x0:r.x1] - empty[r.y0:r.y1, r.x0:r.x1]).max(axis=-1)
     if d.size == 0:
         return 0.0
-    return float(((d > threshold).sum(axis=0) >= 2).mean())
+    return float((d > threshold).any(axis=0).mean())
 
 
 def shows_data(data: np.ndarray, empty: np.ndarray, p: Placed, min_coverage: float = 0.25,
