@@ -290,14 +290,15 @@ class Shot:
 
 
 def layouts(mission: dict[str, Any] | None) -> list[Shot]:
-    """The dashboard's default layout, then one per tab with that tab active, and the
-    event log in place of the mission panel."""
+    """The dashboard's default layout (its first tab active), then one per other tab with
+    that tab active, and the event log in place of the mission panel. (Consecutive shots
+    differ: a layout counts as shown once the page changes.)"""
     from .blueprint import RunLayout, layout_blueprint
 
     run = RunLayout.of(mission)
     shots = [Shot("default", layout_blueprint(run))]
     shots += [Shot(f"tab_{name.lower()}", layout_blueprint(run, i))
-              for i, name in enumerate(run.tabs())]
+              for i, name in enumerate(run.tabs()) if i > 0]
     shots.append(Shot("events", layout_blueprint(run, bottom_tab="events")))
     return shots
 
