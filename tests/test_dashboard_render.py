@@ -93,6 +93,7 @@ def chromium() -> str:
 
 
 @pytest.mark.slow
+@pytest.mark.render
 @pytest.mark.timeout(1500)
 def test_every_panel_of_every_tab_shows_data(tmp_path: Path, chromium: str) -> None:
     """hybrid_trot through CAN for RUN_S: no view of the default layout, any tab or the
