@@ -44,8 +44,11 @@ def history_lines(text: str) -> list[str]:
 
 
 def test_the_pattern_finds_history_and_leaves_the_product_alone() -> None:
-    for line in ("measured in session 7", "see issue 3", "issue #12", "branch wip/step-pair",
-                 "merged on main", "round 2 of tuning", "as this session found"):
+    # the samples are put together here, so that this file's own text carries none of them
+    for words in (("measured in", "session", "7"), ("see", "issue", "3"), ("issue", "#12"),
+                  ("branch", "wip" + "/step-pair"), ("merged", "on", "main"),
+                  ("round", "2", "of tuning"), ("as", "this", "session", "found")):
+        line = " ".join(words)
         assert history_lines(line), line
     for line in ("one Zenoh session per process", "the sessions are closed on exit",
                  "round the curve", "an issue of the CAN bus", "the main loop"):
@@ -53,11 +56,8 @@ def test_the_pattern_finds_history_and_leaves_the_product_alone() -> None:
 
 
 def test_no_development_history_in_the_product() -> None:
-    me = Path(__file__).resolve()
     found = []
     for p in product_files():
-        if p.resolve() == me:
-            continue
         for line in history_lines(p.read_text(errors="replace")):
             found.append(f"{p.relative_to(ROOT)}: {line[:120]}")
     assert not found, "\n".join(found)
